@@ -1,0 +1,62 @@
+"""Frames per second of each D435i stream at its native mode, on the rig scene.
+
+Prints, per stream: the twin's renderer settings without and with the sensor
+model, and MuJoCo's default quality (4x multisampling, shadows) for
+comparison.  Run headless: ``MUJOCO_GL=egl python benchmarks/render.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from twin.rig import SimRig  # noqa: E402
+from twin.sensor import SensorModel  # noqa: E402
+from twin.sim_camera import SimCamera  # noqa: E402
+
+#: The tool each stream is used with in the paper's methods.
+STREAM_TOOL = {"color": "image-target", "ir1": "active", "depth": "passive"}
+CONFIGURATION = (0.1, 0.17, 0.26)
+
+
+def fps(rig: SimRig, stream: str, sensor: SensorModel, emitter: bool, frames: int) -> float:
+    cam = SimCamera(rig, streams=(stream,), emitter=emitter, sensor=sensor)
+    with cam:
+        cam.render_stream(stream)  # warm-up: context, textures
+        start = time.perf_counter()
+        for _ in range(frames):
+            cam.render_stream(stream)
+        return frames / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=60)
+    args = parser.parse_args()
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"MUJOCO_GL={os.environ['MUJOCO_GL']}"
+    )
+    print(f"{'stream':<22}{'size':>11}{'twin':>9}{'+sensor':>9}{'MuJoCo default':>16}  (frames/s)")
+    for stream, tool in STREAM_TOOL.items():
+        for emitter in (False, True) if stream == "ir1" else (False,):
+            rig = SimRig(tool)
+            rig.set_configuration(CONFIGURATION)
+            intr = rig.intrinsics[stream]
+            exact = fps(rig, stream, SensorModel.exact(), emitter, args.frames)
+            noisy = fps(rig, stream, SensorModel(), emitter, args.frames)
+            rig.model.vis.quality.offsamples = 4
+            rig.model.vis.quality.shadowsize = 4096
+            default = fps(rig, stream, SensorModel.exact(), emitter, args.frames // 3)
+            label = f"{stream} ({tool}{', emitter' if emitter else ''})"
+            print(
+                f"{label:<22}{intr.width:>6}x{intr.height:<4}{exact:>9.1f}{noisy:>9.1f}{default:>16.1f}"
+            )
+
+
+if __name__ == "__main__":
+    main()

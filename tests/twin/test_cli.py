@@ -1,0 +1,146 @@
+"""`twin render`: output layout, and bad input -> one line, exit 2, nothing written."""
+
+import json
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+
+from twin.cli import main
+from twin.scenario import SCENARIOS_DIR
+
+GOOD = (SCENARIOS_DIR / "render-v1.toml").read_text()
+
+
+def run(argv, capsys):
+    code = main(argv)
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def test_render_writes_bop_scene_folders(tmp_path, capsys):
+    out = tmp_path / "run"
+    code, stdout, _ = run(
+        ["render", "--scenario", "render-v1", "--out", str(out), "--frames", "2", "--noise", "off"],
+        capsys,
+    )
+    assert code == 0 and "wrote 10 framesets" in stdout
+    for stream, folder in (("color", "rgb"), ("ir1", "gray"), ("ir2", "gray"), ("depth", "depth")):
+        d = out / stream
+        camera = json.loads((d / "scene_camera.json").read_text())
+        gt = json.loads((d / "scene_gt.json").read_text())
+        markers = json.loads((d / "scene_markers.json").read_text())
+        assert sorted(camera, key=int) == [str(i) for i in range(10)]
+        assert len(list((d / folder).glob("*.png"))) == 10
+        assert (d / folder / "000009.png").exists()
+        rec = gt["0"][0]
+        assert rec["obj_id"] == 1 and len(rec["cam_R_m2c"]) == 9
+        R = np.array(rec["cam_R_m2c"]).reshape(3, 3)
+        np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-9)
+        # the tip in L equals R tip_T + t (both in mm)
+        tip_T = np.array([50.0, -130.0, 8.0])
+        np.testing.assert_allclose(R @ tip_T + rec["cam_t_m2c"], markers["0"]["tip"], atol=1e-3)
+        assert len(markers["0"]["markers"]) == 4
+        assert camera["0"]["config"] == "C1" and camera["9"]["config"] == "C5"
+    depth_cam = json.loads((out / "depth" / "scene_camera.json").read_text())["0"]
+    assert depth_cam["width"] == 848 and depth_cam["depth_scale"] == pytest.approx(0.1)
+    depth = cv2.imread(str(out / "depth" / "depth" / "000000.png"), cv2.IMREAD_UNCHANGED)
+    assert depth.dtype == np.uint16 and depth.shape == (480, 848)
+    # the wall at 1.49 m, in units of depth_scale mm
+    assert np.median(depth[5:60, 300:500]) * depth_cam["depth_scale"] == pytest.approx(
+        1490, abs=0.06
+    )
+
+
+def write_scenario(tmp_path, text):
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    return str(p)
+
+
+BAD = [
+    (
+        GOOD.replace('tool = "active"', 'tool = "laser"'),
+        r"tool = 'laser': expected one of image-target, passive, active",
+    ),
+    (
+        GOOD.replace("yaw = 0.6109", "yaw = 1.6"),
+        r"configurations\[4\] \(C5\) joint 'yaw' = 1.6 rad is outside its limits "
+        r"\[-1.0472, 1.0472\] rad",
+    ),
+    (
+        GOOD.replace("fps = 30", "fps = 30\nir = [1920, 1080]"),
+        r"camera.ir: ir1 resolution 1920x1080 is not a D435i mode: "
+        r"expected one of 1280x800, 848x480",
+    ),
+    (GOOD.replace("frames = 3", "frames = 0"), r"frames = 0: expected an integer >= 1"),
+    (
+        GOOD.replace("seed = 2024", "seed = 2024\ncolour = 1"),
+        r"colour: unknown key; expected one of",
+    ),
+    (GOOD.replace("fps = 30", 'fps = "thirty"'), r"camera.fps = 'thirty': expected an integer"),
+    (
+        GOOD.replace("[sensor.depth]\nnoise = true", "[sensor.depth]\nsubpixel = -1.0"),
+        r"DepthNoise.subpixel = -1.0: must be a number > 0",
+    ),
+    ("id = \n", r"not valid TOML"),
+]
+
+
+@pytest.mark.parametrize("text, message", BAD)
+def test_bad_scenario_is_one_line_exit_2_nothing_written(tmp_path, capsys, text, message):
+    import re
+
+    out = tmp_path / "out"
+    code, stdout, err = run(
+        ["render", "--scenario", write_scenario(tmp_path, text), "--out", str(out)], capsys
+    )
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1, err
+    assert re.search(message, err), err
+    assert not out.exists()
+
+
+def test_missing_scenario_file(tmp_path, capsys):
+    code, _, err = run(
+        ["render", "--scenario", str(tmp_path / "nope.toml"), "--out", str(tmp_path / "o")], capsys
+    )
+    assert code == 2 and "not found: give a file or one of" in err and "render-v1" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_non_empty_out_is_refused_without_force(tmp_path, capsys):
+    (tmp_path / "keep.txt").write_text("data")
+    code, _, err = run(["render", "--scenario", "render-v1", "--out", str(tmp_path)], capsys)
+    assert code == 2 and "exists and is not empty" in err
+    assert [p.name for p in tmp_path.iterdir()] == ["keep.txt"]
+
+
+def test_exit_status_and_no_traceback_from_the_console_script(tmp_path):
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "twin.cli",
+            "render",
+            "--scenario",
+            "render-v1",
+            "--out",
+            str(tmp_path / "o"),
+            "--tool",
+            "laser",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr and "invalid choice: 'laser'" in result.stderr
+
+
+def test_view_without_display_says_so(capsys, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    code, _, err = run(["view"], capsys)
+    assert code == 2 and "needs a display" in err

@@ -1,0 +1,149 @@
+"""Depth: exact when the sensor model is off; Intel's RMS when it is on."""
+
+import cv2
+import mujoco
+import numpy as np
+import pytest
+
+from twin.camera_spec import load_camera_spec
+from twin.rig import SimRig
+from twin.sensor import DepthNoise, SensorModel, depth_model, intel_depth_rms
+from twin.sim_camera import SimCamera
+
+CAMERA_HEIGHT = 0.27  # ir1 above the table, m (models/frame/README.md)
+WALL_Z = 1.49  # front face of the lab wall along the optical axis, m
+
+
+def depth_and_labels(rig: SimRig, sensor: SensorModel):
+    cam = SimCamera(rig, streams=("depth",), sensor=sensor)
+    with cam:
+        z = cam.render_stream("depth").astype(float) * cam.depth_scale
+    intr = rig.intrinsics["depth"]
+    seg = mujoco.Renderer(rig.model, intr.height, intr.width)
+    seg.enable_segmentation_rendering()
+    seg.update_scene(rig.data, camera=rig.camera_ids["depth"])
+    labels = seg.render()[..., 0]
+    seg.close()
+    return z, labels, cam.depth_scale
+
+
+def geom(rig, name):
+    return mujoco.mj_name2id(rig.model, mujoco.mjtObj.mjOBJ_GEOM, name)
+
+
+@pytest.mark.parametrize(
+    "sensor",
+    [
+        SensorModel.exact(),
+        SensorModel(
+            depth=DepthNoise(
+                noise=False, edges=False, occlusion=False, left_band=False, min_z=False
+            )
+        ),
+    ],
+    ids=["0.1mm-unit", "1mm-unit"],
+)
+def test_plane_depth_is_exact(sensor):
+    rig = SimRig("passive")
+    rig.set_configuration([0.1, 0.2, 0.1])
+    z, labels, unit = depth_and_labels(rig, sensor)
+    intr = rig.intrinsics["depth"]
+    wall = labels == geom(rig, "wall")
+    assert wall.sum() > 100_000
+    assert np.abs(z[wall] - WALL_Z).max() <= unit / 2 + 1e-6
+    v, u = np.nonzero(labels == geom(rig, "table"))
+    z_table = CAMERA_HEIGHT * intr.fy / (v - intr.cy)  # ray meets the plane z = 0
+    assert np.abs(z[v, u] - z_table).max() <= unit / 2 + 2e-5
+
+
+def test_sphere_depth_is_exact():
+    """Depth inside each sphere's silhouette is the ray's first hit on the true sphere."""
+    rig = SimRig("passive")
+    rig.set_configuration([0.15, -0.3, 0.2])
+    z, labels, unit = depth_and_labels(rig, SensorModel.exact())
+    intr = rig.intrinsics["depth"]
+    gt = rig.ground_truth("depth")
+    r = rig.marker_radius()
+    assert r == pytest.approx(0.008)
+    for k, g in enumerate(rig.marker_geoms):
+        inner = cv2.erode((labels == g).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+        v, u = np.nonzero(inner)
+        assert len(u) > 50
+        d = np.c_[(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, np.ones(len(u))]
+        c = gt.markers_L[k]
+        a, b, cc = (d * d).sum(1), -2 * d @ c, c @ c - r * r
+        t = (-b - np.sqrt(b * b - 4 * a * cc)) / (2 * a)
+        # 0.05 mm rounding to the 0.1 mm unit + the render's 40 x 20 sphere facets
+        assert np.abs(z[v, u] - t).max() <= unit / 2 + 0.12e-3
+
+
+@pytest.mark.parametrize("size", [(848, 480), (1280, 720)])
+@pytest.mark.parametrize("distance", [0.5, 1.0, 2.0])
+def test_depth_noise_matches_intels_formula(size, distance):
+    """On a flat target the RMS error is Z^2 subpixel / (f B) within 10 %."""
+    spec = load_camera_spec()
+    intr = spec.mode("depth", size).intrinsics
+    z = np.full((intr.height, intr.width), distance, np.float32)
+    # 848x480: the default 1 mm unit; 1280x720 is finer than 1 mm at 0.5 m, so use 0.1 mm.
+    unit = 0.001 if size == (848, 480) else 0.0001
+    out = depth_model(
+        z, intr, spec.baseline, unit, spec.disparity_search, DepthNoise(), np.random.default_rng(5)
+    )
+    valid = out > 0
+    measured = np.sqrt(np.mean((out[valid] * unit - distance) ** 2))
+    expected = float(intel_depth_rms(distance, intr.fx, spec.baseline, spec.subpixel))
+    assert measured == pytest.approx(expected, rel=0.10)
+    # The figures of D435I.md at 848x480: 0.94 mm at 0.5 m, 3.8 mm at 1 m, 15 mm at 2 m.
+    if size == (848, 480):
+        assert expected * 1000 == pytest.approx(
+            {0.5: 0.94, 1.0: 3.8, 2.0: 15.0}[distance], rel=0.02
+        )
+
+
+def test_left_band_and_min_z():
+    spec = load_camera_spec()
+    intr = spec.mode("depth").intrinsics
+    rng = np.random.default_rng(0)
+    z = np.full((intr.height, intr.width), 0.8, np.float32)
+    out = depth_model(
+        z, intr, spec.baseline, 0.001, spec.disparity_search, DepthNoise(noise=False), rng
+    )
+    band = intr.fx * spec.baseline / 0.8  # 26.5 px
+    assert np.all(out[:, : int(band)] == 0)
+    assert np.all(out[:, int(np.ceil(band)) :] == 800)
+    near = np.full_like(z, 0.12)  # MinZ at 848x480 = 424.8 * 0.05 / 126 = 0.169 m
+    assert not depth_model(
+        near, intr, spec.baseline, 0.001, spec.disparity_search, DepthNoise(), rng
+    ).any()
+
+
+def test_occlusion_band_left_of_a_near_object():
+    """A near box in front of a far wall: the right imager cannot see the strip left of it."""
+    spec = load_camera_spec()
+    intr = spec.mode("depth").intrinsics
+    z = np.full((intr.height, intr.width), 1.5, np.float32)
+    z[200:300, 400:500] = 0.5
+    model = DepthNoise(noise=False, edges=False, left_band=False)
+    out = depth_model(
+        z, intr, spec.baseline, 0.001, spec.disparity_search, model, np.random.default_rng(0)
+    )
+    width = intr.fx * spec.baseline * (1 / 0.5 - 1 / 1.5)  # 28.3 px
+    assert np.all(out[250, 400 - int(width) : 400] == 0)
+    assert out[250, 400 - int(width) - 2] == 1500
+    assert np.all(out[250, 400:500] == 500) and out[250, 501] == 1500
+
+
+def test_edges_fatten_silhouettes_and_drop_pixels():
+    spec = load_camera_spec()
+    intr = spec.mode("depth").intrinsics
+    z = np.full((intr.height, intr.width), 1.5, np.float32)
+    z[200:300, 400:500] = 0.5
+    model = DepthNoise(noise=False, occlusion=False, left_band=False, edge_width=2, edge_holes=0.3)
+    out = depth_model(
+        z, intr, spec.baseline, 0.001, spec.disparity_search, model, np.random.default_rng(0)
+    )
+    ring = out[198:200, 400:500]  # 2 px above the box: now foreground or lost
+    assert set(np.unique(ring)) <= {0, 500}
+    lost = (ring == 0).mean()
+    assert 0.15 < lost < 0.45
+    assert np.all(out[150, :] == 1500)

@@ -1,0 +1,142 @@
+"""The simulated D435i's streams, sensor model and reproducibility."""
+
+import numpy as np
+import pytest
+
+from twin.interfaces import Camera, MissingStreamError
+from twin.rig import SimRig
+from twin.scenario import load_scenario
+from twin.sensor import SensorModel
+from twin.sim import build_sim
+from twin.sim_arm import SimArm
+from twin.sim_camera import SimCamera
+
+
+@pytest.fixture(scope="module")
+def active_rig():
+    rig = SimRig("active")
+    rig.set_configuration([0.1, 0.2, 0.1])
+    return rig
+
+
+def led_pixels(rig, stream):
+    """Integer pixels at the projected LED centres."""
+    gt = rig.ground_truth(stream)
+    return np.rint(rig.intrinsics[stream].project(gt.markers_L)).astype(int)
+
+
+def test_formats_and_modes(active_rig):
+    cam = SimCamera(active_rig, sensor=SensorModel.exact())
+    assert isinstance(cam, Camera)
+    with cam:
+        fs = cam.read()
+    assert fs.image("color").shape == (1080, 1920, 3) and fs.image("color").dtype == np.uint8
+    assert fs.image("ir1").shape == (800, 1280) and fs.image("ir1").dtype == np.uint8
+    assert fs.image("depth").shape == (480, 848) and fs.image("depth").dtype == np.uint16
+    assert fs.depth_scale == 0.0001  # exact mode switches to the fine unit
+    np.testing.assert_allclose(fs.T("ir2", "ir1")[:3, 3], [-0.05, 0, 0])
+    np.testing.assert_allclose(fs.T("ir1", "color")[:3, 3], [-0.015, 0, 0])
+
+
+def test_ir_leds_are_bright_and_the_rest_dim(active_rig):
+    cam = SimCamera(active_rig, streams=("ir1", "color"), sensor=SensorModel.exact())
+    with cam:
+        fs = cam.read()
+    ir = fs.image("ir1")
+    for u, v in led_pixels(active_rig, "ir1"):
+        assert ir[v, u] == 255
+    assert np.percentile(ir, 99) < 120  # everything but the LEDs is dim under NIR ambient
+    # In the visible stream the LEDs are unlit diffusers, not saturated.
+    color = fs.image("color")
+    for u, v in led_pixels(active_rig, "color"):
+        assert color[v, u].max() < 250
+
+
+def test_emitter_draws_the_dot_pattern_on_ir_only():
+    rig = SimRig("passive")
+    rig.set_configuration([0.1, 0.0, 0.0])
+    frames = {}
+    for emitter in (False, True):
+        cam = SimCamera(
+            rig, streams=("ir1", "ir2", "color"), emitter=emitter, sensor=SensorModel.exact()
+        )
+        with cam:
+            frames[emitter] = cam.read()
+    for stream in ("ir1", "ir2"):
+        diff = frames[True].image(stream).astype(int) - frames[False].image(stream).astype(int)
+        assert diff.min() >= 0
+        assert (diff > 20).sum() > 1000  # thousands of dots land on the scene
+    assert np.array_equal(frames[True].image("color"), frames[False].image("color"))
+    # The pattern is fixed per device: the same dots in ir1 on a second read.
+    cam = SimCamera(rig, streams=("ir1",), emitter=True, sensor=SensorModel.exact())
+    with cam:
+        again = cam.read()
+    assert np.array_equal(again.image("ir1"), frames[True].image("ir1"))
+
+
+def test_depth_is_in_ir1s_frame(active_rig):
+    np.testing.assert_allclose(active_rig.T_M_lens("depth"), active_rig.T_M_lens("ir1"), atol=1e-12)
+
+
+def test_timestamps_follow_the_device_clock():
+    rig = SimRig("active")
+    arm = SimArm(rig)
+    cam = SimCamera(rig, streams=("ir1",), fps=30, sensor=SensorModel.exact())
+    with cam:
+        arm.move_to([0.1, 0.0, 0.0])
+        t0 = rig.time
+        stamps = [cam.read().timestamp for _ in range(4)]
+    assert stamps[0] >= t0 - 1e-9
+    np.testing.assert_allclose(np.diff(stamps), 1 / 30, atol=1e-12)
+    assert rig.time == pytest.approx(stamps[-1], abs=rig.model.opt.timestep)
+
+
+def test_image_noise_statistics(active_rig):
+    """Noise SD on a flat patch: sqrt(read^2 + shot * signal)."""
+    from twin.sensor import ImageNoise, apply_image_noise
+
+    noise = ImageNoise(read_noise=2.0, shot_noise=0.2)
+    flat = np.full((400, 400), 100, np.uint8)
+    out = apply_image_noise(flat, noise, np.random.default_rng(1)).astype(float)
+    assert out.mean() == pytest.approx(100, abs=0.05)
+    assert out.std() == pytest.approx(np.sqrt(4 + 0.2 * 100), rel=0.03)
+    brighter = apply_image_noise(
+        flat, ImageNoise(gain=1.5, read_noise=0, shot_noise=0), np.random.default_rng(1)
+    )
+    assert np.all(brighter == 150)
+
+
+def test_same_scenario_and_seed_give_byte_identical_frames():
+    scenario = load_scenario("render-v1").with_overrides(frames=2)
+    runs = []
+    for _ in range(2):
+        sim = build_sim(scenario)
+        with sim.camera:
+            sim.arm.move_to(scenario.configurations[1].q)
+            runs.append([sim.camera.read() for _ in range(2)])
+    for a, b in zip(*runs, strict=True):
+        for s in a.streams:
+            assert a.image(s).tobytes() == b.image(s).tobytes(), s
+    # and a different seed gives different noise
+    other = build_sim(load_scenario("render-v1").with_overrides(frames=1))
+    other.rng = np.random.default_rng(99)
+    other.camera.rng = other.rng
+    with other.camera:
+        other.arm.move_to(scenario.configurations[1].q)
+        c = other.camera.read()
+    assert c.image("ir1").tobytes() != runs[0][0].image("ir1").tobytes()
+
+
+def test_missing_stream_names_what_is_there(active_rig):
+    cam = SimCamera(active_rig, streams=("ir1",), sensor=SensorModel.exact())
+    with cam:
+        fs = cam.read()
+    with pytest.raises(
+        MissingStreamError, match=r"'depth' is not in this FrameSet \(it has: ir1\)"
+    ):
+        fs.image("depth")
+
+
+def test_fps_not_offered_is_refused(active_rig):
+    with pytest.raises(ValueError, match=r"fps = 90 is not offered by color at 1920x1080"):
+        SimCamera(active_rig, streams=("color",), fps=90)

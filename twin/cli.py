@@ -1,0 +1,109 @@
+"""The ``twin`` command line.
+
+Errors in what the user gave (a scenario key, a joint value, a resolution, a
+path) print one line and exit with status 2, without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from twin.config import ConfigError
+
+
+class UsageError(Exception):
+    """A command-line error: printed as one line, exit status 2."""
+
+
+def _out_dir(path: str, force: bool) -> Path:
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} is a file: expected a folder")
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise UsageError(
+            f"--out {out} exists and is not empty: choose a new folder or pass --force"
+        )
+    parent = out.parent if not out.exists() else out
+    while not parent.exists():
+        parent = parent.parent
+    if not os.access(parent, os.W_OK):
+        raise UsageError(f"--out {out}: {parent} is not writable")
+    return out
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from twin.render import render_scenario
+    from twin.scenario import load_scenario
+    from twin.sim import build_sim
+
+    if args.frames is not None and args.frames < 1:
+        raise UsageError(f"--frames {args.frames}: expected an integer >= 1")
+    scenario = load_scenario(args.scenario).with_overrides(
+        frames=args.frames, noise=None if args.noise is None else args.noise == "on", tool=args.tool
+    )
+    backend = build_sim(scenario)  # validates everything before --out is touched
+    out = _out_dir(args.out, args.force)
+
+    def progress(config: str, k: int, n: int) -> None:
+        print(f"\r{config}: frame {k}/{n}", end="" if k < n else "\n", file=sys.stderr, flush=True)
+
+    count = render_scenario(scenario, out, backend, progress)
+    streams = ", ".join(backend.camera.streams)
+    print(f"wrote {count} framesets ({streams}) of {scenario.id} to {out}")
+    return 0
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise UsageError(
+            "twin view needs a display and none is set (DISPLAY, WAYLAND_DISPLAY); "
+            "use `twin render` for headless frames"
+        )
+    import mujoco.viewer
+
+    from twin.rig import SimRig
+
+    rig = SimRig(args.tool)
+    mujoco.viewer.launch(rig.model, rig.data)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="twin", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("render", help="render a scenario to BOP scene folders, one per stream")
+    p.add_argument("--scenario", required=True, help="scenario file, or a name in scenarios/")
+    p.add_argument("--out", required=True, help="output folder (new or empty)")
+    p.add_argument("--frames", type=int, help="frames per configuration (overrides the scenario)")
+    p.add_argument(
+        "--noise", choices=("on", "off"), help="sensor model on, or off for exact frames"
+    )
+    p.add_argument("--tool", choices=("image-target", "passive", "active"), help="tool to mount")
+    p.add_argument("--force", action="store_true", help="write into a non-empty --out")
+    p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("view", help="open MuJoCo's viewer on the rig (needs a display)")
+    p.add_argument("--tool", default="active", choices=("image-target", "passive", "active"))
+    p.set_defaults(func=cmd_view)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (UsageError, ConfigError, FileNotFoundError) as e:
+        print(f"twin {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"twin {args.command}: interrupted; what was written is kept", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,125 @@
+"""Scenario files (TOML): the tool, the arm configurations, the camera modes,
+the sensor model, frame counts and the seed of a run.
+
+Units are SI: ``slide`` in metres, ``yaw`` and ``pitch`` in radians.
+Documented in ``scenarios/README.md``.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from twin.config import ConfigError, from_table
+from twin.interfaces import STREAMS
+from twin.sensor import SensorModel
+
+SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "scenarios"
+TOOL_NAMES = ("image-target", "passive", "active")
+
+
+@dataclass(frozen=True)
+class Configuration:
+    """A static arm configuration: prismatic axis (m), yaw and pitch (rad)."""
+
+    name: str
+    slide: float
+    yaw: float
+    pitch: float
+
+    @property
+    def q(self) -> tuple[float, float, float]:
+        return (self.slide, self.yaw, self.pitch)
+
+
+@dataclass(frozen=True)
+class CameraSettings:
+    """Which streams, at which modes (width, height) and frame rate; the emitter."""
+
+    streams: tuple[str, ...] = STREAMS
+    fps: int = 30
+    emitter: bool = False
+    color: tuple[int, int] | None = None
+    ir: tuple[int, int] | None = None
+    depth: tuple[int, int] | None = None
+
+    def __post_init__(self) -> None:
+        bad = [s for s in self.streams if s not in STREAMS]
+        if bad or not self.streams or len(set(self.streams)) != len(self.streams):
+            raise ConfigError(
+                f"camera.streams = {list(self.streams)}: expected distinct names from "
+                f"{', '.join(STREAMS)}"
+            )
+        if self.fps <= 0:
+            raise ConfigError(f"camera.fps = {self.fps}: expected a positive frame rate")
+
+    def size(self, stream: str) -> tuple[int, int] | None:
+        """The requested (width, height) of ``stream``, None for its default mode."""
+        return {"color": self.color, "ir1": self.ir, "ir2": self.ir, "depth": self.depth}[stream]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One scenario file."""
+
+    id: str
+    tool: str
+    configurations: tuple[Configuration, ...]
+    description: str = ""
+    seed: int = 0
+    frames: int = 1
+    camera: CameraSettings = field(default_factory=CameraSettings)
+    sensor: SensorModel = field(default_factory=SensorModel)
+
+    def __post_init__(self) -> None:
+        if self.tool not in TOOL_NAMES:
+            raise ConfigError(f"tool = {self.tool!r}: expected one of {', '.join(TOOL_NAMES)}")
+        if self.frames < 1:
+            raise ConfigError(f"frames = {self.frames}: expected an integer >= 1")
+        if not self.configurations:
+            raise ConfigError("configurations: expected at least one [[configurations]] table")
+        names = [c.name for c in self.configurations]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"configurations: names {names} must be distinct")
+        if self.seed < 0:
+            raise ConfigError(f"seed = {self.seed}: expected an integer >= 0")
+
+    def with_overrides(
+        self, frames: int | None = None, noise: bool | None = None, tool: str | None = None
+    ) -> Scenario:
+        """A copy with command-line overrides applied (validated again)."""
+        s = self
+        if frames is not None:
+            s = replace(s, frames=frames)
+        if tool is not None:
+            s = replace(s, tool=tool)
+        if noise is False:
+            s = replace(s, sensor=SensorModel.exact())
+        return s
+
+
+def find_scenario(name_or_path: str | Path) -> Path:
+    """A path as given, or the name of a file in ``scenarios/`` (``.toml`` optional)."""
+    p = Path(name_or_path)
+    if p.is_file():
+        return p
+    for candidate in (SCENARIOS_DIR / p.name, SCENARIOS_DIR / f"{p.name}.toml"):
+        if candidate.is_file():
+            return candidate
+    known = ", ".join(sorted(f.stem for f in SCENARIOS_DIR.glob("*.toml")))
+    raise ConfigError(f"scenario {str(name_or_path)!r} not found: give a file or one of {known}")
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Read and validate a scenario file; ConfigError names the file and the key."""
+    path = find_scenario(name_or_path)
+    try:
+        with open(path, "rb") as f:
+            table = tomllib.load(f)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: not valid TOML: {e}") from None
+    try:
+        return from_table(Scenario, table)
+    except ConfigError as e:
+        raise ConfigError(f"{path}: {e}") from None

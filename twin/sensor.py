@@ -1,0 +1,200 @@
+"""Sensor models of the simulated D435i: image noise and the depth error.
+
+Every effect can be switched off, and every random draw comes from the run's
+``numpy.random.Generator``, so a run is reproducible from its seed.  Depth in
+metres along the optical axis (z), images in 8-bit digital numbers (DN).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import cv2
+import numpy as np
+from scipy.special import ndtri
+
+from twin.interfaces import Intrinsics
+
+
+def _check_fields(obj: object, nonneg: tuple[str, ...], positive: tuple[str, ...] = ()) -> None:
+    for name in nonneg:
+        v = getattr(obj, name)
+        if not np.isfinite(v) or v < 0:
+            raise ValueError(f"{type(obj).__name__}.{name} = {v!r}: must be a number >= 0")
+    for name in positive:
+        v = getattr(obj, name)
+        if not np.isfinite(v) or v <= 0:
+            raise ValueError(f"{type(obj).__name__}.{name} = {v!r}: must be a number > 0")
+
+
+@dataclass(frozen=True)
+class ImageNoise:
+    """Exposure, gain and noise of the colour and IR imagers.
+
+    ``exposure`` and ``gain`` scale the rendered signal (1 = as rendered);
+    noise is Gaussian with variance ``read_noise**2 + shot_noise * signal``
+    (DN^2).  ``enabled = False`` leaves the rendered image untouched.
+    """
+
+    enabled: bool = True
+    exposure: float = 1.0
+    gain: float = 1.0
+    read_noise: float = 1.5
+    shot_noise: float = 0.15
+
+    def __post_init__(self) -> None:
+        _check_fields(self, ("read_noise", "shot_noise"), ("exposure", "gain"))
+
+
+@dataclass(frozen=True)
+class DepthNoise:
+    """The D435i depth error (D435I.md, "Depth error"), each effect switchable.
+
+    - ``noise``: Gaussian error with Intel's RMS ``Z^2 * subpixel / (f * B)``;
+    - ``quantisation``: Z16 in the device's 1 mm unit; off, the camera
+      switches to a 0.1 mm unit (a D435i ``depth_units`` setting);
+    - ``min_z``: no depth closer than ``f * B / disparity_search``;
+    - ``left_band``: no depth in the left band of width ``f * B / Z`` px that
+      only the left imager sees;
+    - ``occlusion``: no depth where the right imager is blocked by a nearer
+      object (the band left of each near silhouette);
+    - ``edges``: silhouettes fattened by ``edge_width`` px (the matcher's
+      window) and a fraction ``edge_holes`` of edge pixels lost.
+    """
+
+    noise: bool = True
+    quantisation: bool = True
+    min_z: bool = True
+    left_band: bool = True
+    occlusion: bool = True
+    edges: bool = True
+    subpixel: float = 0.08
+    edge_width: int = 2
+    edge_holes: float = 0.3
+    edge_jump: float = 0.02
+
+    def __post_init__(self) -> None:
+        _check_fields(self, ("edge_width", "edge_jump"), ("subpixel",))
+        if not 0 <= self.edge_holes <= 1:
+            raise ValueError(f"DepthNoise.edge_holes = {self.edge_holes!r}: must be in [0, 1]")
+
+    @classmethod
+    def off(cls) -> DepthNoise:
+        """Exact depth: only the Z16 encoding (rounding to a 0.1 mm unit) remains."""
+        flags = {f.name: False for f in fields(cls) if f.type in ("bool", bool)}
+        return cls(**flags)
+
+
+@dataclass(frozen=True)
+class SensorModel:
+    """All sensor effects of a run; ``SensorModel.exact()`` switches them all off."""
+
+    image: ImageNoise = ImageNoise()
+    depth: DepthNoise = DepthNoise()
+
+    @classmethod
+    def exact(cls) -> SensorModel:
+        return cls(ImageNoise(enabled=False), DepthNoise.off())
+
+
+# A byte -> standard-normal table (quantiles of 256 equal-probability bins,
+# rescaled to unit variance): 20x faster than drawing normals for 6 Mpx.
+_NORMAL_TABLE = ndtri((np.arange(256) + 0.5) / 256)
+_NORMAL_TABLE /= _NORMAL_TABLE.std()
+
+
+def image_lut(noise: ImageNoise) -> np.ndarray:
+    """65536-entry table (signal DN << 8 | random byte) -> noisy DN."""
+    signal = np.arange(256.0) * noise.exposure * noise.gain
+    sigma = np.sqrt(noise.read_noise**2 + noise.shot_noise * signal)
+    out = signal[:, None] + sigma[:, None] * _NORMAL_TABLE[None, :]
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8).reshape(-1)
+
+
+def apply_image_noise(
+    image: np.ndarray, noise: ImageNoise, rng: np.random.Generator, lut: np.ndarray | None = None
+) -> np.ndarray:
+    """Noisy copy of a uint8 image (any shape)."""
+    if not noise.enabled:
+        return image
+    lut = image_lut(noise) if lut is None else lut
+    index = image.astype(np.uint16) << 8
+    index |= rng.integers(0, 256, image.shape, dtype=np.uint8)
+    return np.take(lut, index)
+
+
+def intel_depth_rms(
+    z: np.ndarray | float, fx: float, baseline: float, subpixel: float
+) -> np.ndarray:
+    """Intel's depth RMS error ``Z^2 * subpixel / (f * B)``, metres."""
+    return np.asarray(z, float) ** 2 * subpixel / (fx * baseline)
+
+
+def _occluded(disparity: np.ndarray) -> np.ndarray:
+    """Pixels of the left image hidden from the right imager (disparity in px).
+
+    Left of a step up in disparity from d0 to d1 at column u, the right image
+    cannot see the ceil(d1 - d0) columns ending at u.
+    """
+    h, w = disparity.shape
+    step = disparity[:, 1:] - disparity[:, :-1]
+    v, u = np.nonzero(step > 1.0)
+    width = np.ceil(step[v, u]).astype(int)
+    marks = np.zeros((h, w + 1), np.int32)
+    np.add.at(marks, (v, np.maximum(u - width + 1, 0)), 1)
+    np.add.at(marks, (v, u + 1), -1)
+    return np.cumsum(marks, axis=1)[:, :w] > 0
+
+
+def _silhouettes(z: np.ndarray, jump: float) -> np.ndarray:
+    """Pixels next to a depth step larger than ``jump * z``."""
+    edge = np.zeros(z.shape, bool)
+    dz_x = np.abs(np.diff(z, axis=1)) > jump * np.minimum(z[:, 1:], z[:, :-1])
+    dz_y = np.abs(np.diff(z, axis=0)) > jump * np.minimum(z[1:], z[:-1])
+    edge[:, 1:] |= dz_x
+    edge[:, :-1] |= dz_x
+    edge[1:] |= dz_y
+    edge[:-1] |= dz_y
+    return edge
+
+
+def _min_filter(z: np.ndarray, radius: int) -> np.ndarray:
+    """Nearest depth in a (2r+1)^2 window: foreground fattening."""
+    kernel = np.ones((2 * radius + 1, 2 * radius + 1), np.uint8)
+    return cv2.erode(z, kernel)
+
+
+def depth_model(
+    z: np.ndarray,
+    intr: Intrinsics,
+    baseline: float,
+    depth_unit: float,
+    disparity_search: int,
+    model: DepthNoise,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """Z16 depth image, in units of ``depth_unit`` metres, from exact metric
+    depth ``z`` (float32 HxW, 0 = nothing)."""
+    z = np.asarray(z, np.float32)
+    valid = z > 0
+    fb = np.float32(intr.fx * baseline)
+    disparity = np.where(valid, fb / np.where(valid, z, 1), 0).astype(np.float32)
+    if model.edges and model.edge_width > 0:
+        edge = _silhouettes(z, model.edge_jump)
+        fattened = _min_filter(np.where(valid, z, np.inf).astype(np.float32), model.edge_width)
+        near_edge = _min_filter(np.where(edge, 0, 1).astype(np.float32), model.edge_width) == 0
+        z = np.where(near_edge & np.isfinite(fattened), fattened, z)
+        holes = near_edge & (rng.random(z.shape, dtype=np.float32) < model.edge_holes)
+        valid &= ~holes
+    if model.occlusion:
+        valid &= ~_occluded(disparity)
+    if model.left_band:
+        valid &= np.arange(z.shape[1], dtype=np.float32)[None, :] >= disparity
+    if model.min_z:
+        valid &= z >= fb / disparity_search
+    if model.noise:
+        sigma = z * z * np.float32(model.subpixel) / fb
+        z = z + sigma * rng.standard_normal(z.shape, dtype=np.float32)
+    units = np.rint(z / np.float32(depth_unit))
+    valid &= (units > 0) & (units <= 65535)
+    return np.where(valid, units, 0).astype(np.uint16)
