@@ -56,6 +56,20 @@ def main() -> None:
             print(
                 f"{label:<22}{intr.width:>6}x{intr.height:<4}{exact:>9.1f}{noisy:>9.1f}{default:>16.1f}"
             )
+    print("\nwhole FrameSets (camera.read(): all four streams, physics step included)")
+    for tool in ("image-target", "passive", "active"):
+        rig = SimRig(tool)
+        rig.set_configuration(CONFIGURATION)
+        for sensor in (SensorModel.exact(), SensorModel()):
+            cam = SimCamera(rig, emitter=tool == "passive", sensor=sensor)
+            with cam:
+                cam.read()
+                start = time.perf_counter()
+                for _ in range(args.frames // 2):
+                    cam.read()
+                rate = (args.frames // 2) / (time.perf_counter() - start)
+            label = "sensor model" if sensor.image.enabled else "exact"
+            print(f"  {tool:<13} {label:<13} {rate:6.1f} framesets/s")
 
 
 if __name__ == "__main__":

@@ -11,7 +11,6 @@ from dataclasses import dataclass, fields
 
 import cv2
 import numpy as np
-from scipy.special import ndtri
 
 from twin.interfaces import Intrinsics
 
@@ -97,30 +96,40 @@ class SensorModel:
         return cls(ImageNoise(enabled=False), DepthNoise.off())
 
 
-# A byte -> standard-normal table (quantiles of 256 equal-probability bins,
-# rescaled to unit variance): 20x faster than drawing normals for 6 Mpx.
-_NORMAL_TABLE = ndtri((np.arange(256) + 0.5) / 256)
-_NORMAL_TABLE /= _NORMAL_TABLE.std()
+class ImageNoiser:
+    """Applies :class:`ImageNoise` to uint8 images at frame rate.
 
+    Signal and noise SD per pixel come from 256-entry tables (``cv2.LUT``);
+    the standard normals come from a bank drawn once from the run's generator,
+    read at a random offset per frame.  A pixel's noise is thus independent
+    from frame to frame, and within a frame, at a fifth of the cost of fresh
+    draws (6 Mpx colour: ~8 ms instead of ~40 ms).
+    """
 
-def image_lut(noise: ImageNoise) -> np.ndarray:
-    """65536-entry table (signal DN << 8 | random byte) -> noisy DN."""
-    signal = np.arange(256.0) * noise.exposure * noise.gain
-    sigma = np.sqrt(noise.read_noise**2 + noise.shot_noise * signal)
-    out = signal[:, None] + sigma[:, None] * _NORMAL_TABLE[None, :]
-    return np.clip(np.rint(out), 0, 255).astype(np.uint8).reshape(-1)
+    def __init__(self, noise: ImageNoise, max_size: int, rng: np.random.Generator) -> None:
+        self.noise = noise
+        signal = np.arange(256.0) * noise.exposure * noise.gain
+        self._signal = signal.astype(np.float32)
+        self._sigma = np.sqrt(noise.read_noise**2 + noise.shot_noise * signal).astype(np.float32)
+        self._slack = 1 << 20
+        self._bank = (
+            rng.standard_normal(max_size + self._slack, dtype=np.float32)
+            if noise.enabled
+            else np.zeros(0, np.float32)
+        )
 
-
-def apply_image_noise(
-    image: np.ndarray, noise: ImageNoise, rng: np.random.Generator, lut: np.ndarray | None = None
-) -> np.ndarray:
-    """Noisy copy of a uint8 image (any shape)."""
-    if not noise.enabled:
-        return image
-    lut = image_lut(noise) if lut is None else lut
-    index = image.astype(np.uint16) << 8
-    index |= rng.integers(0, 256, image.shape, dtype=np.uint8)
-    return np.take(lut, index)
+    def apply(self, image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Noisy copy of a uint8 image of at most ``max_size`` values (any shape)."""
+        if not self.noise.enabled:
+            return image
+        if image.size + self._slack > self._bank.size:
+            capacity = self._bank.size - self._slack
+            raise ValueError(f"image of {image.size} values exceeds the noise bank ({capacity})")
+        offset = int(rng.integers(0, self._bank.size - image.size + 1))
+        z = self._bank[offset : offset + image.size].reshape(image.shape)
+        sigma = cv2.LUT(image, self._sigma)
+        cv2.multiply(sigma, z, dst=sigma)
+        return cv2.add(cv2.LUT(image, self._signal), sigma, dtype=cv2.CV_8U)
 
 
 def intel_depth_rms(

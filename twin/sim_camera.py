@@ -24,7 +24,7 @@ import numpy as np
 from twin.interfaces import STREAMS, FrameSet, Intrinsics
 from twin.projector import DotProjector
 from twin.rig import CAMERA_PREFIX, SimRig
-from twin.sensor import SensorModel, apply_image_noise, depth_model, image_lut
+from twin.sensor import ImageNoiser, SensorModel, depth_model
 
 #: Near-infrared ambient light relative to the visible lighting (no sunlight,
 #: little NIR from the lab's LED lighting).
@@ -95,7 +95,8 @@ class SimCamera:
         spec = rig.camera_spec
         quantised = self.sensor.depth.quantisation
         self.depth_scale = spec.depth_units if quantised else FINE_DEPTH_UNIT
-        self._lut = image_lut(self.sensor.image)
+        largest = max(rig.intrinsics[s].width * rig.intrinsics[s].height * 3 for s in self.streams)
+        self._noiser = ImageNoiser(self.sensor.image, largest, self.rng)
         self._infrared = _InfraredLook(rig.model)
         module = mujoco.mj_name2id(rig.model, mujoco.mjtObj.mjOBJ_BODY, CAMERA_PREFIX + "module")
         self._projector = DotProjector(
@@ -165,7 +166,7 @@ class SimCamera:
                 image = self._projector.draw(
                     image, rig.data, dots, rig.T_M_lens(stream), rig.intrinsics[stream]
                 )
-        return apply_image_noise(image, sensor.image, self.rng, self._lut)
+        return self._noiser.apply(image, self.rng)
 
     def read(self) -> FrameSet:
         """Advance to the next frame time and render every stream."""

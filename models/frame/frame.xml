@@ -17,8 +17,7 @@
   </default>
 
   <asset>
-    <texture name="table" type="2d" builtin="checker" rgb1="0.32 0.30 0.28" rgb2="0.28 0.26 0.24" width="256" height="256"/>
-    <material name="table" texture="table" texrepeat="8 8" reflectance="0"/>
+    <material name="table" rgba="0.30 0.28 0.26 1" specular="0.1" reflectance="0"/>
     <material name="aluminium" rgba="0.72 0.73 0.75 1" specular="0.3" shininess="0.4"/>
     <material name="reference_white" rgba="0.92 0.92 0.90 1" specular="0" shininess="0"/>
     <material name="printed_black" rgba="0.08 0.08 0.09 1" specular="0.1"/>

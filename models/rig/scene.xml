@@ -20,9 +20,10 @@
   <include file="../frame/frame.xml"/>
   <include file="../arm/arm.xml"/>
 
+  <!-- Untextured backgrounds: on llvmpipe a full-screen texture costs
+       ~8 ms a colour frame. -->
   <asset>
-    <texture name="wall" type="2d" builtin="flat" rgb1="0.62 0.60 0.56" width="16" height="16" mark="random" random="0.02" markrgb="0.5 0.5 0.5"/>
-    <material name="wall" texture="wall" texrepeat="20 20" specular="0"/>
+    <material name="wall" rgba="0.62 0.60 0.56 1" specular="0"/>
   </asset>
 
   <worldbody>

@@ -91,19 +91,21 @@ def test_timestamps_follow_the_device_clock():
     assert rig.time == pytest.approx(stamps[-1], abs=rig.model.opt.timestep)
 
 
-def test_image_noise_statistics(active_rig):
-    """Noise SD on a flat patch: sqrt(read^2 + shot * signal)."""
-    from twin.sensor import ImageNoise, apply_image_noise
+def test_image_noise_statistics():
+    """Noise SD on a flat patch: sqrt(read^2 + shot * signal); independent across frames."""
+    from twin.sensor import ImageNoise, ImageNoiser
 
-    noise = ImageNoise(read_noise=2.0, shot_noise=0.2)
+    rng = np.random.default_rng(1)
+    noiser = ImageNoiser(ImageNoise(read_noise=2.0, shot_noise=0.2), 400 * 400, rng)
     flat = np.full((400, 400), 100, np.uint8)
-    out = apply_image_noise(flat, noise, np.random.default_rng(1)).astype(float)
-    assert out.mean() == pytest.approx(100, abs=0.05)
-    assert out.std() == pytest.approx(np.sqrt(4 + 0.2 * 100), rel=0.03)
-    brighter = apply_image_noise(
-        flat, ImageNoise(gain=1.5, read_noise=0, shot_noise=0), np.random.default_rng(1)
-    )
-    assert np.all(brighter == 150)
+    a, b = (noiser.apply(flat, rng).astype(float) for _ in range(2))
+    assert a.mean() == pytest.approx(100, abs=0.05)
+    assert a.std() == pytest.approx(np.sqrt(4 + 0.2 * 100), rel=0.03)
+    assert abs(np.corrcoef((a - 100).ravel(), (b - 100).ravel())[0, 1]) < 0.01
+    gain = ImageNoiser(ImageNoise(gain=1.5, read_noise=0, shot_noise=0), flat.size, rng)
+    assert np.all(gain.apply(flat, rng) == 150)
+    colour = np.full((10, 10, 3), 200, np.uint8)
+    assert np.all(gain.apply(colour, rng) == 255)  # saturates, does not wrap
 
 
 def test_same_scenario_and_seed_give_byte_identical_frames():
