@@ -1,0 +1,228 @@
+"""THD, the trajectories Hausdorff distance of the dynamic test (METRICS.md).
+
+S is the programmed tooltip path, densely resampled (spacing <= 0.1 mm), T
+the tracked tooltip points.  S is first aligned to T by rigid ICP (the
+paper's GT step; the transform is reported since it absorbs any constant
+offset).  With ``h(A, B) = max_a min_b ||a - b||``:
+
+- ``THD_S = h(T, S)``: the worst tracked point's distance from the path;
+- ``THD_T = h(S, T)``: the worst gap of the tracked points along the path;
+- ``THD_H = max(THD_S, THD_T)``, the symmetric Hausdorff distance;
+
+plus the modified Hausdorff distance (Dubuisson and Jain 1994) and the
+discrete Frechet distance, which respects the order of points.  Metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+from scipy.spatial.distance import cdist
+
+from metrics import checks
+from metrics.geometry import apply, rigid_fit
+
+#: METRICS.md: the programmed path is resampled to at most 0.1 mm spacing.
+PATH_SPACING = 1e-4
+
+
+def resample_path(path: np.ndarray, spacing: float = PATH_SPACING) -> np.ndarray:
+    """Insert points on a polyline so no segment is longer than ``spacing`` (m)."""
+    p = checks.points(path, "path", min_rows=2)
+    if spacing <= 0:
+        raise ValueError(f"spacing = {spacing}: expected > 0")
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    pieces = np.maximum(1, np.ceil(seg / spacing).astype(int))
+    if np.all(pieces == 1):
+        return p
+    starts = np.repeat(p[:-1], pieces, axis=0)
+    steps = np.repeat(np.diff(p, axis=0) / pieces[:, None], pieces, axis=0)
+    k = np.arange(pieces.sum()) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+    return np.vstack([starts + steps * k[:, None], p[-1:]])
+
+
+def decimate_path(path: np.ndarray, spacing: float = PATH_SPACING) -> np.ndarray:
+    """The sub-polyline of a path whose kept vertices stay <= ``spacing`` apart (m).
+
+    A path already denser than needed (1e6 points of a 0.4 m curve) becomes
+    a few thousand vertices: the same curve to within its sagitta.
+    """
+    p = checks.points(path, "path", min_rows=2)
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    step = spacing - seg.max()
+    if step <= 0.5 * spacing:
+        return p
+    arc = np.r_[0.0, np.cumsum(seg)]
+    keep = np.unique(np.r_[np.searchsorted(arc, np.arange(0.0, arc[-1], step)), len(p) - 1])
+    return p[keep]
+
+
+def closest_on_polyline(path: np.ndarray, tree: cKDTree, q: np.ndarray) -> np.ndarray:
+    """For each query point, the closest point on the polyline ``path`` near its nearest vertex.
+
+    Projecting onto the two segments at the nearest vertex removes the
+    vertex spacing from the correspondences, so ICP can converge exactly.
+    """
+    _, i = tree.query(q, workers=-1)
+    best = path[i]
+    best_d = np.linalg.norm(q - best, axis=1)
+    for lo in (np.maximum(i - 1, 0), i):
+        hi = np.minimum(lo + 1, len(path) - 1)
+        a, b = path[lo], path[hi]
+        ab = b - a
+        denom = np.maximum(np.sum(ab * ab, axis=1), 1e-300)
+        u = np.clip(np.sum((q - a) * ab, axis=1) / denom, 0.0, 1.0)
+        p = a + u[:, None] * ab
+        d = np.linalg.norm(q - p, axis=1)
+        closer = d < best_d
+        best[closer], best_d[closer] = p[closer], d[closer]
+    return best
+
+
+def icp_align(
+    path: np.ndarray,
+    tracked: np.ndarray,
+    max_iterations: int = 200,
+    tol: float = 1e-9,
+    max_points: int = 5000,
+    tree: cKDTree | None = None,
+) -> tuple[np.ndarray, float, int]:
+    """Rigid ICP aligning ``path`` to ``tracked``: ``X`` with ``X(path) ~ tracked``.
+
+    Each tracked point is paired with the closest point of the path polyline
+    (the tracked points sample the path, not the reverse).  At most
+    ``max_points`` evenly strided tracked points drive the fit; iterations
+    stop when X moves no point of the path's extent by more than ``tol`` m.
+    Returns (X, RMS residual m, iterations).
+    """
+    s = checks.points(path, "path", min_rows=3)
+    t = checks.points(tracked, "tracked", min_rows=3)
+    t = t[:: max(1, len(t) // max_points)]
+    tree = tree or cKDTree(s)
+    extent = float(np.linalg.norm(np.ptp(s, axis=0))) + float(np.linalg.norm(s.mean(axis=0)))
+    X = np.eye(4)
+    iteration = 0
+    while iteration < max_iterations:
+        iteration += 1
+        pairs = closest_on_polyline(s, tree, apply(np.linalg.inv(X), t))
+        X_new = rigid_fit(pairs, t)
+        step = (
+            np.abs(X_new[:3, :3] - X[:3, :3]).max() * extent + np.abs(X_new[:3, 3] - X[:3, 3]).max()
+        )
+        X = X_new
+        if step < tol:
+            break
+    t_in_s = apply(np.linalg.inv(X), t)
+    rms = float(
+        np.sqrt(np.mean(np.sum((closest_on_polyline(s, tree, t_in_s) - t_in_s) ** 2, axis=1)))
+    )
+    return X, rms, iteration
+
+
+def directed_hausdorff(
+    a: np.ndarray, b: np.ndarray, tree_b: cKDTree | None = None
+) -> tuple[float, np.ndarray]:
+    """``h(a, b)`` and each point of a's distance to b, by a KD-tree on b."""
+    a = checks.points(a, "a")
+    tree_b = tree_b or cKDTree(checks.points(b, "b"))
+    d, _ = tree_b.query(a, workers=-1)
+    return float(d.max()), d
+
+
+def modified_hausdorff(a: np.ndarray, b: np.ndarray) -> float:
+    """Modified Hausdorff distance (Dubuisson and Jain 1994): the larger mean directed distance."""
+    _, d_ab = directed_hausdorff(a, b)
+    _, d_ba = directed_hausdorff(b, a)
+    return float(max(d_ab.mean(), d_ba.mean()))
+
+
+def discrete_frechet(a: np.ndarray, b: np.ndarray) -> float:
+    """Discrete Frechet distance of two ordered point sequences (Eiter and Mannila 1994).
+
+    The coupling recurrence ``P[i, j] = max(d(a_i, b_j), min(P[i-1, j-1],
+    P[i-1, j], P[i, j-1]))``, vectorised over anti-diagonals of a padded
+    table; O(len(a) len(b)) time and memory.
+    """
+    a, b = checks.points(a, "a"), checks.points(b, "b")
+    n, m = len(a), len(b)
+    d = cdist(a, b).ravel()
+    w = m + 1
+    P = np.full((n + 1) * w, np.inf)
+    P[0] = 0.0  # so that P[1, 1] = d(a_0, b_0)
+    for k in range(2, n + m + 1):
+        i = np.arange(max(1, k - m), min(n, k - 1) + 1)
+        idx = i * w + (k - i)
+        best = np.minimum(np.minimum(P[idx - w - 1], P[idx - w]), P[idx - 1])
+        P[idx] = np.maximum(d[(i - 1) * m + (k - i - 1)], best)
+    return float(P[-1])
+
+
+def _subsample(p: np.ndarray, count: int) -> np.ndarray:
+    return p if len(p) <= count else p[np.linspace(0, len(p) - 1, count).round().astype(int)]
+
+
+@dataclass(frozen=True)
+class ThdResult:
+    """THD of one dynamic run, metres; ``T_align`` maps the path into the tracked frame."""
+
+    thd_s: float
+    thd_t: float
+    thd_h: float
+    modified: float
+    frechet: float
+    T_align: np.ndarray
+    icp_rms: float
+    icp_iterations: int
+    n_tracked: int
+    n_path: int
+    tracked_to_path: np.ndarray  # (n_tracked,) each tracked point's distance from the path
+
+
+def thd(
+    path: np.ndarray,
+    tracked: np.ndarray,
+    align: bool = True,
+    spacing: float = PATH_SPACING,
+    frechet_points: int = 2000,
+) -> ThdResult:
+    """THD_S, THD_T, THD_H, the modified Hausdorff and the Frechet distance.
+
+    ``path`` is the programmed tooltip path (ordered), ``tracked`` the tracked
+    tooltip points in time order; NaN rows (dropouts) are left out.  The
+    Frechet distance is computed on both curves subsampled to at most
+    ``frechet_points`` points.
+    """
+    tracked = checks.points(tracked, "tracked", allow_nan=True)
+    tracked = tracked[np.all(np.isfinite(tracked), axis=1)]
+    if len(tracked) < 3:
+        raise ValueError(f"tracked has {len(tracked)} finite points: expected at least 3")
+    s = resample_path(path, spacing)
+    curve = decimate_path(s, spacing)
+    tree_curve = cKDTree(curve)
+    if align:
+        X, rms, iterations = icp_align(curve, tracked, tree=tree_curve)
+    else:
+        X, rms, iterations = np.eye(4), float("nan"), 0
+    # Distances are invariant under the rigid X: move the tracked points by X^-1.
+    t_in_s = apply(np.linalg.inv(X), tracked)
+    # A tracked point's distance from the path: to the polyline through the
+    # resampled points (the limit of the vertex distance as spacing -> 0).
+    d_ts = np.linalg.norm(closest_on_polyline(curve, tree_curve, t_in_s) - t_in_s, axis=1)
+    thd_t, d_st = directed_hausdorff(s, t_in_s)
+    frechet = discrete_frechet(_subsample(s, frechet_points), _subsample(t_in_s, frechet_points))
+    thd_s = float(d_ts.max())
+    return ThdResult(
+        thd_s=thd_s,
+        thd_t=thd_t,
+        thd_h=max(thd_s, thd_t),
+        modified=float(max(d_ts.mean(), d_st.mean())),
+        frechet=frechet,
+        T_align=X,
+        icp_rms=rms,
+        icp_iterations=iterations,
+        n_tracked=len(tracked),
+        n_path=len(s),
+        tracked_to_path=d_ts,
+    )
