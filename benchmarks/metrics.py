@@ -3,14 +3,10 @@ on a million frames.  Prints seconds beside the targets (issue 4)."""
 
 from __future__ import annotations
 
-import sys
 import time
-from pathlib import Path
-
-# This file is named like the package it measures: keep its folder off the path.
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
 import numpy as np  # noqa: E402
+import unshadow  # noqa: F401  (before importing the metrics package)
 from scipy.spatial.distance import directed_hausdorff as scipy_directed_hausdorff  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 

@@ -1,5 +1,11 @@
-"""Tracking methods under test, one module each, behind one Tracker interface.
+"""Tracking methods under test, one module each, behind one Tracker interface
+(``trackers.base``).  Imports numpy, OpenCV, ``twin.interfaces`` and the
+rigid fit of ``metrics.geometry``; a tracker never sees ground truth.
 
-Imports numpy, OpenCV and ``twin.interfaces`` only; a tracker never sees
-ground truth.
+Importing the package registers every method: ``trackers.base.REGISTRY``.
 """
+
+from trackers import image_target, ir_pnp, ir_stereo, pose_log, rgbd_spheres  # noqa: F401
+from trackers.base import REGISTRY, ToolEstimate, Tracker, create
+
+__all__ = ["REGISTRY", "ToolEstimate", "Tracker", "create"]

@@ -56,6 +56,21 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_trackers(args: argparse.Namespace) -> int:
+    """List the registered tracking methods with their tool, streams and settings."""
+    import trackers  # noqa: F401  (registers the methods)
+    from trackers.base import REGISTRY, settings
+
+    for name in sorted(REGISTRY):
+        entry = REGISTRY[name]
+        streams = ", ".join(entry.streams) or "(a pose log)"
+        print(f"{name}: {entry.description}")
+        print(f"  tool {entry.tool}; streams {streams}")
+        for key, value in settings(entry.config()).items():
+            print(f"  {key} = {value!r}")
+    return 0
+
+
 def cmd_view(args: argparse.Namespace) -> int:
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise UsageError(
@@ -85,6 +100,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tool", choices=("image-target", "passive", "active"), help="tool to mount")
     p.add_argument("--force", action="store_true", help="write into a non-empty --out")
     p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("trackers", help="list the tracking methods and their settings")
+    p.set_defaults(func=cmd_trackers)
 
     p = sub.add_parser("view", help="open MuJoCo's viewer on the rig (needs a display)")
     p.add_argument("--tool", default="active", choices=("image-target", "passive", "active"))

@@ -9,8 +9,10 @@ the top-left pixel.  ``T_a_b`` is the pose of frame b in frame a.
 
 from __future__ import annotations
 
+import tomllib
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from types import TracebackType
 from typing import Protocol, runtime_checkable
 
@@ -20,6 +22,9 @@ import numpy as np
 STREAMS = ("color", "ir1", "ir2", "depth")
 STREAM_FORMATS = {"color": "rgb8", "ir1": "y8", "ir2": "y8", "depth": "z16"}
 DISTORTION_MODELS = ("none", "brown_conrady", "inverse_brown_conrady")
+#: Tool name -> its folder under models/tools (MJCF and tool.toml).
+TOOL_FOLDERS = {"image-target": "image_target", "passive": "passive", "active": "active"}
+TOOLS_DIR = Path(__file__).resolve().parents[1] / "models" / "tools"
 
 
 class MissingStreamError(KeyError):
@@ -132,6 +137,49 @@ class FrameSet:
     def depth_m(self) -> np.ndarray:
         """Depth image in metres, float32, 0 where invalid."""
         return self.image("depth").astype(np.float32) * np.float32(self.depth_scale)
+
+
+@dataclass(frozen=True)
+class ToolModel:
+    """A tool as its tracker knows it: the CAD model in the tool frame T, metres.
+
+    ``markers`` (N, 3) marker centres (empty for the image target),
+    ``marker_radius``, ``tip`` (3,); for the image target the image file and
+    its corners in T (top-left, top-right, bottom-right, bottom-left).
+    """
+
+    name: str
+    marker_kind: str
+    tip: np.ndarray
+    markers: np.ndarray
+    marker_radius: float = 0.0
+    target_image: Path | None = None
+    target_corners: np.ndarray | None = None
+
+    @classmethod
+    def named(cls, tool: str) -> ToolModel:
+        """The shipped model of ``tool`` (image-target, passive, active)."""
+        if tool not in TOOL_FOLDERS:
+            raise ValueError(f"tool {tool!r} is unknown: expected one of {', '.join(TOOL_FOLDERS)}")
+        return cls.load(TOOLS_DIR / TOOL_FOLDERS[tool] / "tool.toml")
+
+    @classmethod
+    def load(cls, path: str | Path) -> ToolModel:
+        """Read a ``tool.toml`` (``models/tools/<tool>/tool.toml``)."""
+        path = Path(path)
+        with open(path, "rb") as f:
+            raw = tomllib.load(f)
+        target = raw.get("target")
+        markers = np.asarray(raw.get("markers", []), float).reshape(-1, 3)
+        return cls(
+            name=raw["name"],
+            marker_kind=raw["marker_kind"],
+            tip=np.asarray(raw["tip"], float).reshape(3),
+            markers=markers,
+            marker_radius=float(raw.get("marker_radius", 0.0)),
+            target_image=path.parent / target["image"] if target else None,
+            target_corners=np.asarray(target["corners"], float).reshape(4, 3) if target else None,
+        )
 
 
 @dataclass(frozen=True)

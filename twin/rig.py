@@ -23,7 +23,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from twin.camera_spec import MODELS_DIR, CameraSpec, load_camera_spec
-from twin.interfaces import STREAMS, Intrinsics, JointLimits, JointTrajectory
+from twin.interfaces import STREAMS, TOOL_FOLDERS, Intrinsics, JointLimits, JointTrajectory
 from twin.transforms import (
     R_MUJOCO_CAMERA_OPTICAL,
     apply,
@@ -33,8 +33,7 @@ from twin.transforms import (
     quat_from_matrix,
 )
 
-#: Tool name -> folder under models/tools.
-TOOLS = {"image-target": "image_target", "passive": "passive", "active": "active"}
+TOOLS = TOOL_FOLDERS
 #: Which marker kind each tool carries (None: the image target has no spheres).
 TOOL_MARKERS = {"image-target": None, "passive": "passive_sphere", "active": "led"}
 JOINT_NAMES = ("slide", "yaw", "pitch")

@@ -31,6 +31,11 @@ from twin.sensor import ImageNoiser, SensorModel, depth_model
 IR_AMBIENT = 0.35
 #: Depth unit used when the quantisation effect is off (a D435i setting).
 FINE_DEPTH_UNIT = 0.0001
+#: Multisampling per stream.  A pixel integrates light over its area; 8
+#: samples give the IR blobs the sub-pixel edges that the LED trackers
+#: measure (at 40 instead of 100 frames/s).  Colour stays single-sampled for
+#: speed; depth must be (its values are not averaged across edges).
+MULTISAMPLES = {"color": 0, "ir1": 8, "ir2": 8, "depth": 0}
 
 
 class _InfraredLook:
@@ -78,6 +83,7 @@ class SimCamera:
         emitter: bool = False,
         sensor: SensorModel | None = None,
         rng: np.random.Generator | None = None,
+        multisamples: dict[str, int] | None = None,
     ) -> None:
         unknown = [s for s in streams if s not in STREAMS]
         if unknown or not streams:
@@ -90,6 +96,7 @@ class SimCamera:
                     f"expected one of {list(mode.fps)}"
                 )
         self.rig, self.streams, self.fps, self.emitter = rig, tuple(streams), fps, emitter
+        self.multisamples = {**MULTISAMPLES, **(multisamples or {})}
         self.sensor = sensor or SensorModel()
         self.rng = rng if rng is not None else np.random.default_rng(0)
         spec = rig.camera_spec
@@ -115,12 +122,18 @@ class SimCamera:
     def start(self) -> None:
         if self._renderers:
             return
-        for s in self.streams:
-            intr = self.rig.intrinsics[s]
-            r = mujoco.Renderer(self.rig.model, height=intr.height, width=intr.width)
-            if s == "depth":
-                r.enable_depth_rendering()
-            self._renderers[s] = r
+        quality = self.rig.model.vis.quality
+        samples = quality.offsamples
+        try:
+            for s in self.streams:
+                intr = self.rig.intrinsics[s]
+                quality.offsamples = self.multisamples[s]  # read when the context is made
+                r = mujoco.Renderer(self.rig.model, height=intr.height, width=intr.width)
+                if s == "depth":
+                    r.enable_depth_rendering()
+                self._renderers[s] = r
+        finally:
+            quality.offsamples = samples
 
     def stop(self) -> None:
         for r in self._renderers.values():

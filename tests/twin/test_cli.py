@@ -144,3 +144,11 @@ def test_view_without_display_says_so(capsys, monkeypatch):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     code, _, err = run(["view"], capsys)
     assert code == 2 and "needs a display" in err
+
+
+def test_trackers_lists_methods_and_settings(capsys):
+    code, out, _ = run(["trackers"], capsys)
+    assert code == 0
+    for name in ("image-target", "ir-pnp", "ir-stereo", "pose-log", "rgbd-spheres"):
+        assert f"{name}: " in out
+    assert "  centre = 'centroid'" in out and "  add_radius = False" in out

@@ -1,0 +1,75 @@
+"""Frames per second of each tracker at native resolution on one core.
+
+Frames are rendered once by the twin (sensor model on, the five static
+configurations of render-v1), then each tracker runs over them.  Targets:
+>= 30 frames/s for each, >= 90 for ir-pnp.
+"""
+
+from __future__ import annotations
+
+import os
+
+import unshadow  # noqa: F401  (before importing the trackers package)
+
+for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[var] = "1"
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import time  # noqa: E402
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+from trackers.base import REGISTRY, create  # noqa: E402
+from twin.rig import SimRig  # noqa: E402
+from twin.scenario import load_scenario  # noqa: E402
+from twin.sensor import SensorModel  # noqa: E402
+from twin.sim_arm import SimArm  # noqa: E402
+from twin.sim_camera import SimCamera  # noqa: E402
+
+FRAMES_PER_CONFIGURATION = 12
+TARGET = {"ir-pnp": 90}
+
+
+def render(tool: str, streams: tuple[str, ...]) -> list:
+    rig = SimRig(tool)
+    arm = SimArm(rig)
+    cam = SimCamera(rig, streams=streams, emitter=tool == "passive", sensor=SensorModel())
+    frames = []
+    with cam:
+        for c in load_scenario("render-v1").configurations:
+            arm.move_to(c.q)
+            frames.append([cam.read() for _ in range(FRAMES_PER_CONFIGURATION)])
+    return frames
+
+
+def main() -> None:
+    cv2.setNumThreads(1)
+    import trackers  # noqa: F401
+
+    print(
+        f"{'tracker':<14}{'frames/s':>10}{'target':>8}{'detected':>10}"
+        "   (one core, sensor model on)"
+    )
+    for name in ("ir-pnp", "ir-stereo", "rgbd-spheres", "image-target"):
+        entry = REGISTRY[name]
+        configs = render(entry.tool, entry.streams)
+        tracker = create(name)
+        for frames in configs[:1]:  # warm-up
+            tracker.track(frames[0])
+        n, detected, start = 0, 0, time.perf_counter()
+        for frames in configs:
+            tracker.reset()  # each configuration starts cold, as after a move
+            for f in frames:
+                detected += tracker.track(f).detected
+                n += 1
+        rate = n / (time.perf_counter() - start)
+        print(f"{name:<14}{rate:>10.1f}{TARGET.get(name, 30):>8}{detected / n:>9.0%}")
+    print(
+        f"({FRAMES_PER_CONFIGURATION} frames per configuration; "
+        f"numpy {np.__version__}, OpenCV {cv2.__version__})"
+    )
+
+
+if __name__ == "__main__":
+    main()

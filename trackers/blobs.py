@@ -1,0 +1,102 @@
+"""Bright or coloured blobs: threshold mask -> components -> centre and radius.
+
+Shared by the IR methods (LEDs on ir1/ir2) and the RGB-D method (yellow
+spheres on color).  Pixel coordinates follow OpenCV (pixel centres at
+integers).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+CENTRES = ("centroid", "circle")
+
+
+@dataclass(frozen=True)
+class Blob:
+    """One blob: centre (u, v) px, enclosing-circle radius px, area px, circularity."""
+
+    u: float
+    v: float
+    radius: float
+    area: int
+    circularity: float
+
+
+def find_blobs(
+    mask: np.ndarray,
+    weights: np.ndarray | None = None,
+    centre: str = "centroid",
+    min_area: int = 6,
+    max_area: int = 20000,
+    min_circularity: float = 0.5,
+    max_blobs: int = 12,
+    floor: float = 0.0,
+) -> list[Blob]:
+    """Blobs of a binary mask, largest first.
+
+    ``centre = "centroid"``: centroid weighted by the image ``weights`` above
+    ``floor`` (or the plain centroid without weights); ``"circle"``: centre of the minimum enclosing
+    circle (the paper's choice).  Circularity is area / (pi r^2).
+    """
+    if centre not in CENTRES:
+        raise ValueError(f"centre = {centre!r}: expected one of {CENTRES}")
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    order = np.argsort(-stats[1:, cv2.CC_STAT_AREA]) + 1
+    blobs = []
+    for label in order:
+        x, y, w, h, area = stats[label]
+        if area < min_area or area > max_area:
+            continue
+        roi = labels[y : y + h, x : x + w] == label
+        vv, uu = np.nonzero(roi)
+        pts = np.c_[uu + x, vv + y].astype(np.float32)
+        (cu, cv_), r = cv2.minEnclosingCircle(pts)
+        r = max(float(r), 0.5)
+        circularity = float(area / (np.pi * r * r))
+        if circularity < min_circularity:
+            continue
+        if centre == "centroid":
+            cu, cv_ = _weighted_centroid(labels, label, (x, y, w, h), weights, floor)
+        blobs.append(Blob(float(cu), float(cv_), r, int(area), circularity))
+        if len(blobs) >= max_blobs:
+            break
+    return blobs
+
+
+def _weighted_centroid(
+    labels: np.ndarray,
+    label: int,
+    box: tuple[int, int, int, int],
+    image: np.ndarray | None,
+    floor: float,
+) -> tuple[float, float]:
+    """Centroid of the blob grown by 2 px, weighted by intensity above ``floor``.
+
+    Growing the blob takes in the partly covered edge pixels that the
+    threshold cuts off; weighting only what exceeds ``floor`` (above any
+    background) keeps a brighter background on one side from pulling the
+    centre.
+    """
+    x, y, w, h = box
+    pad = 2
+    x0, y0 = max(x - pad, 0), max(y - pad, 0)
+    x1, y1 = min(x + w + pad, labels.shape[1]), min(y + h + pad, labels.shape[0])
+    own = labels[y0:y1, x0:x1] == label
+    grown = cv2.dilate(own.astype(np.uint8), np.ones((2 * pad + 1, 2 * pad + 1), np.uint8)) > 0
+    region = grown & ((labels[y0:y1, x0:x1] == 0) | own)
+    if image is None:
+        wgt = own.astype(float)
+    else:
+        wgt = np.where(region, np.clip(image[y0:y1, x0:x1].astype(float) - floor, 0, None), 0.0)
+    vv, uu = np.mgrid[y0:y1, x0:x1]
+    total = wgt.sum()
+    return float((uu * wgt).sum() / total), float((vv * wgt).sum() / total)
+
+
+def centres(blobs: list[Blob]) -> np.ndarray:
+    """(N, 2) centres of ``blobs``."""
+    return np.array([[b.u, b.v] for b in blobs], float).reshape(-1, 2)
