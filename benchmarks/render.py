@@ -1,8 +1,8 @@
 """Frames per second of each D435i stream at its native mode, on the rig scene.
 
-Prints, per stream: the twin's renderer settings without and with the sensor
-model, and MuJoCo's default quality (4x multisampling, shadows) for
-comparison.  Run headless: ``MUJOCO_GL=egl python benchmarks/render.py``.
+Prints, per stream: the twin's renderer settings (8x multisampling on IR,
+none on colour and depth, no shadows) without and with the sensor model, and
+MuJoCo's default quality (4x multisampling, shadows) for comparison.  Run headless: ``MUJOCO_GL=egl python benchmarks/render.py``.
 """
 
 from __future__ import annotations
@@ -23,8 +23,18 @@ STREAM_TOOL = {"color": "image-target", "ir1": "active", "depth": "passive"}
 CONFIGURATION = (0.1, 0.17, 0.26)
 
 
-def fps(rig: SimRig, stream: str, sensor: SensorModel, emitter: bool, frames: int) -> float:
-    cam = SimCamera(rig, streams=(stream,), emitter=emitter, sensor=sensor)
+def fps(
+    rig: SimRig,
+    stream: str,
+    sensor: SensorModel,
+    emitter: bool,
+    frames: int,
+    samples: int | None = None,
+) -> float:
+    multisamples = None if samples is None else {stream: samples}
+    cam = SimCamera(
+        rig, streams=(stream,), emitter=emitter, sensor=sensor, multisamples=multisamples
+    )
     with cam:
         cam.render_stream(stream)  # warm-up: context, textures
         start = time.perf_counter()
@@ -49,9 +59,8 @@ def main() -> None:
             intr = rig.intrinsics[stream]
             exact = fps(rig, stream, SensorModel.exact(), emitter, args.frames)
             noisy = fps(rig, stream, SensorModel(), emitter, args.frames)
-            rig.model.vis.quality.offsamples = 4
             rig.model.vis.quality.shadowsize = 4096
-            default = fps(rig, stream, SensorModel.exact(), emitter, args.frames // 3)
+            default = fps(rig, stream, SensorModel.exact(), emitter, args.frames // 3, samples=4)
             label = f"{stream} ({tool}{', emitter' if emitter else ''})"
             print(
                 f"{label:<22}{intr.width:>6}x{intr.height:<4}{exact:>9.1f}{noisy:>9.1f}{default:>16.1f}"
