@@ -2,7 +2,8 @@
 
 Prints, per stream: the twin's renderer settings (8x multisampling on IR,
 none on colour and depth, no shadows) without and with the sensor model, and
-MuJoCo's default quality (4x multisampling, shadows) for comparison.  Run headless: ``MUJOCO_GL=egl python benchmarks/render.py``.
+MuJoCo's default quality (4x multisampling, shadows) for comparison.
+Run headless: ``MUJOCO_GL=egl python benchmarks/render.py``.
 """
 
 from __future__ import annotations

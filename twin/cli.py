@@ -31,6 +31,10 @@ def _out_dir(path: str, force: bool) -> Path:
         parent = parent.parent
     if not os.access(parent, os.W_OK):
         raise UsageError(f"--out {out}: {parent} is not writable")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"--out {out}: not writable ({e.strerror})") from None
     return out
 
 
@@ -53,6 +57,81 @@ def cmd_render(args: argparse.Namespace) -> int:
     count = render_scenario(scenario, out, backend, progress)
     streams = ", ".join(backend.camera.streams)
     print(f"wrote {count} framesets ({streams}) of {scenario.id} to {out}")
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    """Run the paper's protocol for every tracker of a scenario, then analyse and report."""
+    from twin.analysis import analyse
+    from twin.protocol import load_bench
+    from twin.report import write_report
+    from twin.runner import run_bench, validate
+
+    if args.backend != "sim":
+        raise UsageError(
+            "--backend hardware: the hardware backend is not available yet; use --backend sim"
+        )
+    name = "quick-v1" if args.quick else args.scenario
+    scenario = load_bench(name).select(args.trackers.split(",") if args.trackers else None)
+    validate(scenario)
+    if args.seed is not None:
+        if args.seed < 0:
+            raise UsageError(f"--seed {args.seed}: expected an integer >= 0")
+        from dataclasses import replace
+
+        scenario = replace(scenario, seed=args.seed)
+    out = _out_dir(args.out or f"runs/{scenario.id}", args.force)
+
+    def progress(label: str, k: int, n: int, fps: float) -> None:
+        bar = "#" * int(20 * k / max(n, 1))
+        print(
+            f"\r{label:<40} [{bar:<20}] {k}/{n} {fps:5.1f} frames/s",
+            end="",
+            file=sys.stderr,
+            flush=True,
+        )
+        if k >= n:
+            print(file=sys.stderr)
+
+    try:
+        meta = run_bench(scenario, out, progress)
+    except KeyboardInterrupt:
+        print(
+            f"\ntwin bench: interrupted; the frames recorded so far are in {out}", file=sys.stderr
+        )
+        analyse(out)
+        write_report(out)
+        return 130
+    analyse(out)
+    md, page = write_report(out)
+    print(
+        f"\n{scenario.id}: {len(scenario.trackers)} trackers in {meta['wall_s']:.0f} s "
+        f"(real-time factor {meta['real_time_factor']:.2f}); report {md}"
+    )
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from twin.analysis import analyse
+    from twin.report import write_report
+
+    run = Path(args.run_dir)
+    if not (run / "frames.csv").exists() or not (run / "run.json").exists():
+        raise UsageError(f"{run} is not a run folder: expected run.json and frames.csv in it")
+    analyse(run)
+    md, page = write_report(run)
+    print(f"wrote {md} and {page}")
+    return 0
+
+
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    import tomllib
+
+    from twin.scenario import SCENARIOS_DIR
+
+    for path in sorted(SCENARIOS_DIR.glob("*.toml")):
+        raw = tomllib.loads(path.read_text())
+        print(f"{path.stem:<20} {raw.get('kind', 'render'):<9} {raw.get('description', '')}")
     return 0
 
 
@@ -100,6 +179,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tool", choices=("image-target", "passive", "active"), help="tool to mount")
     p.add_argument("--force", action="store_true", help="write into a non-empty --out")
     p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("bench", help="run the paper's protocol for every tracker (the main job)")
+    p.add_argument("--scenario", default="paper-v1", help="bench scenario (default paper-v1)")
+    p.add_argument("--trackers", help="comma-separated subset of the scenario's trackers")
+    p.add_argument("--backend", default="sim", choices=("sim", "hardware"))
+    p.add_argument("--out", help="run folder (default runs/<scenario id>)")
+    p.add_argument("--seed", type=int, help="override the scenario's seed")
+    p.add_argument("--quick", action="store_true", help="the reduced protocol (scenario quick-v1)")
+    p.add_argument("--force", action="store_true", help="write into a non-empty --out")
+    p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("report", help="recompute results.json and the report of a run folder")
+    p.add_argument("run_dir")
+    p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("scenarios", help="list the scenarios")
+    p.set_defaults(func=cmd_scenarios)
 
     p = sub.add_parser("trackers", help="list the tracking methods and their settings")
     p.set_defaults(func=cmd_trackers)

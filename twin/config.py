@@ -33,14 +33,20 @@ def convert(value: Any, tp: Any, where: str) -> Any:
     """Check ``value`` against the type hint ``tp`` and convert it."""
     origin = typing.get_origin(tp)
     if origin in (typing.Union, types.UnionType):
+        first_error = None
         for arg in typing.get_args(tp):
-            if arg is type(None) and value is None:
-                return None
+            if arg is type(None):
+                if value is None:
+                    return None
+                continue
             try:
                 return convert(value, arg, where)
-            except ConfigError:
-                continue
-        raise ConfigError(f"{where} = {value!r}: expected {_describe(tp)}")
+            except ConfigError as e:
+                # a table that fails its dataclass says why; keep that message
+                if dataclasses.is_dataclass(arg) and isinstance(value, dict):
+                    raise
+                first_error = first_error or e
+        raise ConfigError(f"{where} = {value!r}: expected {_describe(tp)}") from first_error
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise ConfigError(f"{where} = {value!r}: expected a table")

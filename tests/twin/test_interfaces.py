@@ -79,5 +79,20 @@ def test_principal_pixel_sign_and_half_pixel():
 
 @pytest.mark.parametrize("path", sorted(SCENARIOS_DIR.glob("*.toml")), ids=lambda p: p.stem)
 def test_shipped_scenarios_load(path):
-    s = load_scenario(path)
-    assert s.id == path.stem and len(s.configurations) >= 1
+    import tomllib
+
+    from twin.protocol import load_bench
+
+    kind = tomllib.loads(path.read_text()).get("kind")
+    if kind == "reference":
+        return
+    s = load_bench(path) if kind == "bench" else load_scenario(path)
+    assert s.id == path.stem
+
+
+def test_bench_scenarios_use_the_paper_configurations():
+    from twin.protocol import load_bench
+
+    render = load_scenario("render-v1").configurations
+    for name in ("paper-v1", "paper-static-v1", "quick-v1", "exact-v1"):
+        assert load_bench(name).static.configurations == render

@@ -1,0 +1,306 @@
+"""`twin bench`: scenario validation, the run folder, reproducibility, an
+independent recomputation of the metrics from frames.csv, failures and
+interruptions."""
+
+import csv
+import json
+import re
+
+import numpy as np
+import pytest
+
+from twin.cli import main
+from twin.protocol import load_bench
+from twin.scenario import SCENARIOS_DIR
+
+SMALL = """
+kind = "bench"
+id = "small-v1"
+seed = 7
+reference = "paper-reference-v1"
+phases = ["static", "dynamic"]
+
+[sensor.image]
+enabled = true
+
+[static]
+frames = 3
+
+[[static.configurations]]
+name = "C1"
+slide = 0.10
+yaw = 0.0
+pitch = 0.0
+
+[[static.configurations]]
+name = "C4"
+slide = 0.10
+yaw = 0.1745
+pitch = 0.6109
+
+[dynamic]
+duration = 0.5
+
+[[dynamic.waypoints]]
+slide = 0.10
+yaw = 0.0
+pitch = 0.0
+
+[[dynamic.waypoints]]
+slide = 0.12
+yaw = 0.3
+pitch = 0.2
+
+[[dynamic.waypoints]]
+slide = 0.08
+yaw = -0.3
+pitch = 0.2
+
+[[trackers]]
+name = "ir-pnp"
+fps = 30
+"""
+
+
+def scenario_file(tmp_path, text=SMALL):
+    p = tmp_path / "small-v1.toml"
+    p.write_text(text)
+    return str(p)
+
+
+def bench(tmp_path, capsys, *extra, name="run", text=SMALL):
+    out = tmp_path / name
+    code = main(["bench", "--scenario", scenario_file(tmp_path, text), "--out", str(out), *extra])
+    captured = capsys.readouterr()
+    return code, out, captured
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("bench")
+    out = tmp / "run"
+    assert main(["bench", "--scenario", scenario_file(tmp), "--out", str(out)]) == 0
+    return out
+
+
+def test_run_folder_layout(small_run):
+    for f in ("run.json", "frames.csv", "results.json", "report.md", "report.html"):
+        assert (small_run / f).exists(), f
+    meta = json.loads((small_run / "run.json").read_text())
+    assert meta["status"] == "complete" and meta["seed"] == 7 and meta["real_time_factor"] > 0
+    assert {"twin", "mujoco", "numpy"} <= set(meta["versions"]) and meta["machine"]["cores"]
+    with open(small_run / "frames.csv") as f:
+        rows = list(csv.DictReader(f))
+    static = [r for r in rows if r["phase"] == "static"]
+    assert len(static) == 6 and {r["config"] for r in static} == {"C1", "C4"}
+    dynamic = [r for r in rows if r["phase"] == "dynamic"]
+    assert len(dynamic) >= 15  # 0.5 s at 30 frames/s
+    for key in (
+        "tracker",
+        "frame",
+        "t",
+        "detected",
+        "reason",
+        "qw",
+        "gt_z",
+        "tip_x",
+        "gt_tip_z",
+        "fre",
+        "reproj_px",
+        "n_markers",
+        "track_ms",
+    ):
+        assert key in rows[0]
+    for name in (
+        "ir-pnp_static_est.tum",
+        "ir-pnp_static_gt.tum",
+        "ir-pnp_dynamic_est.tum",
+        "ir-pnp_dynamic_programmed.csv",
+    ):
+        assert (small_run / "trajectories" / name).exists()
+    line = (small_run / "trajectories" / "ir-pnp_static_gt.tum").read_text().splitlines()[0].split()
+    assert len(line) == 8  # t tx ty tz qx qy qz qw
+    report = (small_run / "report.md").read_text()
+    for heading in (
+        "Table 2",
+        "Table 3",
+        "Table 4",
+        "Table 5",
+        "THD",
+        "Ground-truth uncertainty",
+        "beside the paper",
+    ):
+        assert heading in report
+
+
+def test_results_recomputed_from_frames_csv(small_run):
+    """TRE, TOE and TJM from the CSV with plain numpy/scipy match results.json
+    (to 1 nm and 1e-7 rad: the CSV keeps 9 significant digits)."""
+    from scipy.spatial.transform import Rotation
+
+    res = json.loads((small_run / "results.json").read_text())["trackers"]["ir-pnp"]["static"]
+    with open(small_run / "frames.csv") as f:
+        rows = [r for r in csv.DictReader(f) if r["phase"] == "static"]
+    for config in ("C1", "C4"):
+        rs = [r for r in rows if r["config"] == config]
+        tip = np.array([[float(r[f"tip_{a}"]) for a in "xyz"] for r in rs])
+        gt = np.array([[float(r[f"gt_tip_{a}"]) for a in "xyz"] for r in rs])
+        e = tip - gt
+        d = res["configurations"][config]
+        assert d["tre"]["x"]["mean"] == pytest.approx(e[:, 0].mean(), abs=1e-9)
+        assert d["tre"]["norm"]["mean"] == pytest.approx(np.linalg.norm(e, axis=1).mean(), abs=1e-9)
+        assert d["tjm"]["norm"] == pytest.approx(np.linalg.norm(tip.std(axis=0, ddof=1)), abs=1e-9)
+
+        def q(r, p):
+            return [float(r[f"{p}q{a}"]) for a in "xyzw"]
+
+        ang = [
+            (Rotation.from_quat(q(r, "")) * Rotation.from_quat(q(r, "gt_")).inv()).magnitude()
+            for r in rs
+        ]
+        assert d["toe"]["angle"]["mean"] == pytest.approx(np.mean(ang), abs=1e-7)
+
+
+def test_same_seed_gives_identical_results(small_run, tmp_path, capsys):
+    code, again, _ = bench(tmp_path, capsys, name="again")
+    assert code == 0
+
+    def strip(d):
+        if isinstance(d, dict):
+            return {k: strip(v) for k, v in d.items() if k not in ("track_ms_median",)}
+        if isinstance(d, list):
+            return [strip(v) for v in d]
+        return d
+
+    a = strip(json.loads((small_run / "results.json").read_text()))
+    b = strip(json.loads((again / "results.json").read_text()))
+    assert a == b
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda s: s.replace("seed = 7", "seed = 7\ncolour = 1"), r"colour: unknown key"),
+        (
+            lambda s: s.replace("frames = 3", "frames = 0"),
+            r"static.frames = 0: expected an integer >= 1",
+        ),
+        (
+            lambda s: s.replace("fps = 30", 'fps = "fast"'),
+            r"trackers\[0\].fps = 'fast': expected an integer|fps = 'fast'",
+        ),
+        (
+            lambda s: s.replace('name = "ir-pnp"', 'name = "ir-pnp"\ntool = "passive"'),
+            r"trackers.tool = 'passive' for ir-pnp: it tracks the 'active' tool",
+        ),
+        (
+            lambda s: s.replace('name = "ir-pnp"', 'name = "vuforia"'),
+            r"trackers.name = 'vuforia': expected one of",
+        ),
+        (
+            lambda s: s.replace("yaw = 0.1745", "yaw = 2.0"),
+            r"joint 'yaw' = 2 rad is outside its limits",
+        ),
+    ],
+)
+def test_bad_scenarios_are_one_line_and_exit_2(tmp_path, capsys, edit, message):
+    code, out, captured = bench(tmp_path, capsys, text=edit(SMALL))
+    assert code == 2, captured.err
+    assert len(captured.err.strip().splitlines()) == 1
+    assert re.search(message, captured.err), captured.err
+    assert not out.exists()
+
+
+def test_unwritable_out_and_existing_run(tmp_path, capsys, small_run):
+    code = main(["bench", "--scenario", scenario_file(tmp_path), "--out", str(small_run)])
+    assert code == 2 and "exists and is not empty" in capsys.readouterr().err
+    code = main(["bench", "--scenario", scenario_file(tmp_path), "--out", "/proc/twin-run"])
+    assert code == 2 and "not writable" in capsys.readouterr().err
+
+
+def test_a_tracker_that_raises_is_recorded_and_the_run_goes_on(tmp_path, capsys, monkeypatch):
+    from trackers.ir_pnp import IrPnpTracker
+
+    calls = {"n": 0}
+    original = IrPnpTracker.track
+
+    def flaky(self, frames):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise RuntimeError("simulated tracker bug")
+        return original(self, frames)
+
+    monkeypatch.setattr(IrPnpTracker, "track", flaky)
+    code, out, _ = bench(tmp_path, capsys)
+    assert code == 0
+    with open(out / "frames.csv") as f:
+        rows = list(csv.DictReader(f))
+    failed = [r for r in rows if "simulated tracker bug" in r["reason"]]
+    assert len(failed) == 1 and failed[0]["detected"] == "0"
+    assert failed[0]["reason"] == "tracker raised RuntimeError: simulated tracker bug"
+    assert sum(r["detected"] == "1" for r in rows) == len(rows) - 1
+
+
+def test_interrupt_keeps_what_was_recorded(tmp_path, capsys, monkeypatch):
+    import twin.runner
+
+    original = twin.runner.safe_track
+    calls = {"n": 0}
+
+    def interrupting(tracker, frames, stream):
+        calls["n"] += 1
+        if calls["n"] == 5:
+            raise KeyboardInterrupt
+        return original(tracker, frames, stream)
+
+    monkeypatch.setattr(twin.runner, "safe_track", interrupting)
+    code, out, captured = bench(tmp_path, capsys)
+    assert code == 130 and "interrupted" in captured.err
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["status"] == "interrupted"
+    with open(out / "frames.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 4  # every frame tracked before the interruption
+    assert [r["config"] for r in rows] == ["C1", "C1", "C1", "C4"]
+    assert (out / "report.md").exists()
+
+
+@pytest.mark.parametrize(
+    "name", ["paper-v1", "paper-static-v1", "paper-dynamic-v1", "quick-v1", "exact-v1"]
+)
+def test_shipped_bench_scenarios(name):
+    s = load_bench(name)
+    assert {t.name for t in s.trackers} == {"image-target", "rgbd-spheres", "ir-pnp", "ir-stereo"}
+    pairing = {t.name: (t.tool, t.emitter) for t in s.trackers}
+    assert pairing["rgbd-spheres"] == ("passive", True) and pairing["ir-pnp"] == ("active", False)
+    if s.static:
+        assert len(s.static.configurations) == 5
+    assert (SCENARIOS_DIR / f"{name}.toml").exists()
+
+
+def test_evo_ape_on_the_tum_files_agrees_with_the_run(small_run):
+    """evo (the field's trajectory tool, as `evo_ape tum` runs it) on the exported
+    TUM files gives the same translation errors as frames.csv."""
+    from evo.core import metrics, sync
+    from evo.tools import file_interface
+
+    for phase in ("static", "dynamic"):
+        ref = file_interface.read_tum_trajectory_file(
+            str(small_run / "trajectories" / f"ir-pnp_{phase}_gt.tum")
+        )
+        est = file_interface.read_tum_trajectory_file(
+            str(small_run / "trajectories" / f"ir-pnp_{phase}_est.tum")
+        )
+        ref, est = sync.associate_trajectories(ref, est, max_diff=1e-4)
+        ape = metrics.APE(metrics.PoseRelation.translation_part)
+        ape.process_data((ref, est))
+        with open(small_run / "frames.csv") as f:
+            rows = [r for r in csv.DictReader(f) if r["phase"] == phase and r["detected"] == "1"]
+        ours = np.array(
+            [np.linalg.norm([float(r[a]) - float(r[f"gt_{a}"]) for a in "xyz"]) for r in rows]
+        )
+        assert len(ape.error) == len(ours)
+        np.testing.assert_allclose(np.sort(ape.error), np.sort(ours), atol=2e-9)
+        assert ape.get_statistic(metrics.StatisticsType.rmse) == pytest.approx(
+            np.sqrt(np.mean(ours**2)), abs=2e-9
+        )

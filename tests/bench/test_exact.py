@@ -1,0 +1,59 @@
+"""`twin bench --scenario exact-v1`: noise-free frames, every tracker within
+the trackers' noise-free bounds, and every row of the paper's tables filled
+or marked not applicable with its reason."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from twin.analysis import analyse
+from twin.protocol import load_bench
+from twin.report import write_report
+from twin.runner import run_bench
+
+# Median tooltip error bounds (m) of the trackers issue; ir-stereo's is the
+# geometry-limited figure its test derives from Fitzpatrick's prediction.
+BOUNDS = {"ir-pnp": 0.5e-3, "ir-stereo": 1.0e-3, "image-target": 1.0e-3, "rgbd-spheres": 1.0e-3}
+
+
+@pytest.fixture(scope="module")
+def exact_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("exact") / "run"
+    run_bench(load_bench("exact-v1"), out)
+    analyse(out)
+    write_report(out)
+    return out
+
+
+def test_exact_meets_the_noise_free_bounds(exact_run):
+    with open(exact_run / "frames.csv") as f:
+        rows = [r for r in csv.DictReader(f) if r["phase"] == "static"]
+    for name, bound in BOUNDS.items():
+        mine = [r for r in rows if r["tracker"] == name]
+        assert len(mine) == 25 and all(r["detected"] == "1" for r in mine), name
+        err = [
+            np.linalg.norm([float(r[f"tip_{a}"]) - float(r[f"gt_tip_{a}"]) for a in "xyz"])
+            for r in mine
+        ]
+        assert np.median(err) <= bound, f"{name}: {np.median(err) * 1e3:.3f} mm"
+
+
+def test_exact_dynamic_phase_and_report(exact_run):
+    res = json.loads((exact_run / "results.json").read_text())
+    for name in BOUNDS:
+        d = res["trackers"][name]["dynamic"]
+        assert d["detection_rate"] >= 0.95 and d["points"] >= 50
+        # noise-free tracking follows the programmed path to within a few mm
+        assert d["thd_s"] < 0.005, (name, d["thd_s"])
+    # fewer points for the 15 frames/s method, as in the paper
+    assert (
+        res["trackers"]["rgbd-spheres"]["dynamic"]["frames"]
+        < res["trackers"]["ir-pnp"]["dynamic"]["frames"]
+    )
+    report = (exact_run / "report.md").read_text()
+    assert "n/a (not measured by this method)" in report  # FLE for the image target and PnP
+    beside = report.split("## This run beside the paper")[1]
+    for metric in ("TRE (Table 3)", "TOE (Table 4)", "TJM (Table 5)", "FLE (Table 2)", "THD_S"):
+        assert metric in beside

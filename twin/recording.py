@@ -1,0 +1,167 @@
+"""A run folder: ``run.json`` (metadata), ``frames.csv`` (one row per tracker
+and frame, flushed as it goes), ``trajectories/`` (TUM files and the
+programmed paths).  SI units; quaternions (w, x, y, z) in the CSV, converted
+to TUM's (x, y, z, w) on write.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import platform
+import subprocess
+import sys
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+from twin.transforms import matrix_from_quat, quat_from_matrix
+
+N_MARKERS = 4
+POSE = ("qw", "qx", "qy", "qz", "x", "y", "z")
+FRAME_COLUMNS = (
+    ("tracker", "phase", "config", "frame", "t", "stream", "detected", "reason")
+    + POSE
+    + tuple(f"gt_{c}" for c in POSE)
+    + ("tip_x", "tip_y", "tip_z", "gt_tip_x", "gt_tip_y", "gt_tip_z")
+    + ("fre", "reproj_px", "n_markers", "track_ms")
+    + tuple(f"p{i}_{a}" for i in range(N_MARKERS) for a in "xyz")
+)
+
+
+def now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def pose_values(T: np.ndarray | None) -> list[float]:
+    """qw, qx, qy, qz, x, y, z of a 4x4 pose (NaN without one)."""
+    if T is None:
+        return [float("nan")] * 7
+    return [*quat_from_matrix(T[:3, :3]), *T[:3, 3]]
+
+
+def pose_from_values(v: np.ndarray) -> np.ndarray:
+    """(N, 7) qw..z rows to (N, 4, 4) poses, NaN rows to NaN poses."""
+    out = np.full((len(v), 4, 4), np.nan)
+    for i, row in enumerate(v):
+        if np.all(np.isfinite(row)):
+            out[i] = np.eye(4)
+            out[i, :3, :3] = matrix_from_quat(row[:4])
+            out[i, :3, 3] = row[4:]
+    return out
+
+
+def machine() -> dict:
+    return {
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cores": os.cpu_count(),
+        "python": sys.version.split()[0],
+    }
+
+
+def git_revision() -> str:
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            cwd=Path(__file__).resolve().parent,
+        )
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def versions() -> dict:
+    import cv2
+    import mujoco
+    import scipy
+
+    import twin
+
+    return {
+        "twin": twin.__version__,
+        "mujoco": mujoco.__version__,
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "opencv": cv2.__version__,
+    }
+
+
+class RunWriter:
+    """Writes a run folder; rows reach the disk at every flush (no data is lost on Ctrl-C)."""
+
+    def __init__(self, out: Path, metadata: dict) -> None:
+        self.out = Path(out)
+        (self.out / "trajectories").mkdir(parents=True, exist_ok=True)
+        self.metadata = {**metadata, "start": now(), "status": "running"}
+        self._write_meta()
+        self._file = open(self.out / "frames.csv", "w", newline="")
+        self._csv = csv.writer(self._file)
+        self._csv.writerow(FRAME_COLUMNS)
+
+    def _write_meta(self) -> None:
+        (self.out / "run.json").write_text(json.dumps(self.metadata, indent=1))
+
+    def row(self, values: dict) -> None:
+        self._csv.writerow([_fmt(values.get(c, "")) for c in FRAME_COLUMNS])
+
+    def flush(self) -> None:
+        self._file.flush()
+
+    def save_path(self, name: str, points: np.ndarray) -> None:
+        """The programmed tooltip path of one tracker's dynamic phase (CSV, m)."""
+        np.savetxt(
+            self.out / "trajectories" / f"{name}_dynamic_programmed.csv",
+            points,
+            delimiter=",",
+            header="x,y,z",
+            comments="",
+            fmt="%.9f",
+        )
+
+    def close(self, status: str, **extra: object) -> None:
+        self._file.close()
+        self.metadata.update(status=status, end=now(), **extra)
+        self._write_meta()
+
+
+def _fmt(v: object) -> object:
+    if isinstance(v, float | np.floating):
+        return "" if not np.isfinite(v) else f"{float(v):.9g}"
+    if isinstance(v, bool | np.bool_):
+        return int(v)
+    return v
+
+
+def read_frames(run_dir: Path) -> dict[str, np.ndarray]:
+    """``frames.csv`` as columns: strings for the labels, floats (NaN for empty) for the rest."""
+    with open(Path(run_dir) / "frames.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    text = {"tracker", "phase", "config", "stream", "reason"}
+    out = {}
+    for c in FRAME_COLUMNS:
+        col = [r[c] for r in rows]
+        out[c] = (
+            np.array(col, dtype=object)
+            if c in text
+            else np.array([float(x) if x != "" else np.nan for x in col])
+        )
+    return out
+
+
+def write_tum(path: Path, t: np.ndarray, poses: np.ndarray) -> int:
+    """TUM trajectory (``timestamp tx ty tz qx qy qz qw``) of the finite poses; the count."""
+    rows = []
+    for ti, T in zip(t, poses, strict=True):
+        if np.isfinite(T[0, 0]):
+            w, x, y, z = quat_from_matrix(T[:3, :3])
+            rows.append(
+                f"{ti:.6f} " + " ".join(f"{v:.9f}" for v in (T[0, 3], T[1, 3], T[2, 3], x, y, z, w))
+            )
+    Path(path).write_text("\n".join(rows) + ("\n" if rows else ""))
+    return len(rows)

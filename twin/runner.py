@@ -1,0 +1,264 @@
+"""The benchmark runner: the paper's protocol on an Arm, a Camera and a GT
+source, for every tracker of a scenario.
+
+Trackers that need the same tool and camera settings share one capture (the
+twin renders each frame once for all of them).  For each group: the static
+phase moves the arm to each configuration, lets it settle, captures the
+frames and tracks them; the dynamic phase follows the programmed trajectory
+while capturing.  Every frame of every tracker becomes a row of
+``frames.csv``; a tracker that raises has that frame recorded as failed
+with the message, and the run goes on.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from trackers.base import REGISTRY, ToolEstimate, create
+from twin.camera_spec import load_camera_spec
+from twin.protocol import BenchScenario, TrackerRun
+from twin.recording import RunWriter, git_revision, machine, pose_values, versions
+from twin.rig import SimRig
+from twin.sim_arm import SimArm
+from twin.sim_camera import SimCamera
+
+Progress = Callable[[str, int, int, float], None]
+
+
+@dataclass
+class Group:
+    """Trackers that share one tool and one camera setting."""
+
+    tool: str
+    fps: int
+    emitter: bool
+    sizes: dict[str, tuple[int, int] | None]
+    runs: list[TrackerRun] = field(default_factory=list)
+
+    @property
+    def streams(self) -> tuple[str, ...]:
+        out: list[str] = []
+        for r in self.runs:
+            out += [s for s in REGISTRY[r.name].streams if s not in out]
+        return tuple(out)
+
+    @property
+    def label(self) -> str:
+        return "+".join(r.name for r in self.runs)
+
+
+def group_trackers(scenario: BenchScenario) -> list[Group]:
+    groups: dict[tuple, Group] = {}
+    for r in scenario.trackers:
+        sizes = {"color": r.color, "ir1": r.ir, "ir2": r.ir, "depth": r.depth}
+        key = (r.tool, r.fps, r.emitter, tuple(sizes.items()))
+        groups.setdefault(key, Group(r.tool, r.fps, r.emitter, sizes)).runs.append(r)
+    return list(groups.values())
+
+
+def validate(scenario: BenchScenario) -> None:
+    """Check everything a run will ask of the rig before anything is written.
+
+    ConfigError names the configuration or trajectory sample outside the
+    joint limits, or a camera mode the D435i does not offer.
+    """
+    from twin.config import ConfigError
+
+    spec = load_camera_spec()
+    limits = SimRig("active").limits
+    for group in group_trackers(scenario):
+        for s in group.streams:
+            try:
+                spec.mode(s, group.sizes[s])
+            except ValueError as e:
+                raise ConfigError(f"trackers ({group.label}): {e}") from None
+        if group.fps not in spec.mode(group.streams[0], group.sizes[group.streams[0]]).fps:
+            raise ConfigError(
+                f"trackers ({group.label}).fps = {group.fps}: not offered by {group.streams[0]}"
+            )
+    try:
+        if scenario.static and "static" in scenario.phases:
+            for i, c in enumerate(scenario.static.configurations):
+                limits.check(c.q, what=f"static.configurations[{i}] ({c.name})")
+        if scenario.dynamic and "dynamic" in scenario.phases:
+            for i, q in enumerate(scenario.dynamic.joint_path()):
+                limits.check(q, what=f"dynamic path sample {i} (from dynamic.waypoints)")
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+
+
+def safe_track(tracker, frames, stream: str) -> ToolEstimate:
+    """``track``, with an exception turned into a failed frame that names it."""
+    try:
+        return tracker.track(frames)
+    except Exception as e:  # noqa: BLE001  (a tracker bug must not end the run)
+        return ToolEstimate(stream, reason=f"tracker raised {type(e).__name__}: {e}")
+
+
+def _row(run: str, phase: str, config: str, k: int, t: float, e: ToolEstimate, gt, tip_T) -> dict:
+    row = {
+        "tracker": run,
+        "phase": phase,
+        "config": config,
+        "frame": k,
+        "t": t,
+        "stream": e.stream,
+        "detected": e.detected,
+        "reason": e.reason,
+        "fre": e.fre,
+        "reproj_px": e.reprojection_px,
+        "n_markers": e.n_markers,
+        "track_ms": e.track_ms,
+    }
+    row.update(zip(("qw", "qx", "qy", "qz", "x", "y", "z"), pose_values(e.T_L_T), strict=True))
+    row.update(
+        zip(
+            ("gt_qw", "gt_qx", "gt_qy", "gt_qz", "gt_x", "gt_y", "gt_z"),
+            pose_values(gt.T_L_T),
+            strict=True,
+        )
+    )
+    tip = e.T_L_T[:3, :3] @ tip_T + e.T_L_T[:3, 3] if e.detected else np.full(3, np.nan)
+    row.update(zip(("tip_x", "tip_y", "tip_z"), tip, strict=True))
+    row.update(zip(("gt_tip_x", "gt_tip_y", "gt_tip_z"), gt.tip_L, strict=True))
+    if e.points_L is not None:
+        for i, p in enumerate(np.asarray(e.points_L)[:4]):
+            row.update({f"p{i}_x": p[0], f"p{i}_y": p[1], f"p{i}_z": p[2]})
+    return row
+
+
+def programmed_path(tool: str, stream: str, trajectory, intrinsics) -> np.ndarray:
+    """Tooltip of the programmed trajectory in ``stream``'s lens frame, by forward kinematics."""
+    rig = SimRig(tool, intrinsics)
+    tips = []
+    for q in trajectory.q:
+        rig.set_configuration(q)
+        tips.append(rig.ground_truth(stream).tip_L)
+    return np.array(tips)
+
+
+def tooltip_arc(tool: str, path_q: np.ndarray) -> np.ndarray:
+    """Cumulative tooltip arc length (m) along a joint path."""
+    rig = SimRig(tool)
+    tips = []
+    for q in path_q:
+        rig.set_configuration(q)
+        tips.append(rig.tip_M())
+    return np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(tips, axis=0), axis=1))]
+
+
+def _run_group(group, scenario, writer, rng, spec, progress) -> float:
+    """Both phases for one group of trackers; returns the protocol's seconds at its frame rate."""
+    intrinsics = {s: spec.mode(s, group.sizes[s]).intrinsics for s in group.streams}
+    rig = SimRig(group.tool, intrinsics, spec)
+    arm = SimArm(rig)
+    camera = SimCamera(rig, group.streams, group.fps, group.emitter, scenario.sensor, rng)
+    trackers = {r.name: create(r.name, r.config()) for r in group.runs}
+    report = {name: t.report_stream for name, t in trackers.items()}
+    protocol_s = 0.0
+
+    def capture(phase: str, config: str, k: int) -> None:
+        frames = camera.read()
+        gts = {s: rig.ground_truth(s) for s in set(report.values())}
+        for name, tracker in trackers.items():
+            e = safe_track(tracker, frames, report[name])
+            gt = gts.get(e.stream) or rig.ground_truth(e.stream)
+            writer.row(_row(name, phase, config, k, frames.timestamp, e, gt, tracker.model.tip))
+
+    def tick(label: str, k: int, n: int, start: float) -> None:
+        if progress:
+            progress(f"{group.label} {label}", k, n, k / max(time.perf_counter() - start, 1e-9))
+
+    with camera:
+        if "static" in scenario.phases:
+            n = scenario.static.frames
+            for c in scenario.static.configurations:
+                arm.move_to(c.q)
+                for t in trackers.values():
+                    t.reset()
+                start = time.perf_counter()
+                for k in range(n):
+                    capture("static", c.name, k)
+                    if k % 10 == 9 or k == n - 1:
+                        tick(f"static {c.name}", k + 1, n, start)
+                writer.flush()
+                protocol_s += n / group.fps
+        if "dynamic" in scenario.phases:
+            dyn = scenario.dynamic
+            path_q = dyn.joint_path()
+            trajectory = dyn.trajectory(tooltip_arc(group.tool, path_q), path_q)
+            for name in trackers:
+                writer.save_path(
+                    name, programmed_path(group.tool, report[name], trajectory, intrinsics)
+                )
+            for t in trackers.values():
+                t.reset()
+            arm.follow(trajectory)
+            k, start = 0, time.perf_counter()
+            expected = int(dyn.duration * group.fps)
+            while rig.following:
+                capture("dynamic", "loop", k)
+                k += 1
+                if k % 10 == 0:
+                    tick("dynamic", min(k, expected), expected, start)
+            tick("dynamic", k, k, start)
+            writer.flush()
+            protocol_s += dyn.duration
+    return protocol_s
+
+
+def run_bench(scenario: BenchScenario, out: Path, progress: Progress | None = None) -> dict:
+    """Run ``scenario`` on the simulated rig into ``out``; returns the run metadata."""
+    spec = load_camera_spec()
+    groups = group_trackers(scenario)
+    writer = RunWriter(
+        out,
+        {
+            "scenario": scenario.id,
+            "description": scenario.description,
+            "seed": scenario.seed,
+            "backend": "sim",
+            "phases": list(scenario.phases),
+            "reference": scenario.reference,
+            "gt": {
+                "s": list(scenario.gt.s),
+                "u_ref": scenario.gt.u_ref,
+                "k": scenario.gt.k,
+                "n": scenario.gt.n,
+            },
+            "trackers": {
+                r.name: {
+                    "tool": r.tool,
+                    "fps": r.fps,
+                    "emitter": r.emitter,
+                    "settings": {k: repr(v) for k, v in vars(r.config()).items()},
+                }
+                for r in scenario.trackers
+            },
+            "versions": versions(),
+            "git": git_revision(),
+            "machine": machine(),
+        },
+    )
+    rng = np.random.default_rng(scenario.seed)
+    wall_start, protocol_s, status = time.perf_counter(), 0.0, "complete"
+    try:
+        for group in groups:
+            protocol_s += _run_group(group, scenario, writer, rng, spec, progress)
+    except KeyboardInterrupt:
+        status = "interrupted"
+        raise
+    finally:
+        wall = time.perf_counter() - wall_start
+        writer.close(
+            status,
+            wall_s=wall,
+            protocol_s=protocol_s,
+            real_time_factor=protocol_s / wall if wall else None,
+        )
+    return writer.metadata
