@@ -13,7 +13,7 @@ import numpy as np
 
 from metrics.gum import distinguishable, gt_uncertainty
 from metrics.registration import predicted_tre
-from metrics.results import across_configurations, json_safe, static_result
+from metrics.results import across_configurations, json_safe, metric_summary, static_result
 from metrics.statistics import kruskal, pairwise
 from metrics.trajectory import thd
 from twin.interfaces import ToolModel
@@ -29,6 +29,18 @@ def _columns(cols: dict, mask: np.ndarray, names) -> np.ndarray:
 def _markers(cols: dict, mask: np.ndarray) -> np.ndarray | None:
     p = np.stack([_columns(cols, mask, [f"p{i}_{a}" for a in "xyz"]) for i in range(4)], axis=1)
     return p if np.isfinite(p).any() else None
+
+
+def _fle_px(cols: dict, mask: np.ndarray) -> np.ndarray | None:
+    """Image-space FLE per frame (METRICS.md): RMS of detected - projected true centre, px."""
+    uv = np.stack([_columns(cols, mask, [f"uv{i}_u", f"uv{i}_v"]) for i in range(4)], axis=1)
+    gt = np.stack([_columns(cols, mask, [f"gt_uv{i}_u", f"gt_uv{i}_v"]) for i in range(4)], axis=1)
+    if not np.isfinite(uv).any():
+        return None
+    sq = np.sum((uv - gt) ** 2, axis=2)
+    n = np.isfinite(sq).sum(axis=1)
+    with np.errstate(invalid="ignore"):
+        return np.where(n > 0, np.sqrt(np.nansum(sq, axis=1) / np.maximum(n, 1)), np.nan)
 
 
 def analyse(run_dir: Path) -> dict:
@@ -53,7 +65,7 @@ def analyse(run_dir: Path) -> dict:
         result: dict = {"tool": info["tool"], "stream": str(cols["stream"][mine][0])}
         static = mine & (cols["phase"] == "static")
         if static.any():
-            per_config, results = {}, []
+            per_config, results, image_fle = {}, [], []
             for c in dict.fromkeys(cols["config"][static]):
                 m = static & (cols["config"] == c)
                 est = pose_from_values(_columns(cols, m, POSE))
@@ -73,8 +85,16 @@ def analyse(run_dir: Path) -> dict:
                 )
                 results.append(r)
                 per_config[c] = r.to_dict()
+                fle_px = _fle_px(cols, m)
+                if fle_px is not None:
+                    fle_px = np.where(r.detected, fle_px, np.nan)
+                    image_fle.append(fle_px)
+                per_config[c]["fle_px"] = metric_summary(fle_px, "px")
                 per_config[c]["failures"] = _reasons(cols["reason"][m])
             overall = across_configurations(results)
+            overall["fle_px"] = metric_summary(
+                np.concatenate(image_fle) if image_fle else None, "px"
+            )
             fle = overall["fle"]
             overall["predicted_tre"] = (
                 {

@@ -124,6 +124,16 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_compare(args: argparse.Namespace) -> int:
+    from twin.compare import compare_runs
+
+    text = compare_runs(Path(args.run_a), Path(args.run_b))
+    print(text, end="")
+    if args.out:
+        Path(args.out).write_text(text)
+    return 0
+
+
 def cmd_scenarios(args: argparse.Namespace) -> int:
     import tomllib
 
@@ -193,6 +203,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("report", help="recompute results.json and the report of a run folder")
     p.add_argument("run_dir")
     p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("compare", help="two runs side by side (sim against hardware, two settings)")
+    p.add_argument("run_a")
+    p.add_argument("run_b")
+    p.add_argument("--out", help="also write the table to this file")
+    p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("scenarios", help="list the scenarios")
     p.set_defaults(func=cmd_scenarios)

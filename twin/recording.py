@@ -28,6 +28,8 @@ FRAME_COLUMNS = (
     + ("tip_x", "tip_y", "tip_z", "gt_tip_x", "gt_tip_y", "gt_tip_z")
     + ("fre", "reproj_px", "n_markers", "track_ms")
     + tuple(f"p{i}_{a}" for i in range(N_MARKERS) for a in "xyz")
+    + tuple(f"uv{i}_{a}" for i in range(N_MARKERS) for a in "uv")
+    + tuple(f"gt_uv{i}_{a}" for i in range(N_MARKERS) for a in "uv")
 )
 
 

@@ -102,16 +102,18 @@ def render_markdown(run_dir: Path) -> str:
             "## FLE and FRE (Table 2), mm",
             "",
             "FRE is a fit diagnostic, not an accuracy figure: it does not predict TRE "
-            "(Fitzpatrick 2009). PnP methods report the reprojection RMS (px) instead.",
+            "(Fitzpatrick 2009). PnP methods report the reprojection RMS (px) instead. "
+            "FLE px is the image-space FLE: the detected minus the projected true centre.",
             "",
         ]
         rows = []
         for n, s in static.items():
             for c, d in list(s["configurations"].items()) + [("all", s["overall"])]:
                 rows.append(
-                    [n, c, _ms(d["fle"], MM), _ms(d["fre"], MM), _ms(d["reprojection"], 1.0)]
-                )
-        lines += _table(["tracker", "C", "FLE", "FRE", "reprojection px"], rows)
+                    [n, c, _ms(d["fle"], MM), _ms(d.get("fle_px"), 1.0), _ms(d["fre"], MM),
+                     _ms(d["reprojection"], 1.0)]
+                )  # fmt: skip
+        lines += _table(["tracker", "C", "FLE", "FLE px", "FRE", "reprojection px"], rows)
         lines += [
             "## TRE at the tooltip (Table 3), mm",
             "",

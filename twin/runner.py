@@ -100,7 +100,11 @@ def safe_track(tracker, frames, stream: str) -> ToolEstimate:
         return ToolEstimate(stream, reason=f"tracker raised {type(e).__name__}: {e}")
 
 
-def _row(run: str, phase: str, config: str, k: int, t: float, e: ToolEstimate, gt, tip_T) -> dict:
+def _row(
+    run: str, phase: str, config: str, k: int, t: float, e: ToolEstimate, gt, model, intr
+) -> dict:
+    """One frames.csv row; marker image points (detected and true) where the tool has markers."""
+    tip_T = model.tip
     row = {
         "tracker": run,
         "phase": phase,
@@ -129,6 +133,12 @@ def _row(run: str, phase: str, config: str, k: int, t: float, e: ToolEstimate, g
     if e.points_L is not None:
         for i, p in enumerate(np.asarray(e.points_L)[:4]):
             row.update({f"p{i}_x": p[0], f"p{i}_y": p[1], f"p{i}_z": p[2]})
+    if len(model.markers):
+        for i, (u, v) in enumerate(intr.project(gt.markers_L)[:4]):
+            row.update({f"gt_uv{i}_u": u, f"gt_uv{i}_v": v})
+        if e.image_points is not None:
+            for i, (u, v) in enumerate(np.asarray(e.image_points)[:4]):
+                row.update({f"uv{i}_u": u, f"uv{i}_v": v})
     return row
 
 
@@ -168,7 +178,8 @@ def _run_group(group, scenario, writer, rng, spec, progress) -> float:
         for name, tracker in trackers.items():
             e = safe_track(tracker, frames, report[name])
             gt = gts.get(e.stream) or rig.ground_truth(e.stream)
-            writer.row(_row(name, phase, config, k, frames.timestamp, e, gt, tracker.model.tip))
+            intr = frames.intrinsics.get(e.stream) or rig.intrinsics[e.stream]
+            writer.row(_row(name, phase, config, k, frames.timestamp, e, gt, tracker.model, intr))
 
     def tick(label: str, k: int, n: int, start: float) -> None:
         if progress:

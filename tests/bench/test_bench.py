@@ -304,3 +304,21 @@ def test_evo_ape_on_the_tum_files_agrees_with_the_run(small_run):
         assert ape.get_statistic(metrics.StatisticsType.rmse) == pytest.approx(
             np.sqrt(np.mean(ours**2)), abs=2e-9
         )
+
+
+def test_image_space_fle_for_the_pnp_method(small_run):
+    """METRICS.md: a monocular method's FLE is the detected minus the projected true centre."""
+    res = json.loads((small_run / "results.json").read_text())["trackers"]["ir-pnp"]["static"]
+    fle_px = res["overall"]["fle_px"]
+    assert fle_px["unit"] == "px" and fle_px["n"] == 6
+    assert 0 < fle_px["mean"] < 0.3  # sub-pixel centroids on 8x multisampled IR
+    assert res["overall"]["fle"]["reason"] == "not measured by this method"
+
+
+def test_compare_two_runs(small_run, capsys, tmp_path):
+    code = main(["compare", str(small_run), str(small_run), "--out", str(tmp_path / "cmp.md")])
+    out = capsys.readouterr().out
+    assert code == 0 and "| ir-pnp | TRE |" in out and "+0.000" in out
+    assert (tmp_path / "cmp.md").read_text() == out
+    code = main(["compare", str(small_run), str(tmp_path / "nothing")])
+    assert code == 2 and "has no results.json" in capsys.readouterr().err
