@@ -7,6 +7,7 @@ path) print one line and exit with status 2, without a traceback.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 from pathlib import Path
@@ -66,21 +67,37 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from twin.protocol import load_bench
     from twin.report import write_report
     from twin.runner import run_bench, validate
+    from twin.scenario import find_scenario
 
     if args.backend != "sim":
         raise UsageError(
             "--backend hardware: the hardware backend is not available yet; use --backend sim"
         )
-    name = "quick-v1" if args.quick else args.scenario
-    scenario = load_bench(name).select(args.trackers.split(",") if args.trackers else None)
-    validate(scenario)
-    if args.seed is not None:
-        if args.seed < 0:
-            raise UsageError(f"--seed {args.seed}: expected an integer >= 0")
-        from dataclasses import replace
+    from dataclasses import replace
 
-        scenario = replace(scenario, seed=args.seed)
-    out = _out_dir(args.out or f"runs/{scenario.id}", args.force)
+    if args.resume:
+        out = Path(args.resume)
+        try:
+            meta = json.loads((out / "run.json").read_text())
+        except (OSError, ValueError):
+            raise UsageError(f"--resume {out}: no readable run.json, not a run folder") from None
+        source = Path(meta.get("scenario_file", meta["scenario"]))
+        if meta.get("scenario_sha256") and _sha256(source) != meta["scenario_sha256"]:
+            raise UsageError(f"--resume {out}: {source} has changed since the run started")
+        scenario = replace(
+            load_bench(str(source)).select(list(meta["trackers"])), seed=meta["seed"]
+        )
+    else:
+        source = find_scenario("quick-v1" if args.quick else args.scenario)
+        names = args.trackers.split(",") if args.trackers else None
+        scenario = load_bench(str(source)).select(names)
+        if args.seed is not None:
+            if args.seed < 0:
+                raise UsageError(f"--seed {args.seed}: expected an integer >= 0")
+            scenario = replace(scenario, seed=args.seed)
+    validate(scenario)
+    if not args.resume:
+        out = _out_dir(args.out or f"runs/{scenario.id}", args.force)
 
     def progress(label: str, k: int, n: int, fps: float) -> None:
         bar = "#" * int(20 * k / max(n, 1))
@@ -94,7 +111,15 @@ def cmd_bench(args: argparse.Namespace) -> int:
             print(file=sys.stderr)
 
     try:
-        meta = run_bench(scenario, out, progress)
+        meta = run_bench(
+            scenario,
+            out,
+            progress,
+            resume=bool(args.resume),
+            source={"scenario_file": str(source.resolve()), "scenario_sha256": _sha256(source)},
+        )
+    except ValueError as e:  # a run folder that cannot be resumed
+        raise UsageError(str(e)) from None
     except KeyboardInterrupt:
         print(
             f"\ntwin bench: interrupted; the frames recorded so far are in {out}", file=sys.stderr
@@ -109,6 +134,15 @@ def cmd_bench(args: argparse.Namespace) -> int:
         f"(real-time factor {meta['real_time_factor']:.2f}); report {md}"
     )
     return 0
+
+
+def _sha256(path: Path) -> str:
+    import hashlib
+
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return ""
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -198,6 +232,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, help="override the scenario's seed")
     p.add_argument("--quick", action="store_true", help="the reduced protocol (scenario quick-v1)")
     p.add_argument("--force", action="store_true", help="write into a non-empty --out")
+    p.add_argument("--resume", metavar="RUN_DIR", help="continue a stopped run in RUN_DIR")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("report", help="recompute results.json and the report of a run folder")

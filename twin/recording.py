@@ -97,14 +97,49 @@ def versions() -> dict:
 class RunWriter:
     """Writes a run folder; rows reach the disk at every flush (no data is lost on Ctrl-C)."""
 
-    def __init__(self, out: Path, metadata: dict) -> None:
+    def __init__(self, out: Path, metadata: dict, append: bool = False) -> None:
         self.out = Path(out)
         (self.out / "trajectories").mkdir(parents=True, exist_ok=True)
-        self.metadata = {**metadata, "start": now(), "status": "running"}
+        self.metadata = metadata if append else {**metadata, "start": now(), "status": "running"}
+        self.metadata["status"] = "running"
         self._write_meta()
-        self._file = open(self.out / "frames.csv", "w", newline="")
+        self._file = open(self.out / "frames.csv", "a" if append else "w", newline="")
         self._csv = csv.writer(self._file)
-        self._csv.writerow(FRAME_COLUMNS)
+        if not append:
+            self._csv.writerow(FRAME_COLUMNS)
+
+    @classmethod
+    def resume(cls, out: Path, scenario_id: str) -> RunWriter:
+        """Reopen a stopped run: keep the rows of its completed units, drop the rest."""
+        out = Path(out)
+        try:
+            meta = json.loads((out / "run.json").read_text())
+        except (OSError, ValueError):
+            raise ValueError(f"--resume {out}: no readable run.json, not a run folder") from None
+        if meta.get("scenario") != scenario_id:
+            raise ValueError(
+                f"--resume {out}: it ran {meta.get('scenario')!r}, not {scenario_id!r}"
+            )
+        if meta.get("status") == "complete":
+            raise ValueError(f"--resume {out}: the run is complete; nothing to resume")
+        done = meta.get("completed_units", [])
+        with open(out / "frames.csv", newline="") as f:
+            rows = list(csv.reader(f))
+        header, body = rows[0], rows[1:]
+        i_tracker, i_phase, i_config = (header.index(c) for c in ("tracker", "phase", "config"))
+        kept = [r for r in body if _unit_of(meta, r[i_tracker], r[i_phase], r[i_config]) in done]
+        with open(out / "frames.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(header)
+            w.writerows(kept)
+        meta.setdefault("resumed", []).append(now())
+        return cls(out, meta, append=True)
+
+    def unit_done(self, key: str) -> None:
+        """Flush and record a completed unit (a configuration, or the dynamic loop)."""
+        self._file.flush()
+        self.metadata.setdefault("completed_units", []).append(key)
+        self._write_meta()
 
     def _write_meta(self) -> None:
         (self.out / "run.json").write_text(json.dumps(self.metadata, indent=1))
@@ -130,6 +165,12 @@ class RunWriter:
         self._file.close()
         self.metadata.update(status=status, end=now(), **extra)
         self._write_meta()
+
+
+def _unit_of(meta: dict, tracker: str, phase: str, config: str) -> str:
+    """The unit key of a row: trackers sharing frames are grouped as in the runner."""
+    group = meta.get("groups", {}).get(tracker, tracker)
+    return f"{group}/{phase}" if phase == "dynamic" else f"{group}/{phase}/{config}"
 
 
 def _fmt(v: object) -> object:

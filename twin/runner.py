@@ -24,7 +24,7 @@ from twin.camera_spec import load_camera_spec
 from twin.protocol import BenchScenario, TrackerRun
 from twin.recording import RunWriter, git_revision, machine, pose_values, versions
 from twin.rig import SimRig
-from twin.sim_arm import SimArm
+from twin.sim_arm import HOME, SimArm
 from twin.sim_camera import SimCamera
 
 Progress = Callable[[str, int, int, float], None]
@@ -162,17 +162,52 @@ def tooltip_arc(tool: str, path_q: np.ndarray) -> np.ndarray:
     return np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(tips, axis=0), axis=1))]
 
 
-def _run_group(group, scenario, writer, rng, spec, progress) -> float:
-    """Both phases for one group of trackers; returns the protocol's seconds at its frame rate."""
+#: Each unit of a run (one configuration, or the dynamic loop) starts from a
+#: canonical state: the arm at rest at the previous unit's target and the
+#: clock at a fixed time, this much past the previous unit's frames (s), and
+#: draws from its own generator spawned from the run's seed.  A resumed run
+#: therefore repeats an uninterrupted one frame for frame.
+UNIT_ALLOWANCE_S = 6.0
+
+
+def unit_keys(group: Group, scenario: BenchScenario) -> list[str]:
+    keys = []
+    if "static" in scenario.phases:
+        keys += [f"{group.label}/static/{c.name}" for c in scenario.static.configurations]
+    if "dynamic" in scenario.phases:
+        keys.append(f"{group.label}/dynamic")
+    return keys
+
+
+def _run_group(group, index, scenario, writer, spec, progress, done) -> float:
+    """Both phases for one group of trackers, skipping the units in ``done``.
+
+    Returns the protocol's seconds at the group's frame rate.
+    """
     intrinsics = {s: spec.mode(s, group.sizes[s]).intrinsics for s in group.streams}
     rig = SimRig(group.tool, intrinsics, spec)
     arm = SimArm(rig)
-    camera = SimCamera(rig, group.streams, group.fps, group.emitter, scenario.sensor, rng)
     trackers = {r.name: create(r.name, r.config()) for r in group.runs}
     report = {name: t.report_stream for name, t in trackers.items()}
-    protocol_s = 0.0
+    seeds = np.random.SeedSequence(scenario.seed, spawn_key=(index,)).spawn(
+        len(unit_keys(group, scenario))
+    )
+    protocol_s, unit, clock, previous = 0.0, 0, 0.0, HOME
 
-    def capture(phase: str, config: str, k: int) -> None:
+    def begin(key: str) -> SimCamera | None:
+        """Canonical start of a unit; None when it was recorded before a resume."""
+        nonlocal unit
+        rng = np.random.default_rng(seeds[unit])
+        unit += 1
+        if key in done:
+            return None
+        rig.set_configuration(previous)
+        rig.data.time = clock
+        for t in trackers.values():
+            t.reset()
+        return SimCamera(rig, group.streams, group.fps, group.emitter, scenario.sensor, rng)
+
+    def capture(camera: SimCamera, phase: str, config: str, k: int) -> None:
         frames = camera.read()
         gts = {s: rig.ground_truth(s) for s in set(report.values())}
         for name, tracker in trackers.items():
@@ -185,87 +220,110 @@ def _run_group(group, scenario, writer, rng, spec, progress) -> float:
         if progress:
             progress(f"{group.label} {label}", k, n, k / max(time.perf_counter() - start, 1e-9))
 
-    with camera:
-        if "static" in scenario.phases:
-            n = scenario.static.frames
-            for c in scenario.static.configurations:
-                arm.move_to(c.q)
-                for t in trackers.values():
-                    t.reset()
-                start = time.perf_counter()
-                for k in range(n):
-                    capture("static", c.name, k)
-                    if k % 10 == 9 or k == n - 1:
-                        tick(f"static {c.name}", k + 1, n, start)
-                writer.flush()
+    if "static" in scenario.phases:
+        n = scenario.static.frames
+        for c in scenario.static.configurations:
+            key = f"{group.label}/static/{c.name}"
+            camera = begin(key)
+            if camera is not None:
+                with camera:
+                    arm.move_to(c.q)
+                    start = time.perf_counter()
+                    for k in range(n):
+                        capture(camera, "static", c.name, k)
+                        if k % 10 == 9 or k == n - 1:
+                            tick(f"static {c.name}", k + 1, n, start)
+                writer.unit_done(key)
                 protocol_s += n / group.fps
-        if "dynamic" in scenario.phases:
-            dyn = scenario.dynamic
+            clock += n / group.fps + UNIT_ALLOWANCE_S
+            previous = c.q
+    if "dynamic" in scenario.phases:
+        dyn = scenario.dynamic
+        key = f"{group.label}/dynamic"
+        camera = begin(key)
+        if camera is not None:
             path_q = dyn.joint_path()
             trajectory = dyn.trajectory(tooltip_arc(group.tool, path_q), path_q)
             for name in trackers:
                 writer.save_path(
                     name, programmed_path(group.tool, report[name], trajectory, intrinsics)
                 )
-            for t in trackers.values():
-                t.reset()
-            arm.follow(trajectory)
-            k, start = 0, time.perf_counter()
-            expected = int(dyn.duration * group.fps)
-            while rig.following:
-                capture("dynamic", "loop", k)
-                k += 1
-                if k % 10 == 0:
-                    tick("dynamic", min(k, expected), expected, start)
-            tick("dynamic", k, k, start)
-            writer.flush()
+            with camera:
+                arm.follow(trajectory)
+                k, start = 0, time.perf_counter()
+                expected = int(dyn.duration * group.fps)
+                while rig.following:
+                    capture(camera, "dynamic", "loop", k)
+                    k += 1
+                    if k % 10 == 0:
+                        tick("dynamic", min(k, expected), expected, start)
+                tick("dynamic", k, k, start)
+            writer.unit_done(key)
             protocol_s += dyn.duration
     return protocol_s
 
 
-def run_bench(scenario: BenchScenario, out: Path, progress: Progress | None = None) -> dict:
-    """Run ``scenario`` on the simulated rig into ``out``; returns the run metadata."""
+def run_bench(
+    scenario: BenchScenario,
+    out: Path,
+    progress: Progress | None = None,
+    resume: bool = False,
+    source: dict | None = None,
+) -> dict:
+    """Run ``scenario`` on the simulated rig into ``out``; returns the run metadata.
+
+    ``resume``: continue the stopped run in ``out``, keeping its completed units.
+    """
     spec = load_camera_spec()
     groups = group_trackers(scenario)
-    writer = RunWriter(
-        out,
-        {
-            "scenario": scenario.id,
-            "description": scenario.description,
-            "seed": scenario.seed,
-            "backend": "sim",
-            "phases": list(scenario.phases),
-            "reference": scenario.reference,
-            "gt": {
-                "s": list(scenario.gt.s),
-                "u_ref": scenario.gt.u_ref,
-                "k": scenario.gt.k,
-                "n": scenario.gt.n,
+    if resume:
+        writer = RunWriter.resume(out, scenario.id)
+    else:
+        writer = RunWriter(
+            out,
+            {
+                "scenario": scenario.id,
+                **(source or {}),
+                "description": scenario.description,
+                "seed": scenario.seed,
+                "backend": "sim",
+                "phases": list(scenario.phases),
+                "reference": scenario.reference,
+                "gt": {
+                    "s": list(scenario.gt.s),
+                    "u_ref": scenario.gt.u_ref,
+                    "k": scenario.gt.k,
+                    "n": scenario.gt.n,
+                },
+                "trackers": {
+                    r.name: {
+                        "tool": r.tool,
+                        "fps": r.fps,
+                        "emitter": r.emitter,
+                        "settings": {k: repr(v) for k, v in vars(r.config()).items()},
+                    }
+                    for r in scenario.trackers
+                },
+                "versions": versions(),
+                "git": git_revision(),
+                "machine": machine(),
+                "groups": {r.name: g.label for g in groups for r in g.runs},
+                "completed_units": [],
             },
-            "trackers": {
-                r.name: {
-                    "tool": r.tool,
-                    "fps": r.fps,
-                    "emitter": r.emitter,
-                    "settings": {k: repr(v) for k, v in vars(r.config()).items()},
-                }
-                for r in scenario.trackers
-            },
-            "versions": versions(),
-            "git": git_revision(),
-            "machine": machine(),
-        },
-    )
-    rng = np.random.default_rng(scenario.seed)
-    wall_start, protocol_s, status = time.perf_counter(), 0.0, "complete"
+        )
+    done = set(writer.metadata.get("completed_units", []))
+    # A resumed run adds this session's wall and protocol time to the earlier ones.
+    earlier_wall = writer.metadata.get("wall_s", 0.0)
+    protocol_s = writer.metadata.get("protocol_s", 0.0)
+    wall_start, status = time.perf_counter(), "complete"
     try:
-        for group in groups:
-            protocol_s += _run_group(group, scenario, writer, rng, spec, progress)
+        for index, group in enumerate(groups):
+            protocol_s += _run_group(group, index, scenario, writer, spec, progress, done)
     except KeyboardInterrupt:
         status = "interrupted"
         raise
     finally:
-        wall = time.perf_counter() - wall_start
+        wall = earlier_wall + time.perf_counter() - wall_start
         writer.close(
             status,
             wall_s=wall,

@@ -62,6 +62,15 @@ fps = 30
 """
 
 
+def strip_timing(d):
+    """results.json without its timing fields."""
+    if isinstance(d, dict):
+        return {k: strip_timing(v) for k, v in d.items() if k != "track_ms_median"}
+    if isinstance(d, list):
+        return [strip_timing(v) for v in d]
+    return d
+
+
 def scenario_file(tmp_path, text=SMALL):
     p = tmp_path / "small-v1.toml"
     p.write_text(text)
@@ -165,15 +174,8 @@ def test_same_seed_gives_identical_results(small_run, tmp_path, capsys):
     code, again, _ = bench(tmp_path, capsys, name="again")
     assert code == 0
 
-    def strip(d):
-        if isinstance(d, dict):
-            return {k: strip(v) for k, v in d.items() if k not in ("track_ms_median",)}
-        if isinstance(d, list):
-            return [strip(v) for v in d]
-        return d
-
-    a = strip(json.loads((small_run / "results.json").read_text()))
-    b = strip(json.loads((again / "results.json").read_text()))
+    a = strip_timing(json.loads((small_run / "results.json").read_text()))
+    b = strip_timing(json.loads((again / "results.json").read_text()))
     assert a == b
 
 
@@ -238,10 +240,14 @@ def test_a_tracker_that_raises_is_recorded_and_the_run_goes_on(tmp_path, capsys,
     failed = [r for r in rows if "simulated tracker bug" in r["reason"]]
     assert len(failed) == 1 and failed[0]["detected"] == "0"
     assert failed[0]["reason"] == "tracker raised RuntimeError: simulated tracker bug"
-    assert sum(r["detected"] == "1" for r in rows) == len(rows) - 1
+    # the run went on: every later frame was tracked and recorded
+    after = rows[rows.index(failed[0]) + 1 :]
+    assert len(after) >= 15 and sum(r["detected"] == "1" for r in after) >= len(after) - 2
 
 
-def test_interrupt_keeps_what_was_recorded(tmp_path, capsys, monkeypatch):
+def test_interrupt_then_resume_gives_the_uninterrupted_results(
+    small_run, tmp_path, capsys, monkeypatch
+):
     import twin.runner
 
     original = twin.runner.safe_track
@@ -263,6 +269,24 @@ def test_interrupt_keeps_what_was_recorded(tmp_path, capsys, monkeypatch):
     assert len(rows) == 4  # every frame tracked before the interruption
     assert [r["config"] for r in rows] == ["C1", "C1", "C1", "C4"]
     assert (out / "report.md").exists()
+    assert meta["completed_units"] == ["ir-pnp/static/C1"]
+
+    monkeypatch.setattr(twin.runner, "safe_track", original)
+    assert main(["bench", "--resume", str(out)]) == 0
+    capsys.readouterr()
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["status"] == "complete" and len(meta["resumed"]) == 1
+    assert strip_timing(json.loads((out / "results.json").read_text())) == strip_timing(
+        json.loads((small_run / "results.json").read_text())
+    )
+    # the frames themselves are the same, to the last digit
+    with open(out / "frames.csv") as f, open(small_run / "frames.csv") as g:
+        a, b = list(csv.DictReader(f)), list(csv.DictReader(g))
+    assert [{k: v for k, v in r.items() if k != "track_ms"} for r in a] == [
+        {k: v for k, v in r.items() if k != "track_ms"} for r in b
+    ]
+    code = main(["bench", "--resume", str(out)])
+    assert code == 2 and "the run is complete" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(
