@@ -5,7 +5,7 @@ rigid fit of ``metrics.geometry``; a tracker never sees ground truth.
 Importing the package registers every method: ``trackers.base.REGISTRY``.
 """
 
-from trackers import image_target, ir_pnp, ir_stereo, pose_log, rgbd_spheres  # noqa: F401
+from trackers import aruco, image_target, ir_pnp, ir_stereo, pose_log, rgbd_spheres  # noqa: F401
 from trackers.base import REGISTRY, ToolEstimate, Tracker, create
 
 __all__ = ["REGISTRY", "ToolEstimate", "Tracker", "create"]

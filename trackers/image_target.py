@@ -74,15 +74,10 @@ class ImageTargetTracker(TrackerBase):
         kp, self._ref_desc = self._detect.detectAndCompute(ref, None)
         if self._ref_desc is None or len(kp) < config.min_inliers:
             raise ValueError(f"target image gives {len(kp)} features: not enough to track")
-        # Reference pixel -> point on the printed target in T (pixel centres at
-        # integers; the image spans the corners' rectangle edge to edge).
-        tl, tr, _, bl = model.target_corners
-        rh, rw = ref.shape
         uv = np.array([k.pt for k in kp])
         self._ref_uv = uv
-        ref_T = (
-            tl + np.outer((uv[:, 0] + 0.5) / rw, tr - tl) + np.outer((uv[:, 1] + 0.5) / rh, bl - tl)
-        )
+        ref_T = model.target_points(uv, (ref.shape[1], ref.shape[0]))
+        tl, tr, _, bl = model.target_corners
         # OpenCV's IPPE wants the plane at z = 0: solve in the target's own
         # frame P (origin top-left, x along the top edge) and map back to T.
         self._T_T_P = frame_from_triplet(tl, tr, bl)

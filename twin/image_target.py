@@ -14,6 +14,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from twin.interfaces import ToolModel
+
 #: Printed size of the target on the tool plate, metres (width, height).
 TARGET_SIZE_M = (0.120, 0.080)
 #: Pixels of the shipped texture (10 px per mm).
@@ -47,7 +49,25 @@ def generate_image_target(
                 cv2.fillConvexPoly(img, pts.astype(np.int32), colour, cv2.LINE_AA)
     # A dark border gives strong straight edges at the target's outline.
     cv2.rectangle(img, (0, 0), (width - 1, height - 1), (20, 20, 20), 12)
+    draw_aruco(img)
     return img
+
+
+def draw_aruco(img: np.ndarray) -> None:
+    """Print the ArUco markers of the tool model, each on a white quiet zone."""
+    model = ToolModel.named("image-target")
+    dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, model.aruco_dictionary))
+    for marker_id, left, top, side in model.aruco_markers:
+        quiet = side // 5
+        cv2.rectangle(
+            img,
+            (left - quiet, top - quiet),
+            (left + side + quiet, top + side + quiet),
+            (255, 255, 255),
+            -1,
+        )
+        tag = cv2.aruco.generateImageMarker(dictionary, int(marker_id), int(side))
+        img[top : top + side, left : left + side] = tag[:, :, None]
 
 
 def target_path() -> Path:

@@ -144,8 +144,9 @@ class ToolModel:
     """A tool as its tracker knows it: the CAD model in the tool frame T, metres.
 
     ``markers`` (N, 3) marker centres (empty for the image target),
-    ``marker_radius``, ``tip`` (3,); for the image target the image file and
-    its corners in T (top-left, top-right, bottom-right, bottom-left).
+    ``marker_radius``, ``tip`` (3,); for the image target the image file,
+    its corners in T (top-left, top-right, bottom-right, bottom-left) and the
+    ArUco markers printed on it ([id, left, top, side] in image pixels).
     """
 
     name: str
@@ -155,6 +156,20 @@ class ToolModel:
     marker_radius: float = 0.0
     target_image: Path | None = None
     target_corners: np.ndarray | None = None
+    aruco_dictionary: str = ""
+    aruco_markers: tuple[tuple[int, int, int, int], ...] = ()
+
+    def target_points(self, uv: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+        """Points (N, 3) in T of pixels (N, 2) of the target image shown at ``size``
+        (width, height); pixel centres at integers, the image spanning the corners."""
+        if self.target_corners is None:
+            raise ValueError(f"tool {self.name!r} has no image target")
+        w, h = size
+        tl, tr, _, bl = self.target_corners
+        uv = np.asarray(uv, float).reshape(-1, 2)
+        return (
+            tl + np.outer((uv[:, 0] + 0.5) / w, tr - tl) + np.outer((uv[:, 1] + 0.5) / h, bl - tl)
+        )
 
     @classmethod
     def named(cls, tool: str) -> ToolModel:
@@ -179,6 +194,10 @@ class ToolModel:
             marker_radius=float(raw.get("marker_radius", 0.0)),
             target_image=path.parent / target["image"] if target else None,
             target_corners=np.asarray(target["corners"], float).reshape(4, 3) if target else None,
+            aruco_dictionary=target.get("aruco_dictionary", "") if target else "",
+            aruco_markers=tuple(tuple(m) for m in target.get("aruco_markers", ()))
+            if target
+            else (),
         )
 
 

@@ -16,14 +16,16 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
 from trackers.base import REGISTRY, ToolEstimate, create
 from twin.camera_spec import load_camera_spec
+from twin.interfaces import Arm, Camera
 from twin.protocol import BenchScenario, TrackerRun
 from twin.recording import RunWriter, git_revision, machine, pose_values, versions
-from twin.rig import SimRig
+from twin.rig import GroundTruth, SimRig
 from twin.sim_arm import HOME, SimArm
 from twin.sim_camera import SimCamera
 
@@ -179,14 +181,51 @@ def unit_keys(group: Group, scenario: BenchScenario) -> list[str]:
     return keys
 
 
+class Session(Protocol):
+    """What the runner needs of a backend for one tracker group: an Arm, a
+    Camera per unit, and a ground-truth source for the current state."""
+
+    arm: Arm
+
+    def begin_unit(self, previous_q: tuple[float, ...], clock: float) -> None:
+        """Prepare a unit (the twin: a canonical state; hardware: nothing)."""
+        ...
+
+    def camera(self, rng: np.random.Generator) -> Camera: ...
+
+    def ground_truth(self, stream: str) -> GroundTruth: ...
+
+
+class SimSession:
+    """The simulated backend of one tracker group: the rig with its arm and camera."""
+
+    def __init__(self, group: Group, intrinsics: dict, spec, sensor) -> None:
+        self.group, self.sensor = group, sensor
+        self.rig = SimRig(group.tool, intrinsics, spec)
+        self.arm = SimArm(self.rig)
+
+    def begin_unit(self, previous_q: tuple[float, ...], clock: float) -> None:
+        self.rig.set_configuration(previous_q)
+        self.rig.data.time = clock
+
+    def camera(self, rng: np.random.Generator) -> SimCamera:
+        g = self.group
+        return SimCamera(self.rig, g.streams, g.fps, g.emitter, self.sensor, rng)
+
+    def ground_truth(self, stream: str) -> GroundTruth:
+        return self.rig.ground_truth(stream)
+
+
 def _run_group(group, index, scenario, writer, spec, progress, done) -> float:
     """Both phases for one group of trackers, skipping the units in ``done``.
 
-    Returns the protocol's seconds at the group's frame rate.
+    Returns the protocol's seconds at the group's frame rate.  Only the
+    session's Arm, Camera and ground truth are used, so a hardware session
+    can stand in for the twin's.
     """
     intrinsics = {s: spec.mode(s, group.sizes[s]).intrinsics for s in group.streams}
-    rig = SimRig(group.tool, intrinsics, spec)
-    arm = SimArm(rig)
+    session: Session = SimSession(group, intrinsics, spec, scenario.sensor)
+    arm = session.arm
     trackers = {r.name: create(r.name, r.config()) for r in group.runs}
     report = {name: t.report_stream for name, t in trackers.items()}
     seeds = np.random.SeedSequence(scenario.seed, spawn_key=(index,)).spawn(
@@ -194,26 +233,25 @@ def _run_group(group, index, scenario, writer, spec, progress, done) -> float:
     )
     protocol_s, unit, clock, previous = 0.0, 0, 0.0, HOME
 
-    def begin(key: str) -> SimCamera | None:
+    def begin(key: str) -> Camera | None:
         """Canonical start of a unit; None when it was recorded before a resume."""
         nonlocal unit
         rng = np.random.default_rng(seeds[unit])
         unit += 1
         if key in done:
             return None
-        rig.set_configuration(previous)
-        rig.data.time = clock
+        session.begin_unit(previous, clock)
         for t in trackers.values():
             t.reset()
-        return SimCamera(rig, group.streams, group.fps, group.emitter, scenario.sensor, rng)
+        return session.camera(rng)
 
-    def capture(camera: SimCamera, phase: str, config: str, k: int) -> None:
+    def capture(camera: Camera, phase: str, config: str, k: int) -> None:
         frames = camera.read()
-        gts = {s: rig.ground_truth(s) for s in set(report.values())}
+        gts = {s: session.ground_truth(s) for s in set(report.values())}
         for name, tracker in trackers.items():
             e = safe_track(tracker, frames, report[name])
-            gt = gts.get(e.stream) or rig.ground_truth(e.stream)
-            intr = frames.intrinsics.get(e.stream) or rig.intrinsics[e.stream]
+            gt = gts.get(e.stream) or session.ground_truth(e.stream)
+            intr = frames.intrinsics.get(e.stream) or intrinsics[e.stream]
             writer.row(_row(name, phase, config, k, frames.timestamp, e, gt, tracker.model, intr))
 
     def tick(label: str, k: int, n: int, start: float) -> None:
@@ -252,7 +290,7 @@ def _run_group(group, index, scenario, writer, spec, progress, done) -> float:
                 arm.follow(trajectory)
                 k, start = 0, time.perf_counter()
                 expected = int(dyn.duration * group.fps)
-                while rig.following:
+                while arm.state().moving:
                     capture(camera, "dynamic", "loop", k)
                     k += 1
                     if k % 10 == 0:

@@ -294,7 +294,13 @@ def test_interrupt_then_resume_gives_the_uninterrupted_results(
 )
 def test_shipped_bench_scenarios(name):
     s = load_bench(name)
-    assert {t.name for t in s.trackers} == {"image-target", "rgbd-spheres", "ir-pnp", "ir-stereo"}
+    assert {t.name for t in s.trackers} == {
+        "image-target",
+        "aruco",
+        "rgbd-spheres",
+        "ir-pnp",
+        "ir-stereo",
+    }
     pairing = {t.name: (t.tool, t.emitter) for t in s.trackers}
     assert pairing["rgbd-spheres"] == ("passive", True) and pairing["ir-pnp"] == ("active", False)
     if s.static:

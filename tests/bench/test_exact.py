@@ -15,7 +15,13 @@ from twin.runner import run_bench
 
 # Median tooltip error bounds (m) of the trackers issue; ir-stereo's is the
 # geometry-limited figure its test derives from Fitzpatrick's prediction.
-BOUNDS = {"ir-pnp": 0.5e-3, "ir-stereo": 1.0e-3, "image-target": 1.0e-3, "rgbd-spheres": 1.0e-3}
+BOUNDS = {
+    "ir-pnp": 0.5e-3,
+    "ir-stereo": 1.0e-3,
+    "image-target": 1.0e-3,
+    "aruco": 1.0e-3,
+    "rgbd-spheres": 1.0e-3,
+}
 
 
 @pytest.fixture(scope="module")

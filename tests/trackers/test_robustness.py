@@ -82,7 +82,7 @@ def test_image_target_without_target():
     assert not e.detected and "features" in e.reason
 
 
-@pytest.mark.parametrize("name", ["ir-pnp", "ir-stereo", "rgbd-spheres", "image-target"])
+@pytest.mark.parametrize("name", ["ir-pnp", "ir-stereo", "rgbd-spheres", "image-target", "aruco"])
 @settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), kind=st.sampled_from(["noise", "blobs", "constant"]))
 def test_random_images_never_raise(name, seed, kind):

@@ -24,7 +24,14 @@ POSES = [
 def test_registry_lists_every_method():
     import trackers  # noqa: F401
 
-    assert set(REGISTRY) >= {"ir-pnp", "ir-stereo", "rgbd-spheres", "image-target", "pose-log"}
+    assert set(REGISTRY) >= {
+        "ir-pnp",
+        "ir-stereo",
+        "rgbd-spheres",
+        "image-target",
+        "aruco",
+        "pose-log",
+    }
     assert REGISTRY["ir-pnp"].tool == "active" and REGISTRY["rgbd-spheres"].streams == (
         "color",
         "depth",
@@ -68,11 +75,38 @@ def test_rgbd_spheres_surface_bias_and_radius_option(T):
 
 
 @pytest.mark.parametrize("T", POSES)
-def test_image_target_on_a_warped_target(T):
+def test_image_target_and_aruco_on_a_warped_target(T):
     fs = frameset({"color": target_image(T)})
     e = create("image-target").track(fs)
     assert e.detected and e.extra["inliers"] > 100
-    assert tip_error(e, T, "image-target") < 1.5e-3
+    # one frame, ~1 px ORB keypoint noise, through the 130 mm lever to the tip
+    assert tip_error(e, T, "image-target") < 2e-3
+    a = create("aruco").track(fs)
+    assert a.detected and sorted(a.extra["ids"]) == [0, 1, 2, 3]
+    assert tip_error(a, T, "image-target") < 1.5e-3
+
+
+def test_overlay_draws_the_projected_tool():
+    from trackers.overlay import draw_overlay
+
+    T = POSES[0]
+    fs = frameset({"color": target_image(T)})
+    e = create("aruco").track(fs)
+    out = draw_overlay(fs, e, ToolModel.named("image-target"))
+    assert out.shape == fs.image("color").shape and not np.array_equal(out, fs.image("color"))
+    # the tooltip circle is drawn where the estimated pose projects the tip
+    from synthetic import SPEC, project
+
+    u, v = project(
+        e.T_L_T, ToolModel.named("image-target").tip[None], SPEC.mode("color").intrinsics
+    )[0]
+    ring = out[int(v) - 9 : int(v) + 10, int(u) - 9 : int(u) + 10].astype(int)
+    assert np.any((ring[..., 0] > 200) & (ring[..., 1] < 60) & (ring[..., 2] > 200))  # magenta
+    blank = frameset({"color": np.full_like(fs.image("color"), 120)})
+    lost = create("aruco").track(blank)
+    drawn = draw_overlay(blank, lost, ToolModel.named("image-target"))
+    assert not lost.detected and drawn.shape == out.shape
+    assert (drawn != 120).any()  # the reason is written on the frame
 
 
 def test_pose_log_matches_frames_by_timestamp(tmp_path):

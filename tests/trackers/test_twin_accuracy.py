@@ -92,14 +92,15 @@ def test_rgbd_spheres_noise_free_with_and_without_the_radius():
     assert np.median(plain[:, 0]) == pytest.approx(radius, rel=0.25)
 
 
-def test_image_target_noise_free():
-    (res,) = run("image-target", [None], 2, SensorModel.exact())
-    print(f"image-target median tip error {np.nanmedian(res[:, 0]) * 1e3:.3f} mm")
+@pytest.mark.parametrize("name", ["image-target", "aruco"])
+def test_image_target_noise_free(name):
+    (res,) = run(name, [None], 2, SensorModel.exact())
+    print(f"{name} median tip error {np.nanmedian(res[:, 0]) * 1e3:.3f} mm")
     assert np.isfinite(res[:, 0]).mean() == 1.0
     assert np.median(res[:, 0]) <= 1.0e-3
 
 
-@pytest.mark.parametrize("name", ["ir-pnp", "ir-stereo", "rgbd-spheres", "image-target"])
+@pytest.mark.parametrize("name", ["ir-pnp", "ir-stereo", "rgbd-spheres", "image-target", "aruco"])
 def test_detection_with_the_sensor_model_on(name):
     (res,) = run(name, [None], 8, SensorModel(), seed=11)
     rate = np.isfinite(res[:, 0]).mean()

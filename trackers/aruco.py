@@ -1,0 +1,100 @@
+"""The fiducial variant of method 1: the ArUco markers printed on the image
+target (``tool.toml``: dictionary and layout), detected with OpenCV's
+ArucoDetector with sub-pixel corner refinement, then one PnP over every
+detected corner (SQPnP, Levenberg-Marquardt refinement).  Reports in the
+color lens frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from trackers.base import ToolEstimate, TrackerBase, register
+from twin.interfaces import FrameSet, ToolModel
+
+
+@dataclass(frozen=True)
+class ArucoConfig:
+    """Settings of ``aruco``: markers needed, reprojection bound (px)."""
+
+    min_markers: int = 1
+    max_reprojection_px: float = 2.0
+    corner_refinement: bool = True
+
+
+@register(
+    "aruco",
+    ArucoConfig,
+    tool="image-target",
+    streams=("color",),
+    description="method 1, fiducial variant: the target's ArUco markers, PnP over their corners",
+)
+class ArucoTracker(TrackerBase):
+    report_stream = "color"
+
+    def __init__(self, config: ArucoConfig, model: ToolModel) -> None:
+        if not model.aruco_markers or model.target_image is None:
+            raise ValueError(f"tool {model.name!r} has no ArUco markers")
+        self.config, self.model = config, model
+        dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, model.aruco_dictionary))
+        params = cv2.aruco.DetectorParameters()
+        if config.corner_refinement:
+            params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+        self._detector = cv2.aruco.ArucoDetector(dictionary, params)
+        h, w = cv2.imread(str(model.target_image), cv2.IMREAD_GRAYSCALE).shape
+        # Corner order of OpenCV's markers: top-left, top-right, bottom-right,
+        # bottom-left, at the outer edge of the black border (pixel edges, so
+        # -0.5 from the first and last pixel centres).
+        self._corners_T = {}
+        for marker_id, left, top, side in model.aruco_markers:
+            x0, y0, x1, y1 = left - 0.5, top - 0.5, left + side - 0.5, top + side - 0.5
+            uv = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+            self._corners_T[int(marker_id)] = model.target_points(uv, (w, h))
+
+    def _track(self, frames: FrameSet) -> ToolEstimate:
+        c = self.config
+        intr = frames.intrinsics["color"]
+        gray = cv2.cvtColor(frames.image("color"), cv2.COLOR_RGB2GRAY)
+        corners, ids, _ = self._detector.detectMarkers(gray)
+        found = (
+            []
+            if ids is None
+            else [
+                (int(i), k)
+                for i, k in zip(ids.ravel(), corners, strict=True)
+                if int(i) in self._corners_T
+            ]
+        )
+        if len(found) < c.min_markers:
+            return ToolEstimate(
+                "color", reason=f"{len(found)} ArUco markers found", n_markers=len(found)
+            )
+        obj = np.vstack([self._corners_T[i] for i, _ in found])
+        img = np.vstack([k.reshape(4, 2) for _, k in found]).astype(float)
+        ok, rvec, tvec = cv2.solvePnP(obj, img, intr.K, intr.dist, flags=cv2.SOLVEPNP_SQPNP)
+        if not ok:
+            return ToolEstimate("color", reason="PnP found no pose", n_markers=len(found))
+        rvec, tvec = cv2.solvePnPRefineLM(obj, img, intr.K, intr.dist, rvec, tvec)
+        proj, _ = cv2.projectPoints(obj, rvec, tvec, intr.K, intr.dist)
+        err = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - img) ** 2, axis=1))))
+        if err > c.max_reprojection_px or tvec[2, 0] <= 0:
+            return ToolEstimate(
+                "color",
+                reason=f"reprojection {err:.2f} px",
+                reprojection_px=err,
+                n_markers=len(found),
+            )
+        T = np.eye(4)
+        T[:3, :3] = cv2.Rodrigues(rvec)[0]
+        T[:3, 3] = tvec.ravel()
+        return ToolEstimate(
+            "color",
+            T,
+            image_points=img,
+            reprojection_px=err,
+            n_markers=len(found),
+            extra={"ids": [i for i, _ in found]},
+        )
