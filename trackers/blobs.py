@@ -97,6 +97,26 @@ def _weighted_centroid(
     return float((uu * wgt).sum() / total), float((vv * wgt).sum() / total)
 
 
+@dataclass(frozen=True)
+class LedBlobSettings:
+    """How the IR methods find lit LEDs: DN (0-255) and px."""
+
+    threshold: int = 200
+    centre: str = "centroid"
+    centroid_floor: float = 128.0  # DN: above the brightest background, below a lit LED
+    min_area: int = 6
+    max_area: int = 5000
+    min_circularity: float = 0.5
+
+    def led_centres(self, image: np.ndarray) -> np.ndarray:
+        """(N, 2) centres of the lit LEDs of a Y8 image, largest blobs first."""
+        blobs = find_blobs(
+            image >= self.threshold, image, self.centre, self.min_area, self.max_area,
+            self.min_circularity, floor=self.centroid_floor,
+        )  # fmt: skip
+        return centres(blobs)
+
+
 def centres(blobs: list[Blob]) -> np.ndarray:
     """(N, 2) centres of ``blobs``."""
     return np.array([[b.u, b.v] for b in blobs], float).reshape(-1, 2)

@@ -16,21 +16,15 @@ import cv2
 import numpy as np
 
 from trackers.base import ToolEstimate, TrackerBase, register
-from trackers.blobs import centres, find_blobs
+from trackers.blobs import LedBlobSettings
 from twin.interfaces import FrameSet, Intrinsics, ToolModel
 
 
 @dataclass(frozen=True)
-class IrPnpConfig:
-    """Settings of ``ir-pnp``; pixel values in DN (0-255) and px."""
+class IrPnpConfig(LedBlobSettings):
+    """Settings of ``ir-pnp``: the LED blobs, then PnP (px)."""
 
     stream: str = "ir1"
-    threshold: int = 200
-    centre: str = "centroid"
-    centroid_floor: float = 128.0  # DN: above the brightest background, below a lit LED
-    min_area: int = 6
-    max_area: int = 5000
-    min_circularity: float = 0.5
     max_reprojection_px: float = 2.0
     continuity_gate_px: float = 8.0
     refine: bool = True
@@ -114,11 +108,7 @@ class IrPnpTracker(TrackerBase):
         c = self.config
         image = frames.image(c.stream)
         intr = frames.intrinsics[c.stream]
-        mask = image >= c.threshold
-        blobs = find_blobs(
-            mask, image, c.centre, c.min_area, c.max_area, c.min_circularity, floor=c.centroid_floor
-        )
-        uv = centres(blobs)
+        uv = c.led_centres(image)
         n = len(self._model)
         if len(uv) < n:
             self._previous = None

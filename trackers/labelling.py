@@ -30,6 +30,18 @@ def _candidates(
     return out
 
 
+def in_model_order(assignment: np.ndarray, *arrays: np.ndarray) -> list[np.ndarray]:
+    """Rows of each array reordered to the model's markers (NaN for an unmatched marker)."""
+    ok = assignment >= 0
+    out = []
+    for a in arrays:
+        a = np.asarray(a, float)
+        ordered = np.full((len(assignment), a.shape[1]), np.nan)
+        ordered[ok] = a[assignment[ok]]
+        out.append(ordered)
+    return out
+
+
 def label_3d(
     points_L: np.ndarray, model_T: np.ndarray, min_points: int = 3
 ) -> tuple[np.ndarray, np.ndarray, float] | None:

@@ -20,7 +20,7 @@ import numpy as np
 
 from trackers.base import ToolEstimate, TrackerBase, register
 from trackers.blobs import Blob, find_blobs
-from trackers.labelling import label_3d
+from trackers.labelling import in_model_order, label_3d
 from twin.interfaces import FrameSet, Intrinsics, ToolModel
 
 
@@ -145,10 +145,7 @@ class RgbdSpheresTracker(TrackerBase):
         points, uv = np.array(points), np.array(uv)
         fit = label_3d(points, self.model.markers)
         T, assignment, fre = fit
-        points_L = np.full((n, 3), np.nan)
-        image_points = np.full((n, 2), np.nan)
-        ok = assignment >= 0
-        points_L[ok], image_points[ok] = points[assignment[ok]], uv[assignment[ok]]
+        points_L, image_points = in_model_order(assignment, points, uv)
         if fre > c.max_fre:
             return ToolEstimate(
                 "color", reason=f"FRE {fre * 1e3:.1f} mm > {c.max_fre * 1e3:.0f} mm",

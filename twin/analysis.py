@@ -119,17 +119,7 @@ def analyse(run_dir: Path) -> dict:
             config_means[name] = np.array(
                 [np.nanmean(g) if np.isfinite(g).any() else np.nan for g in groups.values()]
             )
-            t = cols["t"][static]
-            write_tum(
-                run_dir / "trajectories" / f"{name}_static_est.tum",
-                t,
-                pose_from_values(_columns(cols, static, POSE)),
-            )
-            write_tum(
-                run_dir / "trajectories" / f"{name}_static_gt.tum",
-                t,
-                pose_from_values(_columns(cols, static, [f"gt_{p}" for p in POSE])),
-            )
+            _export_tum(run_dir, name, "static", cols, static)
         dynamic = mine & (cols["phase"] == "dynamic")
         if dynamic.any():
             tips = _columns(cols, dynamic, ["tip_x", "tip_y", "tip_z"])
@@ -157,17 +147,7 @@ def analyse(run_dir: Path) -> dict:
                 )
             else:
                 dyn["reason"] = "fewer than 3 tracked points"
-            t = cols["t"][dynamic]
-            write_tum(
-                run_dir / "trajectories" / f"{name}_dynamic_est.tum",
-                t,
-                pose_from_values(_columns(cols, dynamic, POSE)),
-            )
-            write_tum(
-                run_dir / "trajectories" / f"{name}_dynamic_gt.tum",
-                t,
-                pose_from_values(_columns(cols, dynamic, [f"gt_{p}" for p in POSE])),
-            )
+            _export_tum(run_dir, name, "dynamic", cols, dynamic)
             dyn["failures"] = _reasons(cols["reason"][dynamic])
             result["dynamic"] = dyn
         result["track_ms_median"] = float(np.nanmedian(cols["track_ms"][mine]))
@@ -201,6 +181,14 @@ def analyse(run_dir: Path) -> dict:
     out = json_safe(out)
     (run_dir / "results.json").write_text(json.dumps(out, indent=1, allow_nan=False))
     return out
+
+
+def _export_tum(run_dir: Path, name: str, phase: str, cols: dict, mask: np.ndarray) -> None:
+    """``trajectories/<tracker>_<phase>_{est,gt}.tum`` for evo."""
+    t = cols["t"][mask]
+    for suffix, names in (("est", POSE), ("gt", [f"gt_{p}" for p in POSE])):
+        path = run_dir / "trajectories" / f"{name}_{phase}_{suffix}.tum"
+        write_tum(path, t, pose_from_values(_columns(cols, mask, names)))
 
 
 def _reasons(reasons: np.ndarray) -> dict[str, int]:

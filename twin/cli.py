@@ -63,8 +63,11 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     """Run the paper's protocol for every tracker of a scenario, then analyse and report."""
+    from dataclasses import replace
+
     from twin.analysis import analyse
     from twin.protocol import load_bench
+    from twin.recording import ResumeError
     from twin.report import write_report
     from twin.runner import run_bench, validate
     from twin.scenario import find_scenario
@@ -73,8 +76,6 @@ def cmd_bench(args: argparse.Namespace) -> int:
         raise UsageError(
             "--backend hardware: the hardware backend is not available yet; use --backend sim"
         )
-    from dataclasses import replace
-
     if args.resume:
         out = Path(args.resume)
         try:
@@ -118,7 +119,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
             resume=bool(args.resume),
             source={"scenario_file": str(source.resolve()), "scenario_sha256": _sha256(source)},
         )
-    except ValueError as e:  # a run folder that cannot be resumed
+    except ResumeError as e:
         raise UsageError(str(e)) from None
     except KeyboardInterrupt:
         print(
@@ -225,7 +226,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("bench", help="run the paper's protocol for every tracker (the main job)")
-    p.add_argument("--scenario", default="paper-v1", help="bench scenario (default paper-v1)")
+    p.add_argument(
+        "--scenario", default="paper", help="bench scenario (default paper: its newest version)"
+    )
     p.add_argument("--trackers", help="comma-separated subset of the scenario's trackers")
     p.add_argument("--backend", default="sim", choices=("sim", "hardware"))
     p.add_argument("--out", help="run folder (default runs/<scenario id>)")

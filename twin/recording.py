@@ -94,6 +94,10 @@ def versions() -> dict:
     }
 
 
+class ResumeError(ValueError):
+    """A run folder that cannot be resumed; the message says why."""
+
+
 class RunWriter:
     """Writes a run folder; rows reach the disk at every flush (no data is lost on Ctrl-C)."""
 
@@ -115,13 +119,13 @@ class RunWriter:
         try:
             meta = json.loads((out / "run.json").read_text())
         except (OSError, ValueError):
-            raise ValueError(f"--resume {out}: no readable run.json, not a run folder") from None
+            raise ResumeError(f"--resume {out}: no readable run.json, not a run folder") from None
         if meta.get("scenario") != scenario_id:
-            raise ValueError(
+            raise ResumeError(
                 f"--resume {out}: it ran {meta.get('scenario')!r}, not {scenario_id!r}"
             )
         if meta.get("status") == "complete":
-            raise ValueError(f"--resume {out}: the run is complete; nothing to resume")
+            raise ResumeError(f"--resume {out}: the run is complete; nothing to resume")
         done = meta.get("completed_units", [])
         with open(out / "frames.csv", newline="") as f:
             rows = list(csv.reader(f))

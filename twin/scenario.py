@@ -100,13 +100,22 @@ class Scenario:
 
 
 def find_scenario(name_or_path: str | Path) -> Path:
-    """A path as given, or the name of a file in ``scenarios/`` (``.toml`` optional)."""
+    """A path as given, or the name of a file in ``scenarios/`` (``.toml`` optional;
+    without its ``-vN`` suffix, the newest version)."""
     p = Path(name_or_path)
     if p.is_file():
         return p
     for candidate in (SCENARIOS_DIR / p.name, SCENARIOS_DIR / f"{p.name}.toml"):
         if candidate.is_file():
             return candidate
+    # An unversioned name means its newest version: "paper" -> "paper-v1".
+    versions = sorted(
+        (int(f.stem.rsplit("-v", 1)[1]), f)
+        for f in SCENARIOS_DIR.glob(f"{p.name}-v*.toml")
+        if f.stem.rsplit("-v", 1)[1].isdigit()
+    )
+    if versions:
+        return versions[-1][1]
     known = ", ".join(sorted(f.stem for f in SCENARIOS_DIR.glob("*.toml")))
     raise ConfigError(f"scenario {str(name_or_path)!r} not found: give a file or one of {known}")
 

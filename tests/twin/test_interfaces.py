@@ -96,3 +96,11 @@ def test_bench_scenarios_use_the_paper_configurations():
     render = load_scenario("render-v1").configurations
     for name in ("paper-v1", "paper-static-v1", "quick-v1", "exact-v1"):
         assert load_bench(name).static.configurations == render
+
+
+def test_unversioned_scenario_names_mean_the_newest_version():
+    from twin.scenario import find_scenario
+
+    assert find_scenario("paper").name == "paper-v1.toml"
+    assert find_scenario("paper-static").name == "paper-static-v1.toml"
+    assert find_scenario("render").name == "render-v1.toml"
