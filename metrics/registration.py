@@ -68,12 +68,6 @@ def rms_residual(T: np.ndarray, measured_L: np.ndarray, markers_T: np.ndarray) -
     return _rms_over_markers(_marker_residuals(T, measured_L, markers_T))
 
 
-def fle_vectors(measured_L: np.ndarray, T_L_T_gt: np.ndarray, markers_T: np.ndarray) -> np.ndarray:
-    """Per-marker FLE vectors ``m_ij - T_gt(x_i)``: (N, M, 3) m."""
-    gt = checks.poses(T_L_T_gt, "T_L_T_gt", allow_nan=False)
-    return _marker_residuals(gt, measured_L, markers_T)
-
-
 def fre(T_L_T_est: np.ndarray, measured_L: np.ndarray, markers_T: np.ndarray) -> np.ndarray:
     """FRE per frame: RMS over markers of ``||R_j x_i + t_j - m_ij||`` (N,) m.
 

@@ -7,8 +7,10 @@ line, so a command line can print them as they are.
 from __future__ import annotations
 
 import dataclasses
+import tomllib
 import types
 import typing
+from pathlib import Path
 from typing import Any, TypeVar
 
 T = TypeVar("T")
@@ -79,6 +81,30 @@ def convert(value: Any, tp: Any, where: str) -> Any:
             raise ConfigError(f"{where} = {value!r}: expected a string")
         return value
     return value
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """A TOML file as a table; ConfigError names the file when it is not TOML."""
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: not valid TOML: {e}") from None
+
+
+def load_file(cls: type[T], path: Path, table: dict[str, Any] | None = None) -> T:
+    """``cls`` from a TOML file (or its already-read ``table``); errors start with the path."""
+    table = read_toml(path) if table is None else table
+    try:
+        return from_table(cls, table)
+    except ConfigError as e:
+        raise ConfigError(f"{path}: {e}") from None
+
+
+def check_distinct(names: list[str], key: str) -> None:
+    """ConfigError unless ``names`` are distinct."""
+    if len(set(names)) != len(names):
+        raise ConfigError(f"{key}: names {names} must be distinct")
 
 
 def from_table(cls: type[T], table: dict[str, Any], where: str = "") -> T:

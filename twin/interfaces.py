@@ -10,7 +10,7 @@ the top-left pixel.  ``T_a_b`` is the pose of frame b in frame a.
 from __future__ import annotations
 
 import tomllib
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
@@ -20,7 +20,6 @@ import numpy as np
 
 #: Stream names of the D435i and the image each carries.
 STREAMS = ("color", "ir1", "ir2", "depth")
-STREAM_FORMATS = {"color": "rgb8", "ir1": "y8", "ir2": "y8", "depth": "z16"}
 DISTORTION_MODELS = ("none", "brown_conrady", "inverse_brown_conrady")
 #: Tool name -> its folder under models/tools (MJCF and tool.toml).
 TOOL_FOLDERS = {"image-target": "image_target", "passive": "passive", "active": "active"}
@@ -321,9 +320,3 @@ class Camera(Protocol):
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None: ...
-
-
-def frames(camera: Camera, count: int) -> Iterator[FrameSet]:
-    """Read ``count`` framesets from a started camera."""
-    for _ in range(count):
-        yield camera.read()

@@ -7,12 +7,11 @@ repeatability in metres.  Documented in ``scenarios/README.md``.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from twin.config import ConfigError, from_table
+from twin.config import ConfigError, check_distinct, from_table, load_file, read_toml
 from twin.interfaces import JointTrajectory
 from twin.scenario import Configuration, find_scenario
 from twin.sensor import SensorModel
@@ -173,9 +172,7 @@ class BenchScenario:
                 raise ConfigError(f"phases lists {phase!r} but there is no [{phase}] table")
         if not self.trackers:
             raise ConfigError("trackers: expected at least one [[trackers]] table")
-        names = [t.name for t in self.trackers]
-        if len(set(names)) != len(names):
-            raise ConfigError(f"trackers: names {names} must be distinct")
+        check_distinct([t.name for t in self.trackers], "trackers")
         object.__setattr__(self, "trackers", tuple(t.resolved() for t in self.trackers))
 
     def select(self, names: list[str] | None) -> BenchScenario:
@@ -192,14 +189,7 @@ class BenchScenario:
 def load_bench(name_or_path: str) -> BenchScenario:
     """Read and validate a bench scenario; ConfigError names the file and the key."""
     path = find_scenario(name_or_path)
-    try:
-        with open(path, "rb") as f:
-            table = tomllib.load(f)
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{path}: not valid TOML: {e}") from None
+    table = read_toml(path)
     if table.pop("kind", None) != "bench":
         raise ConfigError(f'{path}: not a bench scenario (expected kind = "bench")')
-    try:
-        return from_table(BenchScenario, table)
-    except ConfigError as e:
-        raise ConfigError(f"{path}: {e}") from None
+    return load_file(BenchScenario, path, table)

@@ -7,11 +7,10 @@ Documented in ``scenarios/README.md``.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from twin.config import ConfigError, from_table
+from twin.config import ConfigError, check_distinct, load_file
 from twin.interfaces import STREAMS
 from twin.sensor import SensorModel
 
@@ -79,9 +78,7 @@ class Scenario:
             raise ConfigError(f"frames = {self.frames}: expected an integer >= 1")
         if not self.configurations:
             raise ConfigError("configurations: expected at least one [[configurations]] table")
-        names = [c.name for c in self.configurations]
-        if len(set(names)) != len(names):
-            raise ConfigError(f"configurations: names {names} must be distinct")
+        check_distinct([c.name for c in self.configurations], "configurations")
         if self.seed < 0:
             raise ConfigError(f"seed = {self.seed}: expected an integer >= 0")
 
@@ -122,13 +119,4 @@ def find_scenario(name_or_path: str | Path) -> Path:
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Read and validate a scenario file; ConfigError names the file and the key."""
-    path = find_scenario(name_or_path)
-    try:
-        with open(path, "rb") as f:
-            table = tomllib.load(f)
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{path}: not valid TOML: {e}") from None
-    try:
-        return from_table(Scenario, table)
-    except ConfigError as e:
-        raise ConfigError(f"{path}: {e}") from None
+    return load_file(Scenario, find_scenario(name_or_path))
