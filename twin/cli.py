@@ -227,6 +227,22 @@ def cmd_gt_qualify(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_hw_emulate(args: argparse.Namespace) -> int:
+    """Serve the arm firmware's emulator on a pseudo-terminal until Ctrl-C."""
+    import time
+
+    from hardware.emulator import ArmEmulator
+
+    emulator = ArmEmulator()
+    print(f"arm emulator on {emulator.port} (twin-arm 1.0); Ctrl-C to stop", flush=True)
+    try:
+        while True:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        emulator.close()
+    return 0
+
+
 def cmd_trackers(args: argparse.Namespace) -> int:
     """List the registered tracking methods with their tool, streams and settings."""
     import trackers  # noqa: F401  (registers the methods)
@@ -312,6 +328,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", help="save the budget (JSON, m)")
     p.set_defaults(func=cmd_gt_qualify)
+
+    hw = sub.add_parser("hw", help="the hardware backend's tools")
+    hsub = hw.add_subparsers(dest="hw_command", required=True)
+    p = hsub.add_parser(
+        "emulate", help="serve the arm firmware emulator on a pty and print its port"
+    )
+    p.set_defaults(func=cmd_hw_emulate)
 
     p = sub.add_parser("trackers", help="list the tracking methods and their settings")
     p.set_defaults(func=cmd_trackers)

@@ -1,0 +1,214 @@
+"""An emulator of the arm firmware (``hardware/PROTOCOL.md``) on a real
+pseudo-terminal, so ``SerialArm`` talks to it through a serial device path.
+
+Motion is simulated per joint with the firmware's speed and acceleration
+limits and step resolution; homing takes ``homing_s`` seconds.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+VERSION = "twin-arm 1.0"
+LIMITS = {"S": (0.0, 200.0), "Y": (-60.0, 60.0), "P": (-45.0, 45.0)}  # mm, deg, deg
+RESOLUTION = {"S": 1 / 80, "Y": 0.1, "P": 0.1}
+QUEUE = 8
+
+
+@dataclass
+class Axis:
+    position: float = 0.0
+    speed: float = 50.0  # mm/s or deg/s
+    accel: float = 400.0
+
+
+@dataclass
+class ArmEmulator:
+    """Serves the protocol on a pty; ``port`` is the device path to open."""
+
+    homing_s: float = 0.2
+    garble_next: int = 0  # corrupt this many upcoming replies (for tests)
+    axes: dict[str, Axis] = field(default_factory=lambda: {k: Axis() for k in LIMITS})
+    received: list[str] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self._master, slave = os.openpty()
+        self.port = os.ttyname(slave)
+        self._slave = slave
+        self.state = "Idle"
+        self.homed = False
+        self._queue: deque = deque()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._serve, daemon=True)
+        self.axes["Y"].speed = self.axes["P"].speed = 120.0
+        self.axes["Y"].accel = self.axes["P"].accel = 1200.0
+        self._thread.start()
+        self._mover = threading.Thread(target=self._move, daemon=True)
+        self._mover.start()
+
+    def close(self) -> None:
+        """Stop serving and close the pty (a disappearing port, as seen by the host)."""
+        self._stop.set()
+        for fd in (self._master, self._slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+    # -- wire ---------------------------------------------------------------
+
+    def _send(self, line: str) -> None:
+        if self.garble_next > 0:
+            self.garble_next -= 1
+            line = "\x7f#" + line[::-1]
+        try:
+            os.write(self._master, (line + "\n").encode())
+        except OSError:
+            self._stop.set()
+
+    def _serve(self) -> None:
+        buffer = b""
+        while not self._stop.is_set():
+            try:
+                chunk = os.read(self._master, 256)
+            except OSError:
+                return
+            if not chunk:
+                return
+            buffer += chunk.replace(b"\r", b"")
+            while b"\n" in buffer:
+                raw, buffer = buffer.split(b"\n", 1)
+                line = raw.decode(errors="replace").strip()
+                if line:
+                    self.received.append(line)
+                    for reply in self.handle(line):
+                        self._send(reply)
+
+    # -- commands -----------------------------------------------------------
+
+    def status(self) -> str:
+        s, y, p = (self.axes[k].position for k in "SYP")
+        return f"<{self.state}|S:{s:.4f}|Y:{y:.2f}|P:{p:.2f}>"
+
+    def handle(self, line: str) -> list[str]:
+        cmd = line.split()[0].upper()
+        if cmd == "V":
+            return [VERSION, "ok"]
+        if cmd == "?":
+            return [self.status(), "ok"]
+        if cmd == "!":
+            with self._lock:
+                self._queue.clear()
+                self.state = "Alarm"
+            return ["ok"]
+        if cmd == "X":
+            self.state, self.homed = "Idle", False
+            return ["ok"]
+        if cmd.startswith("$") and "=" in cmd:
+            key, _, value = cmd[1:].partition("=")
+            try:
+                v = float(value)
+            except ValueError:
+                return ["error:2"]
+            target = {
+                "110": ("S", "speed"),
+                "111": ("YP", "speed"),
+                "120": ("S", "accel"),
+                "121": ("YP", "accel"),
+            }
+            if key not in target or v <= 0:
+                return ["error:2"]
+            for axis in target[key][0]:
+                setattr(self.axes[axis], target[key][1], v)
+            return ["ok"]
+        if self.state == "Alarm":
+            return ["error:9"]
+        if cmd == "H":
+            self.state = "Home"
+            time.sleep(self.homing_s)
+            for a in self.axes.values():
+                a.position = 0.0
+            self.state, self.homed = "Idle", True
+            return ["ok"]
+        if cmd == "M400":
+            while not self._stop.is_set() and (self._queue or self.state == "Run"):
+                time.sleep(0.005)
+            return ["ok"] if self.state != "Alarm" else ["error:9"]
+        if cmd == "G1":
+            if not self.homed:
+                return ["error:9"]
+            target, feed = {}, 100.0
+            try:
+                for word in line.split()[1:]:
+                    key, value = word[0].upper(), float(word[1:])
+                    if key == "F":
+                        feed = value
+                    elif key in LIMITS:
+                        target[key] = value
+                    else:
+                        return ["error:2"]
+            except (ValueError, IndexError):
+                return ["error:2"]
+            for key, v in target.items():
+                lo, hi = LIMITS[key]
+                if not lo <= v <= hi:
+                    return ["error:3"]
+            with self._lock:
+                if len(self._queue) >= QUEUE:
+                    return ["error:4"]
+                self._queue.append((target, max(min(feed, 100.0), 1.0) / 100.0))
+            return ["ok"]
+        return ["error:1"]
+
+    # -- motion -------------------------------------------------------------
+
+    def _move(self) -> None:
+        dt = 0.002
+        while not self._stop.is_set():
+            with self._lock:
+                job = self._queue[0] if self._queue and self.state != "Alarm" else None
+            if job is None:
+                if self.state == "Run":
+                    self.state = "Idle"
+                time.sleep(dt)
+                continue
+            self.state = "Run"
+            target, feed = job
+            # the firmware moves whole steps: its goal is the nearest step
+            target = {k: round(v / RESOLUTION[k]) * RESOLUTION[k] for k, v in target.items()}
+            velocity = {k: 0.0 for k in self.axes}
+            while not self._stop.is_set() and self.state == "Run":
+                done = True
+                for key, goal in target.items():
+                    a = self.axes[key]
+                    err = goal - a.position
+                    if abs(err) < 1e-9:
+                        continue
+                    done = False
+                    vmax = a.speed * feed
+                    v = velocity[key]
+                    stop_dist = v * v / (2 * a.accel)
+                    v = (
+                        min(abs(v) + a.accel * dt, vmax)
+                        if abs(err) > stop_dist
+                        else max(abs(v) - a.accel * dt, a.accel * dt)
+                    )
+                    step = min(abs(err), v * dt)
+                    a.position += step if err > 0 else -step
+                    velocity[key] = v
+                    if abs(goal - a.position) < 1e-9:
+                        a.position = goal
+                        velocity[key] = 0.0
+                if done:
+                    break
+                time.sleep(dt)
+            with self._lock:
+                if self._queue and self._queue[0] is job:
+                    self._queue.popleft()
+            if not self._queue and self.state == "Run":
+                self.state = "Idle"

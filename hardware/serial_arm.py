@@ -1,0 +1,168 @@
+"""The real arm (the ``Arm`` protocol) over a serial line to its
+microcontroller, speaking ``hardware/PROTOCOL.md``.
+
+Joint limits are checked before anything is sent; every reply has a
+timeout; a garbled reply is retried once; a vanished port is a clear error;
+trajectories stream with a look-ahead of queued moves; Ctrl-C during a move
+sends the emergency stop.  SI units here (m, rad), mm and degrees on the wire.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from twin.interfaces import ArmState, JointLimits, JointTrajectory
+
+try:  # pyserial is a hardware extra
+    import serial
+except ImportError:  # pragma: no cover - exercised only without the extra
+    serial = None
+
+STATUS = re.compile(r"^<(Idle|Run|Home|Alarm)\|S:(-?[\d.]+)\|Y:(-?[\d.]+)\|P:(-?[\d.]+)>$")
+LIMITS = JointLimits(("slide", "yaw", "pitch"), (0.0, -math.radians(60), -math.radians(45)),
+                     (0.2, math.radians(60), math.radians(45)), ("m", "rad", "rad"))  # fmt: skip
+ERRORS = {
+    1: "unknown command",
+    2: "bad number",
+    3: "outside the joint limits",
+    4: "queue full",
+    9: "alarm or not homed",
+}
+
+
+class ArmError(RuntimeError):
+    """The controller refused, stopped answering, or the port went away."""
+
+
+def to_wire(q: Sequence[float]) -> str:
+    return f"S{q[0] * 1000:.4f} Y{math.degrees(q[1]):.3f} P{math.degrees(q[2]):.3f}"
+
+
+class SerialArm:
+    """The arm on ``port`` (a device path such as /dev/ttyACM0, or the emulator's pty)."""
+
+    def __init__(self, port: str, timeout: float = 2.0, move_timeout: float = 30.0) -> None:
+        if serial is None:
+            raise ImportError('SerialArm needs pyserial: pip install ".[hardware]"')
+        self.limits = LIMITS
+        self.timeout, self.move_timeout = timeout, move_timeout
+        try:
+            self._port = serial.Serial(port, 115200, timeout=0.05)
+        except (serial.SerialException, OSError) as e:
+            raise ArmError(f"serial port {port}: cannot open ({e})") from None
+        self.port = port
+        version = self._command("V")
+        if not version or not version[0].startswith("twin-arm 1."):
+            raise ArmError(f"serial port {port}: not a twin-arm 1.x controller (said {version!r})")
+        self.version = version[0]
+
+    def close(self) -> None:
+        self._port.close()
+
+    # -- wire ---------------------------------------------------------------
+
+    def _readline(self, deadline: float) -> str:
+        buffer = b""
+        while time.monotonic() < deadline:
+            try:
+                chunk = self._port.readline()
+            except (serial.SerialException, OSError) as e:
+                raise ArmError(f"serial port {self.port} went away: {e}") from None
+            buffer += chunk
+            if buffer.endswith(b"\n"):
+                return buffer.decode(errors="replace").strip()
+        raise ArmError(f"serial port {self.port}: no reply within {deadline - self._sent_at:.1f} s")
+
+    def _command(self, line: str, timeout: float | None = None, retry: bool = True) -> list[str]:
+        """Send ``line``; return the data lines before ``ok``; ArmError on ``error:N``."""
+        try:
+            self._port.reset_input_buffer()
+            self._port.write((line + "\n").encode())
+        except (serial.SerialException, OSError) as e:
+            raise ArmError(f"serial port {self.port} went away: {e}") from None
+        self._sent_at = time.monotonic()
+        deadline = self._sent_at + (timeout or self.timeout)
+        data = []
+        while True:
+            reply = self._readline(deadline)
+            if reply == "ok":
+                return data
+            if reply.startswith("error:"):
+                code = int(reply[6:]) if reply[6:].isdigit() else 0
+                raise ArmError(
+                    f"controller refused {line!r}: error:{code} ({ERRORS.get(code, 'unknown')})"
+                )
+            if reply.isprintable() and (reply.startswith("<") or reply.startswith("twin-arm")):
+                data.append(reply)
+            elif retry and line in ("V", "?"):
+                return self._command(line, timeout, retry=False)  # a garbled reply: ask again
+            else:
+                raise ArmError(f"controller sent a garbled reply to {line!r}: {reply!r}")
+
+    # -- Arm protocol -------------------------------------------------------
+
+    def state(self) -> ArmState:
+        lines = self._command("?")
+        m = STATUS.match(lines[-1]) if lines else None
+        if m is None:
+            raise ArmError(f"controller status {lines!r}: expected <State|S:..|Y:..|P:..>")
+        q = np.array([float(m[2]) / 1000, math.radians(float(m[3])), math.radians(float(m[4]))])
+        return ArmState(
+            q, np.zeros(3), time.monotonic(), moving=m[1] in ("Run", "Home"), extra={"state": m[1]}
+        )
+
+    def home(self) -> None:
+        self._command("H", timeout=self.move_timeout)
+
+    def move_to(self, q: Sequence[float], speed: float = 100.0) -> ArmState:
+        q = self.limits.check(q)  # refused before a byte is sent
+        try:
+            self._command(f"G1 {to_wire(q)} F{speed:g}")
+            self._command("M400", timeout=self.move_timeout)
+        except KeyboardInterrupt:
+            self.stop()
+            raise
+        return self.state()
+
+    def follow(self, trajectory: JointTrajectory, rate: float = 20.0) -> None:
+        """Stream the trajectory at ``rate`` samples/s into the controller's 8-move queue
+        (the look-ahead: a full queue answers error:4 and the host waits); returns when sent."""
+        for i, q in enumerate(trajectory.q):
+            self.limits.check(q, what=f"trajectory sample {i}")
+        self.move_to(trajectory.q[0])
+        t_rel = trajectory.t - trajectory.t[0]
+        times = np.arange(1, int(t_rel[-1] * rate) + 1) / rate
+        start = time.monotonic()
+        try:
+            for t in times:
+                q = trajectory.at(t)
+                while True:
+                    try:
+                        self._command(f"G1 {to_wire(q)}")
+                        break
+                    except ArmError as e:
+                        if "error:4" not in str(e):
+                            raise
+                        time.sleep(0.005)  # the queue is full: the look-ahead is ahead
+                delay = start + t - time.monotonic()
+                if delay > 0:
+                    time.sleep(min(delay, 0.05))
+        except KeyboardInterrupt:
+            self.stop()
+            raise
+
+    def wait(self) -> ArmState:
+        self._command("M400", timeout=self.move_timeout)
+        return self.state()
+
+    def stop(self) -> None:
+        """Emergency stop: the controller halts and drops its queue."""
+        try:
+            self._command("!", retry=False)
+        except ArmError:
+            pass

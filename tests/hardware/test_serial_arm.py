@@ -1,0 +1,94 @@
+"""SerialArm against the firmware emulator over a real pseudo-terminal."""
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from hardware.emulator import RESOLUTION, ArmEmulator  # noqa: E402
+from hardware.serial_arm import ArmError, SerialArm  # noqa: E402
+from twin.interfaces import JointTrajectory  # noqa: E402
+from twin.scenario import load_scenario  # noqa: E402
+
+STEP = np.array(
+    [RESOLUTION["S"] / 1000, math.radians(RESOLUTION["Y"]), math.radians(RESOLUTION["P"])]
+)
+
+
+@pytest.fixture
+def link():
+    emulator = ArmEmulator()
+    arm = SerialArm(emulator.port, timeout=1.0, move_timeout=10.0)
+    yield emulator, arm
+    arm.close()
+    emulator.close()
+
+
+def test_handshake_home_and_the_five_configurations(link):
+    emulator, arm = link
+    assert arm.version == "twin-arm 1.0"
+    arm.home()
+    for c in load_scenario("render-v1").configurations:
+        state = arm.move_to(c.q)
+        # reported positions match the command within the step resolution
+        assert np.all(np.abs(state.q - np.array(c.q)) <= STEP / 2 + 1e-9), (c.name, state.q)
+        assert not state.moving
+
+
+def test_out_of_limits_is_refused_before_a_byte_is_sent(link):
+    emulator, arm = link
+    arm.home()
+    sent = len(emulator.received)
+    with pytest.raises(ValueError, match=r"joint 'pitch' = 1 rad is outside its limits"):
+        arm.move_to([0.1, 0.0, 1.0])
+    assert len(emulator.received) == sent
+
+
+def test_follow_the_dynamic_trajectory(link):
+    emulator, arm = link
+    arm.home()
+    t = np.linspace(0, 1.0, 101)
+    q = np.c_[
+        0.1 + 0.02 * np.sin(2 * np.pi * t), 0.2 * np.sin(2 * np.pi * t), 0.1 * np.cos(2 * np.pi * t)
+    ]
+    arm.follow(JointTrajectory(t, q))
+    end = arm.wait()
+    assert np.all(np.abs(end.q - q[-1]) <= STEP / 2 + 1e-9)
+    assert sum(line.startswith("G1") for line in emulator.received) >= 20
+
+
+def test_a_killed_controller_is_a_clear_error_within_the_timeout(link):
+    emulator, arm = link
+    arm.home()
+    arm._command("G1 S150 Y50 P40 F5")  # a slow move, then the controller dies
+    emulator.close()
+    start = time.monotonic()
+    with pytest.raises(ArmError, match=r"serial port .* (went away|no reply within)"):
+        arm.wait()
+    assert time.monotonic() - start < arm.move_timeout + 1
+
+
+def test_a_garbled_reply_is_retried_or_reported(link):
+    emulator, arm = link
+    arm.home()
+    emulator.garble_next = 2  # the status line and its ok
+    assert not arm.state().moving  # retried once, then answered cleanly
+    emulator.garble_next = 1
+    with pytest.raises(ArmError, match="garbled reply to 'M400'"):
+        arm.wait()
+
+
+def test_controller_errors_are_named(link):
+    emulator, arm = link
+    with pytest.raises(ArmError, match=r"error:9 \(alarm or not homed\)"):
+        arm._command("G1 S10 Y0 P0")
+    arm.home()
+    arm.stop()
+    with pytest.raises(ArmError, match="error:9"):
+        arm.move_to([0.05, 0.0, 0.0])
+
+
+def test_a_missing_port():
+    with pytest.raises(ArmError, match="cannot open"):
+        SerialArm("/dev/does-not-exist")
