@@ -243,6 +243,42 @@ def cmd_hw_emulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_hw_check(args: argparse.Namespace) -> int:
+    """List the serial ports (and a twin-arm's version on each) and the RealSense devices."""
+    try:
+        from serial.tools import list_ports
+    except ImportError:
+        raise UsageError('twin hw check needs pyserial: pip install ".[hardware]"') from None
+    from hardware.serial_arm import ArmError, SerialArm
+
+    ports = list(list_ports.comports())
+    print(f"serial ports: {len(ports) or 'none'}")
+    for p in ports:
+        try:
+            arm = SerialArm(p.device, timeout=0.5)
+            what = arm.version
+            arm.close()
+        except (ArmError, OSError) as e:
+            what = f"no twin-arm ({e})"
+        print(f"  {p.device}: {p.description}; {what}")
+    try:
+        import pyrealsense2 as rs
+    except ImportError:
+        print('RealSense: pyrealsense2 is not installed (pip install ".[hardware]")')
+        return 0
+    devices = list(rs.context().query_devices())
+    print(f"RealSense devices: {len(devices) or 'none'}")
+    for d in devices:
+        info = {
+            k: d.get_info(getattr(rs.camera_info, k))
+            for k in ("name", "serial_number", "firmware_version")
+        }
+        print(
+            f"  {info['name']} serial {info['serial_number']} firmware {info['firmware_version']}"
+        )
+    return 0
+
+
 def cmd_trackers(args: argparse.Namespace) -> int:
     """List the registered tracking methods with their tool, streams and settings."""
     import trackers  # noqa: F401  (registers the methods)
@@ -335,6 +371,8 @@ def build_parser() -> argparse.ArgumentParser:
         "emulate", help="serve the arm firmware emulator on a pty and print its port"
     )
     p.set_defaults(func=cmd_hw_emulate)
+    p = hsub.add_parser("check", help="list serial ports and RealSense devices with their versions")
+    p.set_defaults(func=cmd_hw_check)
 
     p = sub.add_parser("trackers", help="list the tracking methods and their settings")
     p.set_defaults(func=cmd_trackers)

@@ -1,0 +1,66 @@
+"""One conformance suite that every Arm backend passes: the simulated arm and
+the serial arm against the firmware emulator."""
+
+import math
+
+import numpy as np
+import pytest
+
+from hardware.emulator import RESOLUTION, ArmEmulator
+from hardware.serial_arm import SerialArm
+from twin.interfaces import Arm, JointTrajectory
+from twin.rig import SimRig
+from twin.sim_arm import SimArm
+
+SERIAL_STEP = np.array(
+    [RESOLUTION["S"] / 1000, math.radians(RESOLUTION["Y"]), math.radians(RESOLUTION["P"])]
+)
+
+
+@pytest.fixture(params=["sim", "serial"])
+def backend(request):
+    if request.param == "sim":
+        yield SimArm(SimRig("active")), np.full(3, 1e-5)
+        return
+    emulator = ArmEmulator()
+    arm = SerialArm(emulator.port, timeout=1.0, move_timeout=10.0)
+    yield arm, SERIAL_STEP / 2 + 1e-9
+    arm.close()
+    emulator.close()
+
+
+def test_is_an_arm_with_the_rigs_limits(backend):
+    arm, _ = backend
+    assert isinstance(arm, Arm)
+    assert arm.limits.names == ("slide", "yaw", "pitch")
+    np.testing.assert_allclose(
+        arm.limits.upper, [0.2, math.radians(60), math.radians(45)], atol=1e-4
+    )
+
+
+def test_home_and_move(backend):
+    arm, tol = backend
+    arm.home()
+    for q in ([0.02, -0.3, 0.2], [0.18, 0.5, -0.6]):
+        state = arm.move_to(q)
+        assert np.all(np.abs(state.q - q) <= tol) and not state.moving
+
+
+def test_refuses_out_of_limits_without_moving(backend):
+    arm, tol = backend
+    arm.home()
+    before = arm.move_to([0.05, 0.1, 0.1]).q
+    with pytest.raises(ValueError, match="outside its limits"):
+        arm.move_to([0.05, 2.0, 0.1])
+    np.testing.assert_allclose(arm.state().q, before, atol=1e-9)
+
+
+def test_follow_then_wait_ends_at_the_last_sample(backend):
+    arm, tol = backend
+    arm.home()
+    t = np.linspace(0, 0.8, 81)
+    q = np.c_[0.1 + 0.03 * t, 0.3 * t, -0.2 * t]
+    arm.follow(JointTrajectory(t, q))
+    end = arm.wait()
+    assert not end.moving
+    assert np.all(np.abs(end.q - q[-1]) <= np.maximum(tol, 1e-4))
