@@ -1,0 +1,66 @@
+"""Twin-rendered frames through librealsense: a software device records them
+to .db3, RealSenseCamera plays them back, and the trackers give the same
+poses as on the twin's frames directly."""
+
+import os
+
+import numpy as np
+import pytest
+
+try:
+    import pyrealsense2  # noqa: F401
+except ImportError as e:  # the SDK (or its libusb) is missing
+    if os.environ.get("CI") == "true":
+        raise  # CI installs it: a missing SDK fails the run
+    pytest.skip(f"pyrealsense2 unavailable: {e}", allow_module_level=True)
+
+from hardware.realsense import RealSenseCamera, record_framesets  # noqa: E402
+from trackers.base import create  # noqa: E402
+from twin.rig import SimRig  # noqa: E402
+from twin.sensor import SensorModel  # noqa: E402
+from twin.sim_arm import SimArm  # noqa: E402
+from twin.sim_camera import SimCamera  # noqa: E402
+
+
+def twin_frames(tool, streams, emitter, n=4):
+    rig = SimRig(tool)
+    arm = SimArm(rig)
+    cam = SimCamera(
+        rig, streams=streams, emitter=emitter, sensor=SensorModel(), rng=np.random.default_rng(1)
+    )
+    with cam:
+        arm.move_to([0.1, 0.17, 0.26])
+        return [cam.read() for _ in range(n)]
+
+
+@pytest.mark.parametrize(
+    "tracker, tool, streams, emitter",
+    [("rgbd-spheres", "passive", ("color", "depth"), True), ("ir-pnp", "active", ("ir1",), False)],
+)
+def test_playback_gives_the_same_poses(tmp_path, tracker, tool, streams, emitter):
+    frames = twin_frames(tool, streams, emitter)
+    path = tmp_path / "twin.db3"
+    assert record_framesets(path, frames, streams) == len(frames)
+    direct, played = create(tracker), create(tracker)
+    with RealSenseCamera(str(path), streams=streams) as camera:
+        got = camera.read()
+        if got.timestamp < frames[0].timestamp - 0.5:  # the warm-up frameset came through
+            got = camera.read()
+        for i, fs in enumerate(frames):
+            if i:
+                got = camera.read()
+            assert got.timestamp == pytest.approx(fs.timestamp, abs=1e-6)
+            for s in streams:
+                assert np.array_equal(got.image(s), fs.image(s)), s
+                assert got.intrinsics[s].fx == pytest.approx(fs.intrinsics[s].fx, rel=1e-6)
+            a, b = direct.track(fs), played.track(got)
+            assert a.detected and b.detected
+            np.testing.assert_allclose(b.T_L_T[:3, 3], a.T_L_T[:3, 3], atol=1e-6)
+        assert camera.dropped == 0
+
+
+def test_recording_name_and_missing_file(tmp_path):
+    with pytest.raises(ValueError, match="must end in .db3"):
+        record_framesets(tmp_path / "x.bag", twin_frames("active", ("ir1",), False, 1), ("ir1",))
+    with pytest.raises(FileNotFoundError, match="no such file"):
+        RealSenseCamera(str(tmp_path / "none.db3"))
