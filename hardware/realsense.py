@@ -85,9 +85,10 @@ class RealSenseCamera:
             cfg.enable_device(str(self.source))
             for s in self.streams:
                 kind, index = STREAM_KIND[s]
-                cfg.enable_stream(getattr(rs.stream, kind), index) if index else cfg.enable_stream(
-                    getattr(rs.stream, kind)
-                )
+                if index:
+                    cfg.enable_stream(getattr(rs.stream, kind), index)
+                else:
+                    cfg.enable_stream(getattr(rs.stream, kind))
         self._pipeline = rs.pipeline()
         profile = self._pipeline.start(cfg)
         if self._playback:
