@@ -124,13 +124,20 @@ def identify_triplet(
     ScanError when no three centres match within ``tolerance``.
     """
     want = np.array([np.linalg.norm(layout[i] - layout[j]) for i, j in ((0, 1), (0, 2), (1, 2))])
-    best = None
+    best, matches = None, set()
     for perm in permutations(range(len(centres)), 3):
         p = centres[list(perm)]
         got = np.array([np.linalg.norm(p[i] - p[j]) for i, j in ((0, 1), (0, 2), (1, 2))])
         err = float(np.sqrt(np.mean((got - want) ** 2)))
+        if err <= tolerance:
+            matches.add(frozenset(perm))
         if best is None or err < best[1]:
             best = (p, err)
+    if len(matches) > 1:
+        raise ScanError(
+            f"{len(matches)} different sets of three spheres match the triplet's distances "
+            f"{np.round(want * 1e3, 1).tolist()} mm: an extra sphere makes it ambiguous"
+        )
     if best is None or best[1] > tolerance:
         found = "no" if best is None else f"{best[1] * 1e3:.2f} mm"
         raise ScanError(

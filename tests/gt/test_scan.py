@@ -94,10 +94,15 @@ def test_bad_scans(rig, tmp_path):
         r"\[80.0, 53.9, 78.1\] mm",
     ):
         frame_in_scan(spheres, LAYOUTS["camera"], "camera")
-    # an extra sphere does not confuse the identification (distances are distinct)
-    extra = np.array([s.centre for s in spheres] + [[0.3, 0.3, 0.3]])
-    (a, _, _), err = identify_triplet(extra, LAYOUTS["tool"])
+    # an extra sphere elsewhere does not confuse the identification ...
+    centres = np.array([s.centre for s in spheres])
+    (a, _, _), err = identify_triplet(np.vstack([centres, [0.3, 0.3, 0.3]]), LAYOUTS["tool"])
     assert err < 0.05e-3
+    # ... one that completes a second matching triplet is an error, not a guess
+    (ta, tb, tc), _ = identify_triplet(centres, LAYOUTS["tool"])
+    mirror = ta + tb - tc  # with a and b it forms the triplet's distances again
+    with pytest.raises(ScanError, match="an extra sphere makes it ambiguous"):
+        identify_triplet(np.vstack([centres, mirror]), LAYOUTS["tool"])
     empty = tmp_path / "empty.ply"
     empty.write_text("")
     with pytest.raises(ScanError, match="empty.ply"):
