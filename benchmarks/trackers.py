@@ -51,7 +51,7 @@ def main() -> None:
         f"{'tracker':<14}{'frames/s':>10}{'target':>8}{'detected':>10}"
         "   (one core, sensor model on)"
     )
-    for name in ("ir-pnp", "ir-stereo", "rgbd-spheres", "image-target"):
+    for name in ("ir-pnp", "ir-stereo", "rgbd-spheres", "image-target", "aruco"):
         entry = REGISTRY[name]
         configs = render(entry.tool, entry.streams)
         tracker = create(name)
