@@ -13,11 +13,10 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from pathlib import Path
-from types import TracebackType
 
 import numpy as np
 
-from twin.interfaces import FrameSet, Intrinsics
+from twin.interfaces import CameraContext, FrameSet, Intrinsics
 
 try:
     import pyrealsense2 as rs
@@ -63,7 +62,7 @@ def _T(e) -> np.ndarray:
     return T
 
 
-class RealSenseCamera:
+class RealSenseCamera(CameraContext):
     """A D435i from ``source``: a serial number (live) or a ``.db3`` path (playback)."""
 
     def __init__(self, source: str, streams: tuple[str, ...] = ("color", "depth")) -> None:
@@ -136,18 +135,6 @@ class RealSenseCamera:
         if self._pipeline is not None:
             self._pipeline.stop()
             self._pipeline = None
-
-    def __enter__(self) -> RealSenseCamera:
-        self.start()
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.stop()
 
 
 def record_framesets(

@@ -299,6 +299,22 @@ class Arm(Protocol):
     def state(self) -> ArmState: ...
 
 
+class CameraContext:
+    """``with camera:`` for a Camera implementation: start on entry, stop on exit."""
+
+    def __enter__(self):  # noqa: ANN204  (returns the concrete camera)
+        self.start()
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.stop()
+
+
 @runtime_checkable
 class Camera(Protocol):
     """A D435i: the streams it delivers and their intrinsics."""

@@ -15,13 +15,12 @@ advances the rig's physics to that time.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from types import TracebackType
 
 import cv2
 import mujoco
 import numpy as np
 
-from twin.interfaces import STREAMS, FrameSet, Intrinsics
+from twin.interfaces import STREAMS, CameraContext, FrameSet, Intrinsics
 from twin.projector import DotProjector
 from twin.rig import CAMERA_PREFIX, SimRig
 from twin.sensor import ImageNoiser, SensorModel, depth_model
@@ -72,7 +71,7 @@ class _InfraredLook:
         self.model.mat_emission[self.leds], self.model.mat_rgba[self.leds] = self._saved_mat
 
 
-class SimCamera:
+class SimCamera(CameraContext):
     """Renders ``streams`` of the rig's D435i at ``fps`` frames per second."""
 
     def __init__(
@@ -139,18 +138,6 @@ class SimCamera:
         for r in self._renderers.values():
             r.close()
         self._renderers = {}
-
-    def __enter__(self) -> SimCamera:
-        self.start()
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.stop()
 
     def _render(self, stream: str) -> np.ndarray:
         r = self._renderers[stream]
