@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import re
+import threading
 import time
 from collections.abc import Sequence
 
@@ -51,6 +52,10 @@ class SerialArm:
             raise ImportError('SerialArm needs pyserial: pip install ".[hardware]"')
         self.limits = LIMITS
         self.timeout, self.move_timeout = timeout, move_timeout
+        self._lock = threading.RLock()  # the streaming thread and the caller share the port
+        self._halt = threading.Event()
+        self._streamer: threading.Thread | None = None
+        self._stream_error: ArmError | None = None
         try:
             self._port = serial.Serial(port, 115200, timeout=0.05)
         except (serial.SerialException, OSError) as e:
@@ -80,6 +85,10 @@ class SerialArm:
 
     def _command(self, line: str, timeout: float | None = None, retry: bool = True) -> list[str]:
         """Send ``line``; return the data lines before ``ok``; ArmError on ``error:N``."""
+        with self._lock:
+            return self._exchange(line, timeout, retry)
+
+    def _exchange(self, line: str, timeout: float | None, retry: bool) -> list[str]:
         try:
             self._port.reset_input_buffer()
             self._port.write((line + "\n").encode())
@@ -112,9 +121,9 @@ class SerialArm:
         if m is None:
             raise ArmError(f"controller status {lines!r}: expected <State|S:..|Y:..|P:..>")
         q = np.array([float(m[2]) / 1000, math.radians(float(m[3])), math.radians(float(m[4]))])
-        return ArmState(
-            q, np.zeros(3), time.monotonic(), moving=m[1] in ("Run", "Home"), extra={"state": m[1]}
-        )
+        streaming = self._streamer is not None and self._streamer.is_alive()
+        moving = streaming or m[1] in ("Run", "Home")
+        return ArmState(q, np.zeros(3), time.monotonic(), moving=moving, extra={"state": m[1]})
 
     def home(self) -> None:
         self._command("H", timeout=self.move_timeout)
@@ -130,38 +139,61 @@ class SerialArm:
         return self.state()
 
     def follow(self, trajectory: JointTrajectory, rate: float = 20.0) -> None:
-        """Stream the trajectory at ``rate`` samples/s into the controller's 8-move queue
-        (the look-ahead: a full queue answers error:4 and the host waits); returns when sent."""
+        """Start following ``trajectory``; returns at once (see ``wait``).
+
+        A thread streams the trajectory at ``rate`` samples/s into the
+        controller's 8-move queue (the look-ahead: a full queue answers
+        error:4 and the thread waits).
+        """
         for i, q in enumerate(trajectory.q):
             self.limits.check(q, what=f"trajectory sample {i}")
         self.move_to(trajectory.q[0])
         t_rel = trajectory.t - trajectory.t[0]
         times = np.arange(1, int(t_rel[-1] * rate) + 1) / rate
+        self._halt.clear()
+        self._stream_error = None
+        self._streamer = threading.Thread(
+            target=self._stream, args=(trajectory, times), daemon=True
+        )
+        self._streamer.start()
+
+    def _stream(self, trajectory: JointTrajectory, times: np.ndarray) -> None:
         start = time.monotonic()
         try:
             for t in times:
-                q = trajectory.at(t)
-                while True:
+                while not self._halt.is_set():
                     try:
-                        self._command(f"G1 {to_wire(q)}")
+                        self._command(f"G1 {to_wire(trajectory.at(t))}")
                         break
                     except ArmError as e:
                         if "error:4" not in str(e):
                             raise
                         time.sleep(0.005)  # the queue is full: the look-ahead is ahead
+                if self._halt.is_set():
+                    return
                 delay = start + t - time.monotonic()
                 if delay > 0:
                     time.sleep(min(delay, 0.05))
+        except ArmError as e:
+            self._stream_error = e
+
+    def wait(self) -> ArmState:
+        """Block until the trajectory is sent and every queued move is done."""
+        try:
+            if self._streamer is not None:
+                self._streamer.join()
+                self._streamer = None
+            if self._stream_error is not None:
+                raise self._stream_error
+            self._command("M400", timeout=self.move_timeout)
         except KeyboardInterrupt:
             self.stop()
             raise
-
-    def wait(self) -> ArmState:
-        self._command("M400", timeout=self.move_timeout)
         return self.state()
 
     def stop(self) -> None:
         """Emergency stop: the controller halts and drops its queue."""
+        self._halt.set()
         try:
             self._command("!", retry=False)
         except ArmError:

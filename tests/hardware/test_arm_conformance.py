@@ -2,6 +2,7 @@
 the serial arm against the firmware emulator."""
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -60,7 +61,11 @@ def test_follow_then_wait_ends_at_the_last_sample(backend):
     arm.home()
     t = np.linspace(0, 0.8, 81)
     q = np.c_[0.1 + 0.03 * t, 0.3 * t, -0.2 * t]
+    started = time.monotonic()
     arm.follow(JointTrajectory(t, q))
+    # follow returns at once (the move to the first sample aside) and the arm is moving
+    assert arm.state().moving
     end = arm.wait()
+    assert time.monotonic() - started >= 0.5 or isinstance(arm, SimArm)
     assert not end.moving
     assert np.all(np.abs(end.q - q[-1]) <= np.maximum(tol, 1e-4))
