@@ -8,8 +8,10 @@ limits and step resolution; homing takes ``homing_s`` seconds.
 from __future__ import annotations
 
 import os
+import termios
 import threading
 import time
+import tty
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -37,6 +39,9 @@ class ArmEmulator:
 
     def __post_init__(self) -> None:
         self._master, slave = os.openpty()
+        # Raw mode, no echo: a cooked pty would echo the emulator's own replies
+        # back to it as commands.
+        tty.setraw(slave, termios.TCSANOW)
         self.port = os.ttyname(slave)
         self._slave = slave
         self.state = "Idle"

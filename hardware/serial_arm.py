@@ -99,6 +99,8 @@ class SerialArm:
         data = []
         while True:
             reply = self._readline(deadline)
+            if reply == line:  # a terminal that echoes: not the controller's answer
+                continue
             if reply == "ok":
                 return data
             if reply.startswith("error:"):
