@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 
 from trackers.base import ToolEstimate, TrackerBase, register
+from trackers.pnp import pose, reprojection_rms
 from twin.interfaces import FrameSet, ToolModel
 
 
@@ -78,8 +79,7 @@ class ArucoTracker(TrackerBase):
         if not ok:
             return ToolEstimate("color", reason="PnP found no pose", n_markers=len(found))
         rvec, tvec = cv2.solvePnPRefineLM(obj, img, intr.K, intr.dist, rvec, tvec)
-        proj, _ = cv2.projectPoints(obj, rvec, tvec, intr.K, intr.dist)
-        err = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - img) ** 2, axis=1))))
+        err = reprojection_rms(obj, img, rvec, tvec, intr)
         if err > c.max_reprojection_px or tvec[2, 0] <= 0:
             return ToolEstimate(
                 "color",
@@ -87,12 +87,9 @@ class ArucoTracker(TrackerBase):
                 reprojection_px=err,
                 n_markers=len(found),
             )
-        T = np.eye(4)
-        T[:3, :3] = cv2.Rodrigues(rvec)[0]
-        T[:3, 3] = tvec.ravel()
         return ToolEstimate(
             "color",
-            T,
+            pose(rvec, tvec),
             image_points=img,
             reprojection_px=err,
             n_markers=len(found),

@@ -18,6 +18,7 @@ import numpy as np
 
 from metrics.geometry import apply, frame_from_triplet
 from trackers.base import ToolEstimate, TrackerBase, register
+from trackers.pnp import pose, residuals
 from twin.interfaces import FrameSet, Intrinsics, ToolModel
 
 FEATURES = ("orb", "sift")
@@ -88,11 +89,6 @@ class ImageTargetTracker(TrackerBase):
     def reset(self) -> None:
         self._previous = None
 
-    @staticmethod
-    def _residuals(obj, img, rvec, tvec, intr: Intrinsics) -> np.ndarray:
-        proj, _ = cv2.projectPoints(obj, rvec, tvec, intr.K, intr.dist)
-        return np.linalg.norm(proj.reshape(-1, 2) - img, axis=1)
-
     def _roi(self, intr: Intrinsics) -> tuple[int, int, int, int] | None:
         if self._previous is None or not self.config.track_roi:
             return None
@@ -143,7 +139,7 @@ class ImageTargetTracker(TrackerBase):
         best = None
         for rvec, tvec in zip(rvecs, tvecs, strict=True):
             rvec, tvec = cv2.solvePnPRefineLM(obj, img, intr.K, intr.dist, rvec, tvec)
-            residual = self._residuals(obj, img, rvec, tvec, intr)
+            residual = residuals(obj, img, rvec, tvec, intr)
             # One pass of outlier removal: matches that RANSAC let through on
             # the homography but that the pose cannot explain.
             keep = residual <= max(3 * np.median(residual), 1.0)
@@ -151,7 +147,7 @@ class ImageTargetTracker(TrackerBase):
                 rvec, tvec = cv2.solvePnPRefineLM(
                     obj[keep], img[keep], intr.K, intr.dist, rvec, tvec
                 )
-                residual = self._residuals(obj[keep], img[keep], rvec, tvec, intr)
+                residual = residuals(obj[keep], img[keep], rvec, tvec, intr)
             err = float(np.sqrt(np.mean(residual**2)))
             if best is None or err < best[2]:
                 best = (rvec, tvec, err, int(keep.sum()))
@@ -160,10 +156,7 @@ class ImageTargetTracker(TrackerBase):
             return ToolEstimate(
                 "color", reason=f"reprojection {err:.2f} px", reprojection_px=err, n_markers=n_used
             )
-        T_L_P = np.eye(4)
-        T_L_P[:3, :3] = cv2.Rodrigues(rvec)[0]
-        T_L_P[:3, 3] = tvec.ravel()
-        T = T_L_P @ np.linalg.inv(self._T_T_P)
+        T = pose(rvec, tvec) @ np.linalg.inv(self._T_T_P)
         rvec_T = cv2.Rodrigues(T[:3, :3])[0]
         self._previous = (rvec_T, T[:3, 3].reshape(3, 1))
         corners, _ = cv2.projectPoints(

@@ -17,6 +17,7 @@ import numpy as np
 
 from trackers.base import ToolEstimate, TrackerBase, register
 from trackers.blobs import LedBlobSettings
+from trackers.pnp import pose, reprojection_rms
 from twin.interfaces import FrameSet, Intrinsics, ToolModel
 
 
@@ -28,18 +29,6 @@ class IrPnpConfig(LedBlobSettings):
     max_reprojection_px: float = 2.0
     continuity_gate_px: float = 8.0
     refine: bool = True
-
-
-def _pose(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3] = cv2.Rodrigues(rvec)[0]
-    T[:3, 3] = tvec.reshape(3)
-    return T
-
-
-def reprojection_rms(model: np.ndarray, image: np.ndarray, rvec, tvec, intr: Intrinsics) -> float:
-    proj, _ = cv2.projectPoints(model, rvec, tvec, intr.K, intr.dist)
-    return float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - image) ** 2, axis=1))))
 
 
 def in_front(model: np.ndarray, rvec, tvec) -> bool:
@@ -149,5 +138,5 @@ class IrPnpTracker(TrackerBase):
             )  # fmt: skip
         self._previous = (rvec, tvec)
         return ToolEstimate(
-            c.stream, _pose(rvec, tvec), image_points=img, reprojection_px=err, n_markers=len(uv)
+            c.stream, pose(rvec, tvec), image_points=img, reprojection_px=err, n_markers=len(uv)
         )

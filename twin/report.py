@@ -38,6 +38,20 @@ def _paper(v: object) -> str:
     return f"{v[0]:.3f} ± {v[1]:.3f}" if isinstance(v, list) else f"{v:.3f}"
 
 
+def _num(v: float | None, scale: float) -> str:
+    """A scaled number to 3 decimals, or n/a."""
+    return "n/a" if v is None else f"{v * scale:.3f}"
+
+
+def _config_rows(static: dict, cells) -> list[list[str]]:
+    """One row per tracker and configuration, then its 'all' row: [tracker, C, *cells(d)]."""
+    return [
+        [n, c, *cells(d)]
+        for n, s in static.items()
+        for c, d in [*s["configurations"].items(), ("all", s["overall"])]
+    ]
+
+
 def _table(header: list[str], rows: list[list[str]]) -> list[str]:
     out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     out += ["| " + " | ".join(r) + " |" for r in rows]
@@ -106,13 +120,11 @@ def render_markdown(run_dir: Path) -> str:
             "FLE px is the image-space FLE: the detected minus the projected true centre.",
             "",
         ]
-        rows = []
-        for n, s in static.items():
-            for c, d in list(s["configurations"].items()) + [("all", s["overall"])]:
-                rows.append(
-                    [n, c, _ms(d["fle"], MM), _ms(d.get("fle_px"), 1.0), _ms(d["fre"], MM),
-                     _ms(d["reprojection"], 1.0)]
-                )  # fmt: skip
+        rows = _config_rows(
+            static,
+            lambda d: [_ms(d["fle"], MM), _ms(d.get("fle_px"), 1.0), _ms(d["fre"], MM),
+                       _ms(d["reprojection"], 1.0)],
+        )  # fmt: skip
         lines += _table(["tracker", "C", "FLE", "FLE px", "FRE", "reprojection px"], rows)
         lines += [
             "## TRE at the tooltip (Table 3), mm",
@@ -121,23 +133,11 @@ def render_markdown(run_dir: Path) -> str:
             "per-frame norms, not the norm of the mean.",
             "",
         ]
-        rows = []
-        for n, s in static.items():
-            for c, d in list(s["configurations"].items()) + [("all", s["overall"])]:
-                t = d["tre"]
-                rows.append(
-                    [
-                        n,
-                        c,
-                        _ms(t["x"], MM),
-                        _ms(t["y"], MM),
-                        _ms(t["z"], MM),
-                        _ms(t["norm"], MM),
-                        f"{t['norm']['rms'] * MM:.3f}"
-                        if t["norm"].get("rms") is not None
-                        else "n/a",
-                    ]
-                )
+        rows = _config_rows(
+            static,
+            lambda d: [*(_ms(d["tre"][a], MM) for a in ("x", "y", "z", "norm")),
+                       _num(d["tre"]["norm"].get("rms"), MM)],
+        )  # fmt: skip
         lines += _table(["tracker", "C", "TRE_x", "TRE_y", "TRE_z", "TRE", "RMS"], rows)
         lines += [
             "Measured against predicted TRE (Fitzpatrick, West and Maurer 1998, eq. 46, "
@@ -160,20 +160,9 @@ def render_markdown(run_dir: Path) -> str:
             ],
         )
         lines += ["## TOE (Table 4), degrees", ""]
-        rows = []
-        for n, s in static.items():
-            for c, d in list(s["configurations"].items()) + [("all", s["overall"])]:
-                t = d["toe"]
-                rows.append(
-                    [
-                        n,
-                        c,
-                        _ms(t["x"], DEG),
-                        _ms(t["y"], DEG),
-                        _ms(t["z"], DEG),
-                        _ms(t["angle"], DEG),
-                    ]
-                )
+        rows = _config_rows(
+            static, lambda d: [_ms(d["toe"][a], DEG) for a in ("x", "y", "z", "angle")]
+        )
         lines += _table(["tracker", "C", "TOE_x", "TOE_y", "TOE_z", "TOE"], rows)
         lines += [
             "## TJM (Table 5), mm",
