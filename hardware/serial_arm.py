@@ -128,6 +128,9 @@ class SerialArm:
         return ArmState(q, np.zeros(3), time.monotonic(), moving=moving, extra={"state": m[1]})
 
     def home(self) -> None:
+        """Home every joint; a controller left in alarm (an emergency stop) is cleared first."""
+        if self.state().extra["state"] == "Alarm":
+            self._command("X")
         self._command("H", timeout=self.move_timeout)
 
     def move_to(self, q: Sequence[float], speed: float = 100.0) -> ArmState:

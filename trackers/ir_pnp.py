@@ -48,13 +48,31 @@ def solve_labelled(
     for subset in combinations(range(len(uv)), n):
         for perm in permutations(subset):
             img = uv[list(perm)]
-            ok, rvec, tvec = cv2.solvePnP(model, img, intr.K, intr.dist, flags=cv2.SOLVEPNP_SQPNP)
-            if not ok or not in_front(model, rvec, tvec):
-                continue
-            err = reprojection_rms(model, img, rvec, tvec, intr)
-            if best is None or err < best[3]:
-                best = (rvec, tvec, np.array(perm), err)
+            for rvec, tvec in _candidates(model, img, intr):
+                if not in_front(model, rvec, tvec):
+                    continue
+                err = reprojection_rms(model, img, rvec, tvec, intr)
+                if best is None or err < best[3]:
+                    best = (rvec, tvec, np.array(perm), err)
     return best
+
+
+def _candidates(model: np.ndarray, img: np.ndarray, intr: Intrinsics) -> list:
+    """Pose candidates for one assignment: SQPnP's, and AP3P's when there are 4 points.
+
+    SQPnP alone is not enough: on some 4-point views its answer jumps to a
+    wrong minimum (px of error) under a 1e-9 px change of the input, e.g. the
+    float32 intrinsics of a RealSense recording.
+    """
+    out = []
+    ok, rvec, tvec = cv2.solvePnP(model, img, intr.K, intr.dist, flags=cv2.SOLVEPNP_SQPNP)
+    if ok:
+        out.append((rvec, tvec))
+    if len(model) == 4:
+        flags = cv2.SOLVEPNP_AP3P
+        n, rvecs, tvecs, _ = cv2.solvePnPGeneric(model, img, intr.K, intr.dist, flags=flags)
+        out += list(zip(rvecs[:n], tvecs[:n], strict=True))
+    return out
 
 
 @register(

@@ -61,63 +61,114 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_scenario(args: argparse.Namespace):
+    """The scenario (and its file) of a new run: name or --quick, --trackers, --seed."""
+    from dataclasses import replace
+
+    from twin.protocol import load_bench
+    from twin.runner import validate
+    from twin.scenario import find_scenario
+
+    source = find_scenario("quick-v1" if args.quick else args.scenario)
+    names = args.trackers.split(",") if args.trackers else None
+    scenario = load_bench(str(source)).select(names)
+    if args.seed is not None:
+        if args.seed < 0:
+            raise UsageError(f"--seed {args.seed}: expected an integer >= 0")
+        scenario = replace(scenario, seed=args.seed)
+    validate(scenario)
+    return scenario, source
+
+
+def _progress(label: str, k: int, n: int, fps: float) -> None:
+    bar = "#" * int(20 * k / max(n, 1))
+    print(
+        f"\r{label:<40} [{bar:<20}] {k}/{n} {fps:5.1f} frames/s",
+        end="",
+        file=sys.stderr,
+        flush=True,
+    )
+    if k >= n:
+        print(file=sys.stderr)
+
+
+def _hardware_backend(args: argparse.Namespace, scenario):
+    """The hardware backend from --port, --camera, --gt, --record, checked against the scenario."""
+    if not args.port or not args.camera:
+        raise UsageError(
+            "--backend hardware needs --port PORT (the arm; `twin hw check` lists them, "
+            "`twin hw emulate` serves an emulator) and --camera SERIAL|FILE.db3"
+        )
+    try:
+        from hardware.session import HardwareBackend, HardwareSetupError
+    except ImportError as e:
+        raise UsageError(f'--backend hardware: {e}; pip install ".[hardware]"') from None
+    from hardware.serial_arm import ArmError
+    from twin.runner import group_trackers
+
+    backend = HardwareBackend(args.port, args.camera, args.gt, args.record)
+    try:
+        backend.check(scenario, group_trackers(scenario))
+        backend.arm()  # connect and home now: a wrong port fails before anything is written
+    except (HardwareSetupError, ArmError) as e:
+        raise UsageError(str(e)) from None
+    return backend
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     """Run the paper's protocol for every tracker of a scenario, then analyse and report."""
     from dataclasses import replace
 
     from twin.analysis import analyse
+    from twin.interfaces import StreamEnded
     from twin.protocol import load_bench
     from twin.recording import ResumeError
     from twin.report import write_report
     from twin.runner import run_bench, validate
-    from twin.scenario import find_scenario
 
-    if args.backend != "sim":
-        raise UsageError(
-            "--backend hardware: the hardware backend is not available yet; use --backend sim"
-        )
+    if args.backend == "sim" and (args.port or args.camera or args.gt or args.record):
+        raise UsageError("--port, --camera, --gt and --record are for --backend hardware")
     if args.resume:
         out = Path(args.resume)
         try:
             meta = json.loads((out / "run.json").read_text())
         except (OSError, ValueError):
             raise UsageError(f"--resume {out}: no readable run.json, not a run folder") from None
+        if meta.get("backend", "sim") != args.backend:
+            raise UsageError(
+                f"--resume {out}: a {meta.get('backend')} run; "
+                f"resume it with --backend {meta.get('backend')}"
+            )
+        if args.camera and args.camera.endswith(".db3"):
+            raise UsageError(
+                f"--resume with --camera {args.camera}: the playback would start "
+                "again at its first frame; run the scenario anew"
+            )
         source = Path(meta.get("scenario_file", meta["scenario"]))
         if meta.get("scenario_sha256") and _sha256(source) != meta["scenario_sha256"]:
             raise UsageError(f"--resume {out}: {source} has changed since the run started")
         scenario = replace(
             load_bench(str(source)).select(list(meta["trackers"])), seed=meta["seed"]
         )
+        validate(scenario)
     else:
-        source = find_scenario("quick-v1" if args.quick else args.scenario)
-        names = args.trackers.split(",") if args.trackers else None
-        scenario = load_bench(str(source)).select(names)
-        if args.seed is not None:
-            if args.seed < 0:
-                raise UsageError(f"--seed {args.seed}: expected an integer >= 0")
-            scenario = replace(scenario, seed=args.seed)
-    validate(scenario)
+        scenario, source = _bench_scenario(args)
+    backend = _hardware_backend(args, scenario) if args.backend == "hardware" else None
     if not args.resume:
         out = _out_dir(args.out or f"runs/{scenario.id}", args.force)
+    errors: tuple[type[BaseException], ...] = (StreamEnded,)
+    if backend is not None:
+        from hardware.serial_arm import ArmError
 
-    def progress(label: str, k: int, n: int, fps: float) -> None:
-        bar = "#" * int(20 * k / max(n, 1))
-        print(
-            f"\r{label:<40} [{bar:<20}] {k}/{n} {fps:5.1f} frames/s",
-            end="",
-            file=sys.stderr,
-            flush=True,
-        )
-        if k >= n:
-            print(file=sys.stderr)
-
+        errors = (StreamEnded, ArmError, RuntimeError, ValueError)
     try:
         meta = run_bench(
             scenario,
             out,
-            progress,
+            _progress,
             resume=bool(args.resume),
             source={"scenario_file": str(source.resolve()), "scenario_sha256": _sha256(source)},
+            backend=backend,
         )
     except ResumeError as e:
         raise UsageError(str(e)) from None
@@ -128,6 +179,14 @@ def cmd_bench(args: argparse.Namespace) -> int:
         analyse(out)
         write_report(out)
         return 130
+    except errors as e:
+        # the rig failed mid-run (a port gone, a recording too short): keep what was recorded
+        analyse(out)
+        write_report(out)
+        raise UsageError(f"{e}; the frames recorded so far are in {out}") from None
+    finally:
+        if backend is not None:
+            backend.close()
     analyse(out)
     md, page = write_report(out)
     print(
@@ -243,6 +302,36 @@ def cmd_hw_emulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_hw_rehearse(args: argparse.Namespace) -> int:
+    """A hardware run rehearsed on the twin: the twin's run, its frames as a .db3, its GT file."""
+    from twin.analysis import analyse
+    from twin.rehearsal import rehearse
+    from twin.report import write_report
+
+    scenario, source = _bench_scenario(args)
+    out = _out_dir(args.out, args.force)
+    try:
+        meta = rehearse(
+            scenario,
+            out,
+            _progress,
+            source={"scenario_file": str(source.resolve()), "scenario_sha256": _sha256(source)},
+        )
+    except ImportError as e:
+        raise UsageError(f'{e}; pip install ".[hardware]"') from None
+    analyse(out / "sim")
+    write_report(out / "sim")
+    names = ",".join(r.name for r in scenario.trackers)
+    print(
+        f"\nwrote the twin's run to {out / 'sim'}, {meta['framesets']} framesets to "
+        f"{meta['recording']} and the GT to {out / 'gt.json'}; replay them on the hardware "
+        f"path with `twin hw emulate` and\n  twin bench --backend hardware --scenario "
+        f"{source} --trackers {names} --seed {scenario.seed} --port PORT "
+        f"--camera {meta['recording']} --gt {out / 'gt.json'} --out {out / 'hardware'}"
+    )
+    return 0
+
+
 def cmd_hw_check(args: argparse.Namespace) -> int:
     """List the serial ports (and a twin-arm's version on each) and the RealSense devices."""
     try:
@@ -335,6 +424,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="the reduced protocol (scenario quick-v1)")
     p.add_argument("--force", action="store_true", help="write into a non-empty --out")
     p.add_argument("--resume", metavar="RUN_DIR", help="continue a stopped run in RUN_DIR")
+    p.add_argument("--port", help="hardware: the arm's serial port (or `twin hw emulate`'s)")
+    p.add_argument("--camera", help="hardware: a RealSense serial number, or a .db3 to play back")
+    p.add_argument("--gt", help="hardware: the GT file of the static configurations (twin gt fit)")
+    p.add_argument("--record", metavar="DIR", help="hardware: record the live streams to DIR")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("report", help="recompute results.json and the report of a run folder")
@@ -371,6 +464,16 @@ def build_parser() -> argparse.ArgumentParser:
         "emulate", help="serve the arm firmware emulator on a pty and print its port"
     )
     p.set_defaults(func=cmd_hw_emulate)
+    p = hsub.add_parser(
+        "rehearse", help="run a scenario on the twin and record its frames (.db3) and GT file"
+    )
+    p.add_argument("--scenario", default="paper", help="bench scenario (default paper)")
+    p.add_argument("--trackers", help="trackers of one tool and camera setting")
+    p.add_argument("--quick", action="store_true", help="the reduced protocol (scenario quick-v1)")
+    p.add_argument("--seed", type=int, help="override the scenario's seed")
+    p.add_argument("--out", required=True, help="folder for sim/, camera.db3 and gt.json")
+    p.add_argument("--force", action="store_true", help="write into a non-empty --out")
+    p.set_defaults(func=cmd_hw_rehearse)
     p = hsub.add_parser("check", help="list serial ports and RealSense devices with their versions")
     p.set_defaults(func=cmd_hw_check)
 

@@ -26,6 +26,10 @@ TOOL_FOLDERS = {"image-target": "image_target", "passive": "passive", "active": 
 TOOLS_DIR = Path(__file__).resolve().parents[1] / "models" / "tools"
 
 
+class StreamEnded(RuntimeError):
+    """The camera has no more frames: a played-back recording reached its end."""
+
+
 class MissingStreamError(KeyError):
     """A tracker asked a FrameSet for a stream that it does not carry."""
 
@@ -80,6 +84,26 @@ class Intrinsics:
         uv = np.atleast_2d(np.asarray(uv, float))
         z = np.asarray(z, float).reshape(-1)
         return np.c_[(uv[:, 0] - self.cx) / self.fx * z, (uv[:, 1] - self.cy) / self.fy * z, z]
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """Ground truth in the lens frame L of one stream, metres.
+
+    The twin reads ``T_L_T`` straight from the model (it equals
+    ``T_L_W @ T_W_T``, paper eq. 1, which the tests check); on hardware it
+    comes from the scan-based GT file, per configuration, and is NaN where
+    none was measured (the dynamic phase).  ``markers_L`` is (N, 3), empty
+    for the image-target tool.
+    """
+
+    stream: str
+    time: float
+    T_L_T: np.ndarray
+    T_L_W: np.ndarray
+    T_W_T: np.ndarray
+    tip_L: np.ndarray
+    markers_L: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -313,6 +337,25 @@ class CameraContext:
         tb: TracebackType | None,
     ) -> None:
         self.stop()
+
+
+@dataclass(frozen=True)
+class ImagerSettings:
+    """A real imager's controls (the hardware backend; the twin's sensor model
+    has its own).  ``None`` leaves the device's setting (auto exposure).
+
+    ``exposure_us`` in microseconds, ``gain`` in the device's units,
+    ``laser_power_mw`` the projector's power (stereo module, emitter on).
+    """
+
+    exposure_us: float | None = None
+    gain: float | None = None
+    laser_power_mw: float | None = None
+
+    def __post_init__(self) -> None:
+        for name, value in vars(self).items():
+            if value is not None and not value >= 0:
+                raise ValueError(f"{name} = {value}: expected a number >= 0")
 
 
 @runtime_checkable

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from twin.config import ConfigError, check_distinct, from_table, load_file, read_toml
-from twin.interfaces import JointTrajectory
+from twin.interfaces import ImagerSettings, JointTrajectory
 from twin.scenario import Configuration, find_scenario
 from twin.sensor import SensorModel
 
@@ -149,6 +149,21 @@ class GtSettings:
 
 
 @dataclass(frozen=True)
+class HardwareSettings:
+    """What a run on the real rig needs beyond the protocol: the imagers'
+    controls and how long (s) to let a static configuration settle before
+    its frames count (the twin ignores this table)."""
+
+    stereo: ImagerSettings = field(default_factory=ImagerSettings)
+    color: ImagerSettings = field(default_factory=ImagerSettings)
+    settle_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not self.settle_s >= 0:
+            raise ConfigError(f"hardware.settle_s = {self.settle_s}: expected >= 0 s")
+
+
+@dataclass(frozen=True)
 class BenchScenario:
     """One benchmark scenario file."""
 
@@ -161,6 +176,7 @@ class BenchScenario:
     dynamic: DynamicPhase | None = None
     sensor: SensorModel = field(default_factory=SensorModel)
     gt: GtSettings = field(default_factory=GtSettings)
+    hardware: HardwareSettings = field(default_factory=HardwareSettings)
     reference: str = ""
 
     def __post_init__(self) -> None:

@@ -38,8 +38,8 @@ def now() -> str:
 
 
 def pose_values(T: np.ndarray | None) -> list[float]:
-    """qw, qx, qy, qz, x, y, z of a 4x4 pose (NaN without one)."""
-    if T is None:
+    """qw, qx, qy, qz, x, y, z of a 4x4 pose (NaN without one, or for an unknown NaN pose)."""
+    if T is None or not np.isfinite(T).all():
         return [float("nan")] * 7
     return [*quat_from_matrix(T[:3, :3]), *T[:3, 3]]
 

@@ -85,6 +85,15 @@ def render_markdown(run_dir: Path) -> str:
         else "",
         "",
     ]
+    hw = meta.get("backend_info") or {}
+    if meta["backend"] == "hardware" and hw:
+        lines += [
+            f"Rig: arm on {hw['port']} ({hw.get('arm') or '?'}), camera {hw['camera']} "
+            f"({hw['camera_kind']}): {hw.get('frames_delivered', 0)} framesets, "
+            f"{hw.get('frames_dropped', 0)} dropped; GT from {hw.get('gt_file') or 'none'} "
+            "(static configurations; none in the dynamic phase).",
+            "",
+        ]
     lines += _table(
         [
             "tracker",

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
 
 # Without a display, render through Mesa's EGL (D435I.md); must precede
@@ -23,7 +22,14 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from twin.camera_spec import MODELS_DIR, CameraSpec, load_camera_spec
-from twin.interfaces import STREAMS, TOOL_FOLDERS, Intrinsics, JointLimits, JointTrajectory
+from twin.interfaces import (
+    STREAMS,
+    TOOL_FOLDERS,
+    GroundTruth,
+    Intrinsics,
+    JointLimits,
+    JointTrajectory,
+)
 from twin.transforms import (
     R_MUJOCO_CAMERA_OPTICAL,
     apply,
@@ -85,24 +91,6 @@ def build_spec(
     proj.pos = T_proj[:3, 3]
     proj.quat = quat_from_matrix(T_proj[:3, :3])
     return spec
-
-
-@dataclass(frozen=True)
-class GroundTruth:
-    """Exact ground truth in the lens frame L of one stream, metres.
-
-    ``T_L_T`` is read straight from the model; it equals ``T_L_W @ T_W_T``
-    (paper, eq. 1), which the tests check.  ``markers_L`` is (N, 3), empty
-    for the image-target tool.
-    """
-
-    stream: str
-    time: float
-    T_L_T: np.ndarray
-    T_L_W: np.ndarray
-    T_W_T: np.ndarray
-    tip_L: np.ndarray
-    markers_L: np.ndarray
 
 
 class SimRig:

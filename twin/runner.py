@@ -22,10 +22,10 @@ import numpy as np
 
 from trackers.base import REGISTRY, ToolEstimate, create
 from twin.camera_spec import load_camera_spec
-from twin.interfaces import Arm, Camera
+from twin.interfaces import Arm, Camera, GroundTruth, Intrinsics, StreamEnded
 from twin.protocol import BenchScenario, TrackerRun
 from twin.recording import RunWriter, git_revision, machine, pose_values, versions
-from twin.rig import GroundTruth, SimRig
+from twin.rig import SimRig
 from twin.sim_arm import HOME, SimArm
 from twin.sim_camera import SimCamera
 
@@ -187,13 +187,29 @@ class Session(Protocol):
 
     arm: Arm
 
-    def begin_unit(self, previous_q: tuple[float, ...], clock: float) -> None:
-        """Prepare a unit (the twin: a canonical state; hardware: nothing)."""
+    def begin_unit(
+        self, previous_q: tuple[float, ...], clock: float, phase: str, config: str
+    ) -> None:
+        """Prepare a unit (the twin: a canonical state; hardware: the GT of ``config``)."""
         ...
 
     def camera(self, rng: np.random.Generator) -> Camera: ...
 
     def ground_truth(self, stream: str) -> GroundTruth: ...
+
+    def close(self) -> None: ...
+
+
+class Backend(Protocol):
+    """Makes the Session of each tracker group; ``describe`` goes into run.json."""
+
+    name: str
+
+    def session(
+        self, group: Group, intrinsics: dict[str, Intrinsics], scenario: BenchScenario
+    ) -> Session: ...
+
+    def describe(self) -> dict: ...
 
 
 class SimSession:
@@ -204,7 +220,9 @@ class SimSession:
         self.rig = SimRig(group.tool, intrinsics, spec)
         self.arm = SimArm(self.rig)
 
-    def begin_unit(self, previous_q: tuple[float, ...], clock: float) -> None:
+    def begin_unit(
+        self, previous_q: tuple[float, ...], clock: float, phase: str, config: str
+    ) -> None:
         self.rig.set_configuration(previous_q)
         self.rig.data.time = clock
 
@@ -215,8 +233,23 @@ class SimSession:
     def ground_truth(self, stream: str) -> GroundTruth:
         return self.rig.ground_truth(stream)
 
+    def close(self) -> None:
+        pass
 
-def _run_group(group, index, scenario, writer, spec, progress, done) -> float:
+
+class SimBackend:
+    """The digital twin: a simulated rig per tracker group."""
+
+    name = "sim"
+
+    def session(self, group: Group, intrinsics: dict, scenario: BenchScenario) -> SimSession:
+        return SimSession(group, intrinsics, load_camera_spec(), scenario.sensor)
+
+    def describe(self) -> dict:
+        return {}
+
+
+def _run_group(group, index, scenario, writer, spec, progress, done, backend) -> float:
     """Both phases for one group of trackers, skipping the units in ``done``.
 
     Returns the protocol's seconds at the group's frame rate.  Only the
@@ -224,7 +257,14 @@ def _run_group(group, index, scenario, writer, spec, progress, done) -> float:
     can stand in for the twin's.
     """
     intrinsics = {s: spec.mode(s, group.sizes[s]).intrinsics for s in group.streams}
-    session: Session = SimSession(group, intrinsics, spec, scenario.sensor)
+    session: Session = backend.session(group, intrinsics, scenario)
+    try:
+        return _run_units(group, index, scenario, writer, progress, done, session, intrinsics)
+    finally:
+        session.close()
+
+
+def _run_units(group, index, scenario, writer, progress, done, session, intrinsics) -> float:
     arm = session.arm
     trackers = {r.name: create(r.name, r.config()) for r in group.runs}
     report = {name: t.report_stream for name, t in trackers.items()}
@@ -233,14 +273,14 @@ def _run_group(group, index, scenario, writer, spec, progress, done) -> float:
     )
     protocol_s, unit, clock, previous = 0.0, 0, 0.0, HOME
 
-    def begin(key: str) -> Camera | None:
+    def begin(key: str, phase: str, config: str) -> Camera | None:
         """Canonical start of a unit; None when it was recorded before a resume."""
         nonlocal unit
         rng = np.random.default_rng(seeds[unit])
         unit += 1
         if key in done:
             return None
-        session.begin_unit(previous, clock)
+        session.begin_unit(previous, clock, phase, config)
         for t in trackers.values():
             t.reset()
         return session.camera(rng)
@@ -262,7 +302,7 @@ def _run_group(group, index, scenario, writer, spec, progress, done) -> float:
         n = scenario.static.frames
         for c in scenario.static.configurations:
             key = f"{group.label}/static/{c.name}"
-            camera = begin(key)
+            camera = begin(key, "static", c.name)
             if camera is not None:
                 with camera:
                     arm.move_to(c.q)
@@ -278,7 +318,7 @@ def _run_group(group, index, scenario, writer, spec, progress, done) -> float:
     if "dynamic" in scenario.phases:
         dyn = scenario.dynamic
         key = f"{group.label}/dynamic"
-        camera = begin(key)
+        camera = begin(key, "dynamic", "loop")
         if camera is not None:
             path_q = dyn.joint_path()
             trajectory = dyn.trajectory(tooltip_arc(group.tool, path_q), path_q)
@@ -291,10 +331,14 @@ def _run_group(group, index, scenario, writer, spec, progress, done) -> float:
                 k, start = 0, time.perf_counter()
                 expected = int(dyn.duration * group.fps)
                 while arm.state().moving:
-                    capture(camera, "dynamic", "loop", k)
+                    try:
+                        capture(camera, "dynamic", "loop", k)
+                    except StreamEnded:  # a played-back recording ran out: the loop ends
+                        break
                     k += 1
                     if k % 10 == 0:
                         tick("dynamic", min(k, expected), expected, start)
+                arm.wait()
                 tick("dynamic", k, k, start)
             writer.unit_done(key)
             protocol_s += dyn.duration
@@ -307,11 +351,13 @@ def run_bench(
     progress: Progress | None = None,
     resume: bool = False,
     source: dict | None = None,
+    backend: Backend | None = None,
 ) -> dict:
-    """Run ``scenario`` on the simulated rig into ``out``; returns the run metadata.
+    """Run ``scenario`` on ``backend`` (default the twin) into ``out``; returns the run metadata.
 
     ``resume``: continue the stopped run in ``out``, keeping its completed units.
     """
+    backend = backend or SimBackend()
     spec = load_camera_spec()
     groups = group_trackers(scenario)
     if resume:
@@ -324,7 +370,8 @@ def run_bench(
                 **(source or {}),
                 "description": scenario.description,
                 "seed": scenario.seed,
-                "backend": "sim",
+                "backend": backend.name,
+                "backend_info": backend.describe(),
                 "phases": list(scenario.phases),
                 "reference": scenario.reference,
                 "gt": {
@@ -356,7 +403,7 @@ def run_bench(
     wall_start, status = time.perf_counter(), "complete"
     try:
         for index, group in enumerate(groups):
-            protocol_s += _run_group(group, index, scenario, writer, spec, progress, done)
+            protocol_s += _run_group(group, index, scenario, writer, spec, progress, done, backend)
     except KeyboardInterrupt:
         status = "interrupted"
         raise
@@ -367,5 +414,6 @@ def run_bench(
             wall_s=wall,
             protocol_s=protocol_s,
             real_time_factor=protocol_s / wall if wall else None,
+            backend_info=backend.describe(),
         )
     return writer.metadata

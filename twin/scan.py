@@ -19,6 +19,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from metrics.geometry import frame_from_triplet
+from twin.gt_file import entry, new_gt_file
 
 
 class ScanError(ValueError):
@@ -199,23 +200,14 @@ def gt_from_scans(
     """
     cw = frames_from_scan(camera_scan, ("world", "camera"))
     T_W_C = np.linalg.inv(cw["world"]) @ cw["camera"]
-    out: dict = {
-        "units": "m",
-        "convention": "T_a_b maps b to a; eq. (1) T_L_T = T_L_W @ T_W_T",
-        "configurations": {},
-    }
+    out = new_gt_file()
     for config, path in tool_scans.items():
         tw = frames_from_scan(path, ("world", "tool"))
         T_S_C = tw["world"] @ T_W_C
         out["configurations"][config] = {}
         for stream, T in T_C_L.items():
             chain = compose_T_L_T(tw["world"], tw["tool"], T_S_C, T)
-            entry = {k: v.tolist() for k, v in chain.items()}
-            # the same record as the twin's BOP scene_gt.json: the tool (obj 1) in the lens, mm
-            entry["bop"] = {
-                "obj_id": 1,
-                "cam_R_m2c": chain["T_L_T"][:3, :3].reshape(-1).tolist(),
-                "cam_t_m2c": (chain["T_L_T"][:3, 3] * 1000).tolist(),
-            }
-            out["configurations"][config][stream] = entry
+            out["configurations"][config][stream] = entry(
+                chain["T_L_T"], chain["T_L_W"], chain["T_W_T"]
+            )
     return out

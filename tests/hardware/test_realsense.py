@@ -16,6 +16,7 @@ except ImportError as e:  # the SDK (or its libusb) is missing
 
 from hardware.realsense import RealSenseCamera, record_framesets  # noqa: E402
 from trackers.base import create  # noqa: E402
+from twin.interfaces import StreamEnded  # noqa: E402
 from twin.rig import SimRig  # noqa: E402
 from twin.sensor import SensorModel  # noqa: E402
 from twin.sim_arm import SimArm  # noqa: E402
@@ -43,12 +44,8 @@ def test_playback_gives_the_same_poses(tmp_path, tracker, tool, streams, emitter
     assert record_framesets(path, frames, streams) == len(frames)
     direct, played = create(tracker), create(tracker)
     with RealSenseCamera(str(path), streams=streams) as camera:
-        got = camera.read()
-        if got.timestamp < frames[0].timestamp - 0.5:  # the warm-up frameset came through
+        for fs in frames:
             got = camera.read()
-        for i, fs in enumerate(frames):
-            if i:
-                got = camera.read()
             assert got.timestamp == pytest.approx(fs.timestamp, abs=1e-6)
             for s in streams:
                 assert np.array_equal(got.image(s), fs.image(s)), s
@@ -57,6 +54,8 @@ def test_playback_gives_the_same_poses(tmp_path, tracker, tool, streams, emitter
             assert a.detected and b.detected
             np.testing.assert_allclose(b.T_L_T[:3, 3], a.T_L_T[:3, 3], atol=1e-6)
         assert camera.dropped == 0
+        with pytest.raises(StreamEnded, match=f"ended after {len(frames)} framesets"):
+            camera.read()
 
 
 def test_recording_name_and_missing_file(tmp_path):

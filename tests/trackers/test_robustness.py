@@ -106,3 +106,35 @@ def test_random_images_never_raise(name, seed, kind):
     e = create(name).track(frameset(images))
     assert isinstance(e, ToolEstimate)
     assert e.detected or e.reason
+
+
+def test_ir_pnp_labelling_survives_sqpnps_unstable_views():
+    """LED centres of a twin frame played back from a .db3 (float32 intrinsics):
+    SQPnP alone lands 5.4 px off on the right assignment, so labelling chose a
+    wrong one; the AP3P candidates recover the 0.02 px pose."""
+    import cv2
+
+    from trackers.ir_pnp import solve_labelled
+    from trackers.pnp import reprojection_rms
+    from twin.interfaces import Intrinsics, ToolModel
+
+    uv = np.array(
+        [
+            [619.057868694183, 357.52021482017864],
+            [651.0286472803606, 390.8291041550905],
+            [574.6554358717435, 316.92985971943887],
+            [545.3944758231162, 382.4909767185563],
+        ]
+    )
+    f, cx, cy = 641.2000122070312, 639.5999755859375, 392.1000061035156
+    intr = Intrinsics(1280, 800, f, f, cx, cy)
+    model = ToolModel.named("active").markers
+    right = uv[[3, 1, 0, 2]]
+    _, rvec, tvec = cv2.solvePnP(model, right, intr.K, intr.dist, flags=cv2.SOLVEPNP_SQPNP)
+    sqpnp_alone = reprojection_rms(model, right, rvec, tvec, intr)
+    rvec, tvec, assignment, err = solve_labelled(model, uv, intr)
+    assert list(assignment) == [3, 1, 0, 2]
+    assert err < 0.05 < 1.0 < sqpnp_alone  # the case is still one SQPnP gets wrong
+    rvec, tvec = cv2.solvePnPRefineLM(model, right, intr.K, intr.dist, rvec, tvec)  # as ir-pnp
+    assert reprojection_rms(model, right, rvec, tvec, intr) < 0.02
+    np.testing.assert_allclose(tvec.ravel(), [-0.06913, -0.00148, 0.53618], atol=2e-5)
