@@ -407,6 +407,10 @@ def run_bench(
     except KeyboardInterrupt:
         status = "interrupted"
         raise
+    except Exception as e:  # the rig failed mid-run: what was recorded is kept
+        status = "failed"
+        writer.metadata["error"] = f"{type(e).__name__}: {e}"
+        raise
     finally:
         wall = earlier_wall + time.perf_counter() - wall_start
         writer.close(

@@ -63,3 +63,23 @@ def test_recording_name_and_missing_file(tmp_path):
         record_framesets(tmp_path / "x.bag", twin_frames("active", ("ir1",), False, 1), ("ir1",))
     with pytest.raises(FileNotFoundError, match="no such file"):
         RealSenseCamera(str(tmp_path / "none.db3"))
+
+
+def test_imager_settings_go_to_the_sensor_within_its_ranges():
+    import pyrealsense2 as rs
+
+    from hardware.realsense import apply_settings
+    from twin.interfaces import ImagerSettings
+
+    sensor = rs.software_device().add_sensor("Stereo Module")
+    # pyrealsense2 2.59's option_range(a, b, c, d) stores min a, max b, default c, step d
+    sensor.add_option(rs.option.exposure, rs.option_range(1, 165000, 8500, 1), True)
+    sensor.add_option(rs.option.gain, rs.option_range(16, 248, 16, 1), True)
+    sensor.add_option(rs.option.enable_auto_exposure, rs.option_range(0, 1, 1, 1), True)
+    applied = apply_settings(sensor, ImagerSettings(exposure_us=3300, gain=64), "stereo")
+    assert applied == {"exposure_us": 3300, "gain": 64}
+    assert sensor.get_option(rs.option.enable_auto_exposure) == 0  # a set exposure is manual
+    with pytest.raises(ValueError, match=r"stereo.gain = 300: outside the sensor's range 16..248"):
+        apply_settings(sensor, ImagerSettings(gain=300), "stereo")
+    with pytest.raises(ValueError, match="stereo.laser_power_mw: .* has no such control"):
+        apply_settings(sensor, ImagerSettings(laser_power_mw=150), "stereo")

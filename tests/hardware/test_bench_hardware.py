@@ -1,0 +1,148 @@
+"""`twin bench --backend hardware` end to end without hardware: the arm is the
+firmware emulator on a pty, the camera a .db3 that `twin hw rehearse`
+recorded from the twin running the same scenario, the GT its GT file.  The
+hardware run must reproduce the twin run's poses."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+try:
+    import pyrealsense2  # noqa: F401
+except ImportError as e:
+    if os.environ.get("CI") == "true":
+        raise  # CI installs it: a missing SDK fails the run
+    pytest.skip(f"pyrealsense2 unavailable: {e}", allow_module_level=True)
+
+from hardware.emulator import ArmEmulator  # noqa: E402
+from hardware.realsense import RealSenseCamera, SoftwareRecorder  # noqa: E402
+from twin.cli import main  # noqa: E402
+from twin.recording import read_frames  # noqa: E402
+
+TRACKER = "ir-pnp"
+
+
+@pytest.fixture(scope="module")
+def rehearsal(tmp_path_factory):
+    out = tmp_path_factory.mktemp("rehearsal")
+    assert main(["hw", "rehearse", "--quick", "--trackers", TRACKER, "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture
+def emulator():
+    e = ArmEmulator()
+    yield e
+    e.close()
+
+
+def bench(emulator, camera, gt, out, *extra):
+    args = ["bench", "--backend", "hardware", "--quick", "--trackers", TRACKER]
+    args += ["--port", emulator.port, "--camera", str(camera), "--out", str(out)]
+    return main(args + (["--gt", str(gt)] if gt else []) + list(extra))
+
+
+def columns(cols, names):
+    return np.column_stack([cols[n] for n in names])
+
+
+def test_quick_scenario_on_the_hardware_path(rehearsal, emulator, tmp_path):
+    out = tmp_path / "hw"
+    assert bench(emulator, rehearsal / "camera.db3", rehearsal / "gt.json", out) == 0
+    for name in ("run.json", "frames.csv", "results.json", "report.md", "report.html"):
+        assert (out / name).exists(), name
+    meta = json.loads((out / "run.json").read_text())
+    info = meta["backend_info"]
+    assert meta["backend"] == "hardware" and meta["status"] == "complete"
+    assert info["arm"] == "twin-arm 1.0" and info["camera_kind"] == "playback"
+    assert info["frames_delivered"] == 5 * 20 + 121 and info["frames_dropped"] == 0
+    # the arm went through the protocol: homed, five configurations, the streamed loop
+    assert "H" in emulator.received and sum(c.startswith("G1") for c in emulator.received) > 50
+
+    sim, hw = read_frames(rehearsal / "sim"), read_frames(out)
+    assert list(hw["phase"]) == list(sim["phase"]) and list(hw["config"]) == list(sim["config"])
+    assert hw["detected"].all() and sim["detected"].all()
+    xyz = ["x", "y", "z"]
+    assert np.abs(columns(hw, xyz) - columns(sim, xyz)).max() < 1e-6  # the same poses
+    static = sim["phase"] == "static"
+    gt = ["gt_x", "gt_y", "gt_z"]
+    # GT: the file's per configuration (the twin's at each first frame), NaN in the loop
+    assert np.abs(columns(hw, gt)[static] - columns(sim, gt)[static]).max() < 1e-6
+    assert np.isnan(columns(hw, gt)[~static]).all()
+
+    a = json.loads((rehearsal / "sim" / "results.json").read_text())["trackers"][TRACKER]
+    b = json.loads((out / "results.json").read_text())["trackers"][TRACKER]
+    for c, r in a["static"]["configurations"].items():
+        got = b["static"]["configurations"][c]
+        assert got["tre"]["norm"]["mean"] == pytest.approx(r["tre"]["norm"]["mean"], abs=1e-6)
+        assert got["tjm"]["norm"] == pytest.approx(r["tjm"]["norm"], abs=1e-7)
+    assert b["dynamic"]["thd_s"] == pytest.approx(a["dynamic"]["thd_s"], abs=1e-6)
+    assert "Rig: arm on" in (out / "report.md").read_text()
+
+
+@pytest.mark.parametrize(
+    "extra, gt, message",
+    [
+        (["--trackers", "ir-pnp,rgbd-spheres"], True, "mounts one tool at a time"),
+        (["--trackers", "ir-stereo"], True, r"streams \['ir2'\] are not recorded"),
+        ([], False, "static phase needs ground truth: --gt"),
+        (["--port", "/dev/does-not-exist"], True, "cannot open"),
+    ],
+)
+def test_setup_errors_are_one_line_before_anything_moves(
+    rehearsal, emulator, tmp_path, capsys, extra, gt, message
+):
+    out = tmp_path / "hw"
+    code = bench(emulator, rehearsal / "camera.db3", rehearsal / "gt.json" if gt else None, out,
+                 *extra)  # fmt: skip
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert err.startswith("twin bench: error:")
+    assert __import__("re").search(message, err), err
+    assert not out.exists()
+    assert not any(c.startswith("G1") for c in emulator.received)
+
+
+def test_a_gt_file_without_a_configuration(rehearsal, emulator, tmp_path, capsys):
+    gt = json.loads((rehearsal / "gt.json").read_text())
+    del gt["configurations"]["C4"]
+    path = tmp_path / "gt.json"
+    path.write_text(json.dumps(gt))
+    assert bench(emulator, rehearsal / "camera.db3", path, tmp_path / "hw") == 2
+    err = capsys.readouterr().err
+    assert "no configuration 'C4' (it has C1, C2, C3, C5)" in err
+
+
+def test_no_hardware_options_on_the_twin_and_no_resume_of_a_playback(rehearsal, tmp_path, capsys):
+    assert main(["bench", "--quick", "--port", "/dev/ttyACM0", "--out", str(tmp_path / "a")]) == 2
+    assert "for --backend hardware" in capsys.readouterr().err
+    code = main(["bench", "--backend", "hardware", "--resume", str(rehearsal / "sim"),
+                 "--port", "p", "--camera", "x.db3"])  # fmt: skip
+    assert code == 2 and "a sim run; resume it with --backend sim" in capsys.readouterr().err
+    stopped = tmp_path / "stopped"
+    stopped.mkdir()
+    (stopped / "run.json").write_text(json.dumps({"backend": "hardware", "scenario": "quick-v1"}))
+    code = main(["bench", "--backend", "hardware", "--resume", str(stopped), "--port", "p",
+                 "--camera", str(rehearsal / "camera.db3")])  # fmt: skip
+    assert code == 2 and "would start again at its first frame" in capsys.readouterr().err
+
+
+def test_a_recording_that_ends_mid_protocol_keeps_what_was_recorded(
+    rehearsal, emulator, tmp_path, capsys
+):
+    short = tmp_path / "short.db3"
+    with RealSenseCamera(str(rehearsal / "camera.db3"), ("ir1",)) as camera:
+        with SoftwareRecorder(short, ("ir1",)) as recorder:
+            for _ in range(30):
+                recorder.write(camera.read())
+    out = tmp_path / "hw"
+    assert bench(emulator, short, rehearsal / "gt.json", out) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "recording" in err and "ended after 30 framesets" in err and str(out) in err
+    cols = read_frames(out)
+    assert len(cols["frame"]) == 30 and list(dict.fromkeys(cols["config"])) == ["C1", "C2"]
+    results = json.loads((out / "results.json").read_text())["trackers"][TRACKER]
+    assert results["static"]["configurations"]["C1"]["frames"] == 20
+    assert json.loads((out / "run.json").read_text())["status"] == "failed"
