@@ -15,10 +15,21 @@ import tty
 from collections import deque
 from dataclasses import dataclass, field
 
+from hardware.calibration import ArmCalibration
+
 VERSION = "twin-arm 1.0"
 LIMITS = {"S": (0.0, 200.0), "Y": (-60.0, 60.0), "P": (-45.0, 45.0)}  # mm, deg, deg
-RESOLUTION = {"S": 1 / 80, "Y": 0.1, "P": 0.1}
 QUEUE = 8
+#: Power-on settings: the reference build's calibration, as the firmware's defaults.
+DEFAULTS = ArmCalibration().settings()
+#: Joint step at power-on: mm, deg, deg.
+RESOLUTION = {
+    "S": 1 / DEFAULTS[100],
+    "Y": 1 / DEFAULTS[131],
+    "P": 1 / DEFAULTS[141],
+}
+SIGNS = (101, 132, 142)  # directions: 1 or -1
+ANY = (102,)  # the slide's home position: any number
 
 
 @dataclass
@@ -36,6 +47,7 @@ class ArmEmulator:
     garble_next: int = 0  # corrupt this many upcoming replies (for tests)
     axes: dict[str, Axis] = field(default_factory=lambda: {k: Axis() for k in LIMITS})
     received: list[str] = field(default_factory=list)
+    settings: dict[int, float] = field(default_factory=lambda: dict(DEFAULTS))
 
     def __post_init__(self) -> None:
         self._master, slave = os.openpty()
@@ -114,23 +126,10 @@ class ArmEmulator:
         if cmd == "X":
             self.state, self.homed = "Idle", False
             return ["ok"]
+        if cmd == "$$":
+            return [f"${k}={v:g}" for k, v in sorted(self.settings.items())] + ["ok"]
         if cmd.startswith("$") and "=" in cmd:
-            key, _, value = cmd[1:].partition("=")
-            try:
-                v = float(value)
-            except ValueError:
-                return ["error:2"]
-            target = {
-                "110": ("S", "speed"),
-                "111": ("YP", "speed"),
-                "120": ("S", "accel"),
-                "121": ("YP", "accel"),
-            }
-            if key not in target or v <= 0:
-                return ["error:2"]
-            for axis in target[key][0]:
-                setattr(self.axes[axis], target[key][1], v)
-            return ["ok"]
+            return [self._setting(cmd)]
         if self.state == "Alarm":
             return ["error:9"]
         if cmd == "H":
@@ -138,6 +137,7 @@ class ArmEmulator:
             time.sleep(self.homing_s)
             for a in self.axes.values():
                 a.position = 0.0
+            self.axes["S"].position = self.settings[102]  # the switch's position
             self.state, self.homed = "Idle", True
             return ["ok"]
         if cmd == "M400":
@@ -161,7 +161,7 @@ class ArmEmulator:
                 return ["error:2"]
             for key, v in target.items():
                 lo, hi = LIMITS[key]
-                if not lo <= v <= hi:
+                if not lo <= v <= hi or self.actuator_goal(key, v) is None:
                     return ["error:3"]
             with self._lock:
                 if len(self._queue) >= QUEUE:
@@ -169,6 +169,47 @@ class ArmEmulator:
                 self._queue.append((target, max(min(feed, 100.0), 1.0) / 100.0))
             return ["ok"]
         return ["error:1"]
+
+    def _setting(self, cmd: str) -> str:
+        key, _, value = cmd[1:].partition("=")
+        try:
+            k, v = int(key), float(value)
+        except ValueError:
+            return "error:2"
+        if k not in self.settings:
+            return "error:1"
+        if (k in SIGNS and v not in (1, -1)) or (k not in SIGNS + ANY and not v > 0):
+            return "error:2"
+        self.settings[k] = v
+        axes = {
+            110: ("S", "speed"),
+            111: ("YP", "speed"),
+            120: ("S", "accel"),
+            121: ("YP", "accel"),
+        }
+        for axis in axes.get(k, ("", ""))[0]:
+            setattr(self.axes[axis], axes[k][1], v)
+        return "ok"
+
+    def actuator_goal(self, key: str, joint: float) -> float | None:
+        """The joint value the drive can reach nearest to ``joint`` (a whole step or
+        microsecond), or None when the servo pulse would leave its range."""
+        st = self.settings
+        if key == "S":
+            home, sign, per_mm = st[102], st[101], st[100]
+            return home + sign * round(sign * (joint - home) * per_mm) / per_mm
+        base = 130 if key == "Y" else 140
+        zero, per_deg, sign, lo, hi = (st[base + i] for i in range(5))
+        pulse = round(zero + sign * per_deg * joint)
+        if not lo <= pulse <= hi:
+            return None
+        return (pulse - zero) / (sign * per_deg)
+
+    def pulse_us(self, key: str) -> int:
+        """The pulse (us) the firmware writes to the ``Y`` or ``P`` servo now."""
+        base = 130 if key == "Y" else 140
+        zero, per_deg, sign = (self.settings[base + i] for i in range(3))
+        return round(zero + sign * per_deg * self.axes[key].position)
 
     # -- motion -------------------------------------------------------------
 
@@ -184,8 +225,8 @@ class ArmEmulator:
                 continue
             self.state = "Run"
             target, feed = job
-            # the firmware moves whole steps: its goal is the nearest step
-            target = {k: round(v / RESOLUTION[k]) * RESOLUTION[k] for k, v in target.items()}
+            # the drives move whole steps and microseconds: the goal is the nearest one
+            target = {k: self.actuator_goal(k, v) for k, v in target.items()}
             velocity = {k: 0.0 for k in self.axes}
             while not self._stop.is_set() and self.state == "Run":
                 done = True

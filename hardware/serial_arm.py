@@ -14,9 +14,11 @@ import re
 import threading
 import time
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
+from hardware.calibration import DEFAULT_FILE, ArmCalibration
 from twin.interfaces import ArmState, JointLimits, JointTrajectory
 
 try:  # pyserial is a hardware extra
@@ -25,8 +27,12 @@ except ImportError:  # pragma: no cover - exercised only without the extra
     serial = None
 
 STATUS = re.compile(r"^<(Idle|Run|Home|Alarm)\|S:(-?[\d.]+)\|Y:(-?[\d.]+)\|P:(-?[\d.]+)>$")
-LIMITS = JointLimits(("slide", "yaw", "pitch"), (0.0, -math.radians(60), -math.radians(45)),
-                     (0.2, math.radians(60), math.radians(45)), ("m", "rad", "rad"))  # fmt: skip
+LIMITS = JointLimits(
+    ("slide", "yaw", "pitch"),
+    (0.0, -math.radians(60), -math.radians(45)),
+    (0.2, math.radians(60), math.radians(45)),
+    ("m", "rad", "rad"),
+)
 ERRORS = {
     1: "unknown command",
     2: "bad number",
@@ -47,7 +53,16 @@ def to_wire(q: Sequence[float]) -> str:
 class SerialArm:
     """The arm on ``port`` (a device path such as /dev/ttyACM0, or the emulator's pty)."""
 
-    def __init__(self, port: str, timeout: float = 2.0, move_timeout: float = 30.0) -> None:
+    def __init__(
+        self,
+        port: str,
+        calibration: ArmCalibration | str | Path | None = None,
+        timeout: float = 2.0,
+        move_timeout: float = 30.0,
+        configure: bool = True,
+    ) -> None:
+        """Open ``port``, check the controller's version and (``configure``) upload
+        ``calibration`` (a file, default ``hardware/calibration.toml``)."""
         if serial is None:
             raise ImportError('SerialArm needs pyserial: pip install ".[hardware]"')
         self.limits = LIMITS
@@ -65,6 +80,28 @@ class SerialArm:
         if not version or not version[0].startswith("twin-arm 1."):
             raise ArmError(f"serial port {port}: not a twin-arm 1.x controller (said {version!r})")
         self.version = version[0]
+        if not isinstance(calibration, ArmCalibration):
+            calibration = ArmCalibration.load(calibration or DEFAULT_FILE)
+        calibration.check(LIMITS.lower, LIMITS.upper)
+        self.calibration = calibration
+        self.resolution = calibration.resolution()  # m, rad, rad
+        if configure:
+            self._upload(calibration.settings())
+
+    def _upload(self, settings: dict[int, float]) -> None:
+        """Send every ``$`` setting, then read them back (``$$``) and compare."""
+        for key, value in settings.items():
+            self._command(f"${key}={value:g}")
+        held = {}
+        for line in self._command("$$"):
+            key, _, value = line[1:].partition("=")
+            held[int(key)] = float(value)
+        for key, value in settings.items():
+            if key not in held or abs(held[key] - value) > 1e-6 * max(1.0, abs(value)):
+                raise ArmError(
+                    f"controller on {self.port} holds ${key}={held.get(key)} after "
+                    f"${key}={value:g} was sent"
+                )
 
     def close(self) -> None:
         self._port.close()
@@ -108,7 +145,7 @@ class SerialArm:
                 raise ArmError(
                     f"controller refused {line!r}: error:{code} ({ERRORS.get(code, 'unknown')})"
                 )
-            if reply.isprintable() and (reply.startswith("<") or reply.startswith("twin-arm")):
+            if reply.isprintable() and reply.startswith(("<", "twin-arm", "$")):
                 data.append(reply)
             elif retry and line in ("V", "?"):
                 return self._command(line, timeout, retry=False)  # a garbled reply: ask again

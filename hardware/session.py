@@ -17,8 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
+from hardware.calibration import DEFAULT_FILE, ArmCalibration
 from hardware.realsense import RealSenseCamera
-from hardware.serial_arm import SerialArm
+from hardware.serial_arm import LIMITS, SerialArm
 from twin.gt_file import GtFile, GtFileError, unknown_ground_truth
 from twin.interfaces import FrameSet, GroundTruth, Intrinsics, ToolModel
 
@@ -104,15 +105,18 @@ class HardwareSession:
 class HardwareBackend:
     """The arm on ``port``, the camera ``camera`` (a serial number or a ``.db3``),
     GT from ``gt`` (the file of ``twin gt fit``).  ``record_dir``: record each
-    group's live streams to ``<record_dir>/<group>.db3``."""
+    group's live streams to ``<record_dir>/<group>.db3``.  ``calibration``: the
+    arm's drive calibration file (default ``hardware/calibration.toml``)."""
 
     port: str
     camera: str
     gt: str | None = None
     record_dir: str | None = None
+    calibration: str | None = None
     name: str = "hardware"
     _arm: SerialArm | None = None
     _gt: GtFile | None = None
+    _calibration: ArmCalibration | None = None
     _cameras: list[RealSenseCamera] = field(default_factory=list)
 
     @property
@@ -120,7 +124,10 @@ class HardwareBackend:
         return self.camera.endswith(".db3")
 
     def check(self, scenario, groups) -> None:
-        """HardwareSetupError before anything moves or is written."""
+        """HardwareSetupError (ConfigError for the calibration file) before anything
+        moves or is written."""
+        self._calibration = ArmCalibration.load(self.calibration or DEFAULT_FILE)
+        self._calibration.check(LIMITS.lower, LIMITS.upper)
         tools = {g.tool for g in groups}
         if len(tools) > 1:
             by_tool = "; ".join(
@@ -179,7 +186,7 @@ class HardwareBackend:
     def arm(self) -> SerialArm:
         """The arm, connected and homed once for the whole run."""
         if self._arm is None:
-            self._arm = SerialArm(self.port)
+            self._arm = SerialArm(self.port, self._calibration or self.calibration)
             self._arm.home()
         return self._arm
 
@@ -206,6 +213,7 @@ class HardwareBackend:
         return {
             "port": self.port,
             "arm": self._arm.version if self._arm else None,
+            "calibration": str(Path(self.calibration or DEFAULT_FILE).resolve()),
             "camera": self.camera,
             "camera_kind": "playback" if self.playback else "live",
             "gt_file": str(Path(self.gt).resolve()) if self.gt else None,

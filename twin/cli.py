@@ -106,7 +106,7 @@ def _hardware_backend(args: argparse.Namespace, scenario):
     from hardware.serial_arm import ArmError
     from twin.runner import group_trackers
 
-    backend = HardwareBackend(args.port, args.camera, args.gt, args.record)
+    backend = HardwareBackend(args.port, args.camera, args.gt, args.record, args.calibration)
     try:
         backend.check(scenario, group_trackers(scenario))
         backend.arm()  # connect and home now: a wrong port fails before anything is written
@@ -126,8 +126,11 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from twin.report import write_report
     from twin.runner import run_bench, validate
 
-    if args.backend == "sim" and (args.port or args.camera or args.gt or args.record):
-        raise UsageError("--port, --camera, --gt and --record are for --backend hardware")
+    hardware_only = (args.port, args.camera, args.gt, args.record, args.calibration)
+    if args.backend == "sim" and any(hardware_only):
+        raise UsageError(
+            "--port, --camera, --gt, --record and --calibration are for --backend hardware"
+        )
     if args.resume:
         out = Path(args.resume)
         try:
@@ -344,7 +347,7 @@ def cmd_hw_check(args: argparse.Namespace) -> int:
     print(f"serial ports: {len(ports) or 'none'}")
     for p in ports:
         try:
-            arm = SerialArm(p.device, timeout=0.5)
+            arm = SerialArm(p.device, timeout=0.5, configure=False)
             what = arm.version
             arm.close()
         except (ArmError, OSError) as e:
@@ -428,6 +431,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--camera", help="hardware: a RealSense serial number, or a .db3 to play back")
     p.add_argument("--gt", help="hardware: the GT file of the static configurations (twin gt fit)")
     p.add_argument("--record", metavar="DIR", help="hardware: record the live streams to DIR")
+    p.add_argument(
+        "--calibration", help="hardware: the arm's drive calibration (hardware/calibration.toml)"
+    )
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("report", help="recompute results.json and the report of a run folder")

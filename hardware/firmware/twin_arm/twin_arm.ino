@@ -7,15 +7,32 @@
 #include <Servo.h>
 
 const char VERSION[] = "twin-arm 1.0";
-const float STEPS_PER_MM = 80.0;      // GT2 belt, 20-tooth pulley, 1/16 microstepping
 const float SLIDE_MAX_MM = 200.0;
 const float YAW_LIMIT = 60.0, PITCH_LIMIT = 45.0;  // degrees
 const int QUEUE_SIZE = 8;
 
 const int PIN_STEP = 2, PIN_DIR = 5, PIN_ENABLE = 8, PIN_LIMIT = 9;
 const int PIN_YAW = 10, PIN_PITCH = 11;
-// Servo pulse map: microseconds at -90 and +90 degrees (calibrate per servo).
-const int YAW_US_MIN = 544, YAW_US_MAX = 2400, PITCH_US_MIN = 544, PITCH_US_MAX = 2400;
+
+// The $ settings (PROTOCOL.md): the host uploads hardware/calibration.toml at
+// connect; these power-on values are the reference build's.
+struct Setting { int key; float value; };
+Setting settings[] = {
+  {100, 80.0}, {101, 1}, {102, 0.0}, {103, 10.0},            // slide: steps/mm, direction, home mm, homing mm/s
+  {110, 50.0}, {111, 120.0}, {120, 400.0}, {121, 1200.0},    // speeds, accelerations
+  {130, 1500}, {131, 10.0}, {132, 1}, {133, 900}, {134, 2100},  // yaw: us at 0, us/deg, direction, us min, max
+  {140, 1500}, {141, 10.0}, {142, 1}, {143, 1000}, {144, 2000}, // pitch
+};
+const int N_SETTINGS = sizeof(settings) / sizeof(settings[0]);
+
+float &setting(int key) {
+  for (int i = 0; i < N_SETTINGS; i++) if (settings[i].key == key) return settings[i].value;
+  return settings[0].value;  // not reached: keys are checked first
+}
+bool known(int key) {
+  for (int i = 0; i < N_SETTINGS; i++) if (settings[i].key == key) return true;
+  return false;
+}
 
 AccelStepper slide(AccelStepper::DRIVER, PIN_STEP, PIN_DIR);
 Servo yawServo, pitchServo;
@@ -25,26 +42,31 @@ Move queue[QUEUE_SIZE];
 int qHead = 0, qCount = 0;
 bool homed = false, alarm = false, moving = false;
 float yawNow = 0, pitchNow = 0, yawGoal = 0, pitchGoal = 0;
-float servoSpeed = 120.0, servoAccel = 1200.0;  // deg/s, deg/s^2 ($111, $121)
-float slideSpeed = 50.0, slideAccel = 400.0;     // mm/s, mm/s^2 ($110, $120)
 unsigned long lastServoUs = 0;
 char line[64];
 int lineLen = 0;
 
-int degToUs(float deg, int usMin, int usMax) {
-  return usMin + (int)((deg + 90.0) / 180.0 * (usMax - usMin));
+// The servo pulse for a joint angle; base is 130 (yaw) or 140 (pitch).
+long degToUs(float deg, int base) {
+  return lround(setting(base) + setting(base + 2) * setting(base + 1) * deg);
 }
+bool pulseOk(float deg, int base) {
+  long us = degToUs(deg, base);
+  return us >= setting(base + 3) && us <= setting(base + 4);
+}
+long mmToSteps(float mm) { return lround(setting(101) * (mm - setting(102)) * setting(100)); }
+float stepsToMm(long steps) { return setting(102) + setting(101) * steps / setting(100); }
 
 void applySpeeds(float feed) {
-  slide.setMaxSpeed(slideSpeed * STEPS_PER_MM * feed);
-  slide.setAcceleration(slideAccel * STEPS_PER_MM);
+  slide.setMaxSpeed(setting(110) * setting(100) * feed);
+  slide.setAcceleration(setting(120) * setting(100));
 }
 
 void startNext() {
   if (qCount == 0 || alarm) { moving = false; return; }
   Move &m = queue[qHead];
   applySpeeds(m.feed);
-  slide.moveTo(lround(m.s * STEPS_PER_MM));
+  slide.moveTo(mmToSteps(m.s));
   yawGoal = m.y;
   pitchGoal = m.p;
   moving = true;
@@ -56,11 +78,11 @@ void stepServos() {
   float dt = (now - lastServoUs) * 1e-6;
   if (dt < 0.002) return;
   lastServoUs = now;
-  float maxStep = servoSpeed * dt;
+  float maxStep = setting(111) * dt;
   yawNow += constrain(yawGoal - yawNow, -maxStep, maxStep);
   pitchNow += constrain(pitchGoal - pitchNow, -maxStep, maxStep);
-  yawServo.writeMicroseconds(degToUs(yawNow, YAW_US_MIN, YAW_US_MAX));
-  pitchServo.writeMicroseconds(degToUs(pitchNow, PITCH_US_MIN, PITCH_US_MAX));
+  yawServo.writeMicroseconds(degToUs(yawNow, 130));
+  pitchServo.writeMicroseconds(degToUs(pitchNow, 140));
 }
 
 bool idle() {
@@ -79,10 +101,10 @@ void service() {
 
 void home() {
   digitalWrite(PIN_ENABLE, LOW);
-  slide.setMaxSpeed(10 * STEPS_PER_MM);
-  slide.move(-(long)((SLIDE_MAX_MM + 10) * STEPS_PER_MM));
+  slide.setMaxSpeed(setting(103) * setting(100));
+  slide.move(-(long)(setting(101) * (SLIDE_MAX_MM + 10) * setting(100)));  // towards the switch
   while (digitalRead(PIN_LIMIT) == HIGH && slide.distanceToGo() != 0) slide.run();
-  slide.setCurrentPosition(0);
+  slide.setCurrentPosition(0);  // the switch is at home_mm ($102)
   yawGoal = pitchGoal = 0;
   while (!idle()) service();
   homed = true;
@@ -91,7 +113,7 @@ void home() {
 void status() {
   const char *state = alarm ? "Alarm" : (moving ? "Run" : "Idle");
   Serial.print('<'); Serial.print(state);
-  Serial.print("|S:"); Serial.print(slide.currentPosition() / STEPS_PER_MM, 4);
+  Serial.print("|S:"); Serial.print(stepsToMm(slide.currentPosition()), 4);
   Serial.print("|Y:"); Serial.print(yawNow, 2);
   Serial.print("|P:"); Serial.print(pitchNow, 2);
   Serial.println('>');
@@ -112,14 +134,22 @@ void handle(char *cmd) {
     Serial.println("ok"); return;
   }
   if (strcmp(cmd, "X") == 0) { alarm = false; homed = false; Serial.println("ok"); return; }
+  if (strcmp(cmd, "$$") == 0) {
+    for (int i = 0; i < N_SETTINGS; i++) {
+      Serial.print('$'); Serial.print(settings[i].key); Serial.print('='); Serial.println(settings[i].value, 4);
+    }
+    Serial.println("ok"); return;
+  }
   if (cmd[0] == '$') {
     float v;
     char *eq = strchr(cmd, '=');
-    if (!eq || !number(eq + 1, v) || v <= 0) { Serial.println("error:2"); return; }
     int key = atoi(cmd + 1);
-    if (key == 110) slideSpeed = v; else if (key == 111) servoSpeed = v;
-    else if (key == 120) slideAccel = v; else if (key == 121) servoAccel = v;
-    else { Serial.println("error:2"); return; }
+    if (!known(key)) { Serial.println("error:1"); return; }
+    bool sign = key == 101 || key == 132 || key == 142;
+    if (!eq || !number(eq + 1, v) || (sign && v != 1 && v != -1) || (!sign && key != 102 && v <= 0)) {
+      Serial.println("error:2"); return;
+    }
+    setting(key) = v;
     Serial.println("ok"); return;
   }
   if (alarm) { Serial.println("error:9"); return; }
@@ -127,7 +157,7 @@ void handle(char *cmd) {
   if (strcmp(cmd, "M400") == 0) { while ((moving || qCount) && !alarm) service(); Serial.println(alarm ? "error:9" : "ok"); return; }
   if (cmd[0] == 'G' && cmd[1] == '1') {
     if (!homed) { Serial.println("error:9"); return; }
-    Move m = {slide.targetPosition() / STEPS_PER_MM, yawGoal, pitchGoal, 1.0};
+    Move m = {stepsToMm(slide.targetPosition()), yawGoal, pitchGoal, 1.0};
     for (char *w = strtok(cmd + 2, " "); w; w = strtok(NULL, " ")) {
       float v;
       if (!number(w + 1, v)) { Serial.println("error:2"); return; }
@@ -135,7 +165,8 @@ void handle(char *cmd) {
       else if (w[0] == 'F') m.feed = constrain(v, 1, 100) / 100.0;
       else { Serial.println("error:2"); return; }
     }
-    if (m.s < 0 || m.s > SLIDE_MAX_MM || fabs(m.y) > YAW_LIMIT || fabs(m.p) > PITCH_LIMIT) { Serial.println("error:3"); return; }
+    if (m.s < 0 || m.s > SLIDE_MAX_MM || fabs(m.y) > YAW_LIMIT || fabs(m.p) > PITCH_LIMIT ||
+        !pulseOk(m.y, 130) || !pulseOk(m.p, 140)) { Serial.println("error:3"); return; }
     if (qCount >= QUEUE_SIZE) { Serial.println("error:4"); return; }
     queue[(qHead + qCount) % QUEUE_SIZE] = m;
     qCount++;
