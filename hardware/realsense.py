@@ -237,9 +237,9 @@ class RealSenseCamera(CameraContext):
         for s in self.streams:
             kind, index = STREAM_KIND[s]
             w, h = self.sizes[s] or (0, 0)  # 0: the device's default mode
-            cfg.enable_stream(
-                getattr(rs.stream, kind), index, w, h, getattr(rs.format, FORMAT[s]), self.fps
-            )
+            index = index or -1  # colour and depth: whichever index the device gives them
+            fmt = getattr(rs.format, FORMAT[s])
+            cfg.enable_stream(getattr(rs.stream, kind), index, w, h, fmt, self.fps)
         if self.record_to is not None:
             cfg.enable_record_to_file(str(self.record_to))
         self._pipeline = rs.pipeline()
@@ -332,6 +332,11 @@ class RealSenseCamera(CameraContext):
             self.depth_scale,
             bool(self.emitter),
         )
+
+    def resync(self) -> None:
+        """The next frameset starts a new run of reads: frames the caller left
+        unread before it (the arm moving between units) are not counted as dropped."""
+        self._last_number = None
 
     def _read_live(self) -> tuple[int, float, dict[str, np.ndarray]]:
         while True:  # a repeat of the last frameset (the syncer may hand one out) is skipped
@@ -469,11 +474,12 @@ class SoftwareRecorder:
             f.profile = self._profiles[s].as_video_stream_profile()
             self._sensors[s].on_video_frame(f)
 
-    def write(self, fs: FrameSet) -> None:
+    def write(self, fs: FrameSet, number: int | None = None) -> None:
+        """Append ``fs`` as frame ``number`` (default: the next, counting from 1)."""
         if self._device is None:
             self._open(fs)
         self.count += 1
-        self._push(self.count, fs.timestamp, fs)
+        self._push(self.count if number is None else number, fs.timestamp, fs)
 
     def close(self) -> None:
         if self._device is None:

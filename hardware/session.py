@@ -19,7 +19,7 @@ import numpy as np
 
 from hardware.calibration import DEFAULT_FILE, ArmCalibration
 from hardware.realsense import RealSenseCamera
-from hardware.serial_arm import LIMITS, SerialArm
+from hardware.serial_arm import LIMITS, ArmError, SerialArm
 from twin.gt_file import GtFile, GtFileError, unknown_ground_truth
 from twin.interfaces import FrameSet, GroundTruth, Intrinsics, ToolModel
 
@@ -57,9 +57,12 @@ class _StreamingCamera:
     def __exit__(self, *exc: object) -> None:
         pass
 
-    def settle(self) -> None:
-        """Drop the frames of the next ``settle_s`` (motion blur, vibration)."""
-        self._settle_pending = self.settle_s > 0
+    def settle(self, static: bool) -> None:
+        """A new unit: frames left unread since the last are not drops, and before a
+        static configuration's frames count, those of ``settle_s`` are discarded."""
+        if self._started:
+            self.camera.resync()
+        self._settle_pending = static and self.settle_s > 0
 
     def read(self) -> FrameSet:
         if self._settle_pending:
@@ -67,6 +70,7 @@ class _StreamingCamera:
             end = time.monotonic() + self.settle_s
             while time.monotonic() < end:
                 self.camera.read()
+            self.camera.resync()
         return self.camera.read()
 
     def close(self) -> None:
@@ -86,8 +90,7 @@ class HardwareSession:
     def begin_unit(self, previous_q: tuple[float, ...], clock: float, phase: str, config: str):
         """The real rig has no canonical state to restore: note the unit's GT and settle."""
         self._config = config if phase == "static" else None
-        if phase == "static":
-            self._camera.settle()
+        self._camera.settle(phase == "static")
 
     def camera(self, rng: np.random.Generator) -> _StreamingCamera:
         return self._camera  # the real sensor's noise is its own: rng is unused
@@ -229,6 +232,8 @@ class HardwareBackend:
         try:
             if self._arm.state().moving:
                 self._arm.stop()
+        except ArmError:
+            self._arm.stop()  # a controller that does not answer is stopped regardless
         finally:
             self._arm.close()
             self._arm = None

@@ -343,16 +343,17 @@ def cmd_hw_check(args: argparse.Namespace) -> int:
         raise UsageError('twin hw check needs pyserial: pip install ".[hardware]"') from None
     from hardware.serial_arm import ArmError, SerialArm
 
-    ports = list(list_ports.comports())
+    ports = [(p.device, p.description) for p in list_ports.comports()]
+    ports += [(port, "given with --port") for port in args.port or []]
     print(f"serial ports: {len(ports) or 'none'}")
-    for p in ports:
+    for device, description in ports:
         try:
-            arm = SerialArm(p.device, timeout=0.5, configure=False)
+            arm = SerialArm(device, timeout=0.5, configure=False)
             what = arm.version
             arm.close()
         except (ArmError, OSError) as e:
             what = f"no twin-arm ({e})"
-        print(f"  {p.device}: {p.description}; {what}")
+        print(f"  {device}: {description}; {what}")
     try:
         import pyrealsense2 as rs
     except ImportError:
@@ -481,6 +482,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="write into a non-empty --out")
     p.set_defaults(func=cmd_hw_rehearse)
     p = hsub.add_parser("check", help="list serial ports and RealSense devices with their versions")
+    p.add_argument(
+        "--port", action="append", help="also probe this port (a pty such as the emulator's)"
+    )
     p.set_defaults(func=cmd_hw_check)
 
     p = sub.add_parser("trackers", help="list the tracking methods and their settings")

@@ -146,3 +146,28 @@ def test_a_recording_that_ends_mid_protocol_keeps_what_was_recorded(
     results = json.loads((out / "results.json").read_text())["trackers"][TRACKER]
     assert results["static"]["configurations"]["C1"]["frames"] == 20
     assert json.loads((out / "run.json").read_text())["status"] == "failed"
+
+
+def test_a_controller_gone_bad_mid_run_is_one_line_and_keeps_the_frames(
+    rehearsal, emulator, tmp_path, capsys, monkeypatch
+):
+    from hardware.session import HardwareSession
+
+    begin = HardwareSession.begin_unit
+
+    def garble_from_c3(self, previous_q, clock, phase, config):
+        if config == "C3":
+            emulator.garble_next = 10_000  # every reply from now on is noise
+        begin(self, previous_q, clock, phase, config)
+
+    monkeypatch.setattr(HardwareSession, "begin_unit", garble_from_c3)
+    out = tmp_path / "hw"
+    assert bench(emulator, rehearsal / "camera.db3", rehearsal / "gt.json", out) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("twin bench: error: controller sent a garbled reply to 'G1 S20.0000")
+    assert err.endswith(f"the frames recorded so far are in {out}") and "Traceback" not in err
+    cols = read_frames(out)
+    assert list(dict.fromkeys(cols["config"])) == ["C1", "C2"] and len(cols["frame"]) == 40
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["status"] == "failed" and "garbled" in meta["error"]
+    assert meta["completed_units"] == ["ir-pnp/static/C1", "ir-pnp/static/C2"]

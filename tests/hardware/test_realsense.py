@@ -14,7 +14,7 @@ except ImportError as e:  # the SDK (or its libusb) is missing
         raise  # CI installs it: a missing SDK fails the run
     pytest.skip(f"pyrealsense2 unavailable: {e}", allow_module_level=True)
 
-from hardware.realsense import RealSenseCamera, record_framesets  # noqa: E402
+from hardware.realsense import RealSenseCamera, SoftwareRecorder, record_framesets  # noqa: E402
 from trackers.base import create  # noqa: E402
 from twin.interfaces import StreamEnded  # noqa: E402
 from twin.rig import SimRig  # noqa: E402
@@ -83,3 +83,16 @@ def test_imager_settings_go_to_the_sensor_within_its_ranges():
         apply_settings(sensor, ImagerSettings(gain=300), "stereo")
     with pytest.raises(ValueError, match="stereo.laser_power_mw: .* has no such control"):
         apply_settings(sensor, ImagerSettings(laser_power_mw=150), "stereo")
+
+
+def test_dropped_frames_are_counted_unless_the_reader_resyncs(tmp_path):
+    frames = twin_frames("active", ("ir1",), False, n=5)
+    path = tmp_path / "gap.db3"
+    with SoftwareRecorder(path, ("ir1",)) as recorder:
+        for number, fs in zip((1, 2, 4, 5, 8), frames, strict=True):
+            recorder.write(fs, number)
+    with RealSenseCamera(str(path), ("ir1",)) as camera:
+        got = [camera.read().index for _ in range(4)]
+        camera.resync()  # e.g. the arm moved between units: 5 -> 8 is not a drop
+        got.append(camera.read().index)
+    assert got == [1, 2, 4, 5, 8] and camera.dropped == 1 and camera.delivered == 5

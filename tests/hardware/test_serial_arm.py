@@ -92,3 +92,26 @@ def test_controller_errors_are_named(link):
 def test_a_missing_port():
     with pytest.raises(ArmError, match="cannot open"):
         SerialArm("/dev/does-not-exist")
+
+
+def test_twin_hw_emulate_serves_a_port_that_twin_hw_check_finds(capsys):
+    import subprocess
+    import sys
+
+    from twin.cli import main
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "twin.cli", "hw", "emulate"], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        line = proc.stdout.readline()
+        port = line.split()[3]
+        assert line.startswith("arm emulator on /dev/") and "twin-arm 1.0" in line
+        assert main(["hw", "check", "--port", port, "--port", "/dev/does-not-exist"]) == 0
+        out = capsys.readouterr().out
+        assert f"{port}: given with --port; twin-arm 1.0" in out
+        assert "/dev/does-not-exist: given with --port; no twin-arm (serial port" in out
+        assert "RealSense devices: " in out  # none on CI machines, or their firmware
+    finally:
+        proc.terminate()
+        proc.wait(5)
