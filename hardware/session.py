@@ -18,8 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from hardware.calibration import DEFAULT_FILE, ArmCalibration
-from hardware.realsense import RealSenseCamera
+from hardware.realsense import RealSenseCamera, connected_serials
 from hardware.serial_arm import LIMITS, ArmError, SerialArm
+from twin.camera_spec import load_camera_spec
 from twin.gt_file import GtFile, GtFileError, unknown_ground_truth
 from twin.interfaces import FrameSet, GroundTruth, Intrinsics, ToolModel
 
@@ -168,8 +169,6 @@ class HardwareBackend:
 
     def _probe_camera(self, groups) -> None:
         """The recording holds the streams and modes asked for; the device is connected."""
-        from hardware.realsense import connected_serials
-
         if not self.playback:
             serials = connected_serials()
             if self.camera not in serials:
@@ -179,7 +178,7 @@ class HardwareBackend:
                 )
             return
         g = groups[0]
-        probe = RealSenseCamera(self.camera, g.streams, {s: g.sizes[s] for s in g.streams}, g.fps)
+        probe = RealSenseCamera(self.camera, g.streams, _modes(g), g.fps)
         try:
             probe.start()
         except (ValueError, RuntimeError) as e:
@@ -197,11 +196,12 @@ class HardwareBackend:
         hw = scenario.hardware
         record = None
         if self.record_dir:
+            Path(self.record_dir).mkdir(parents=True, exist_ok=True)
             record = str(Path(self.record_dir) / f"{group.label}.db3")
         camera = RealSenseCamera(
             self.camera,
             group.streams,
-            sizes={s: group.sizes[s] for s in group.streams},
+            sizes=_modes(group),
             fps=group.fps,
             emitter=None if self.playback else group.emitter,
             stereo=hw.stereo,
@@ -237,3 +237,10 @@ class HardwareBackend:
         finally:
             self._arm.close()
             self._arm = None
+
+
+def _modes(group) -> dict[str, tuple[int, int]]:
+    """(width, height) of each stream of a group: its scenario setting, else the
+    D435i mode the twin renders by default (models/d435i/d435i.toml)."""
+    spec = load_camera_spec()
+    return {s: spec.mode(s, group.sizes[s]).size for s in group.streams}

@@ -171,3 +171,33 @@ def test_a_controller_gone_bad_mid_run_is_one_line_and_keeps_the_frames(
     meta = json.loads((out / "run.json").read_text())
     assert meta["status"] == "failed" and "garbled" in meta["error"]
     assert meta["completed_units"] == ["ir-pnp/static/C1", "ir-pnp/static/C2"]
+
+
+def test_ctrl_c_in_the_loop_stops_the_arm_and_keeps_the_frames(
+    rehearsal, emulator, tmp_path, capsys, monkeypatch
+):
+    from hardware.session import HardwareSession
+
+    begin = HardwareSession.begin_unit
+
+    def interrupt_in_the_loop(self, previous_q, clock, phase, config):
+        begin(self, previous_q, clock, phase, config)
+        if phase == "dynamic":
+            read, count = self._camera.read, [0]
+
+            def read_then_interrupt():
+                count[0] += 1
+                if count[0] == 10:
+                    raise KeyboardInterrupt
+                return read()
+
+            monkeypatch.setattr(self._camera, "read", read_then_interrupt)
+
+    monkeypatch.setattr(HardwareSession, "begin_unit", interrupt_in_the_loop)
+    out = tmp_path / "hw"
+    assert bench(emulator, rehearsal / "camera.db3", rehearsal / "gt.json", out) == 130
+    assert "interrupted; the frames recorded so far are in" in capsys.readouterr().err
+    assert "!" in emulator.received  # the emergency stop, the trajectory still streaming
+    cols = read_frames(out)
+    assert (cols["phase"] == "static").sum() == 100 and (cols["phase"] == "dynamic").sum() == 9
+    assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
