@@ -7,6 +7,7 @@ limits and step resolution; homing takes ``homing_s`` seconds.
 
 from __future__ import annotations
 
+import math
 import os
 import termios
 import threading
@@ -48,6 +49,7 @@ class ArmEmulator:
     axes: dict[str, Axis] = field(default_factory=lambda: {k: Axis() for k in LIMITS})
     received: list[str] = field(default_factory=list)
     settings: dict[int, float] = field(default_factory=lambda: dict(DEFAULTS))
+    refused: int = 0  # moves answered error:4 (queue full)
 
     def __post_init__(self) -> None:
         self._master, slave = os.openpty()
@@ -147,26 +149,34 @@ class ArmEmulator:
         if cmd == "G1":
             if not self.homed:
                 return ["error:9"]
-            target, feed = {}, 100.0
+            target, feed, duration = {}, 100.0, 0.0
             try:
                 for word in line.split()[1:]:
                     key, value = word[0].upper(), float(word[1:])
                     if key == "F":
                         feed = value
+                    elif key == "T":
+                        duration = value
                     elif key in LIMITS:
                         target[key] = value
                     else:
                         return ["error:2"]
             except (ValueError, IndexError):
                 return ["error:2"]
+            if duration < 0:
+                return ["error:2"]
             for key, v in target.items():
                 lo, hi = LIMITS[key]
                 if not lo <= v <= hi or self.actuator_goal(key, v) is None:
                     return ["error:3"]
+            # the drives move whole steps and microseconds: the goal is the nearest one
+            goal = {k: self.actuator_goal(k, v) for k, v in target.items()}
             with self._lock:
                 if len(self._queue) >= QUEUE:
+                    self.refused += 1
                     return ["error:4"]
-                self._queue.append((target, max(min(feed, 100.0), 1.0) / 100.0))
+                # [target, feed, duration (0: untimed), start time once running]
+                self._queue.append([goal, max(min(feed, 100.0), 1.0) / 100.0, duration, None])
             return ["ok"]
         return ["error:1"]
 
@@ -214,47 +224,61 @@ class ArmEmulator:
     # -- motion -------------------------------------------------------------
 
     def _move(self) -> None:
-        dt = 0.002
+        """The motion thread: queued moves in order, integrated over real time.
+
+        An untimed move accelerates, cruises and stops at its goal.  A timed
+        move (``T``) drives each joint at the speed that reaches the goal after
+        T s, its speed changing within the acceleration limit, and hands its
+        speed on to the next move: a streamed trajectory flows without stops.
+        """
+        velocity = {k: 0.0 for k in self.axes}
+        last, scheduled_end = time.monotonic(), None
         while not self._stop.is_set():
+            time.sleep(0.002)
+            now = time.monotonic()
+            dt, last = now - last, now
             with self._lock:
                 job = self._queue[0] if self._queue and self.state != "Alarm" else None
             if job is None:
                 if self.state == "Run":
                     self.state = "Idle"
-                time.sleep(dt)
+                velocity = {k: 0.0 for k in self.axes}
                 continue
             self.state = "Run"
-            target, feed = job
-            # the drives move whole steps and microseconds: the goal is the nearest one
-            target = {k: self.actuator_goal(k, v) for k, v in target.items()}
-            velocity = {k: 0.0 for k in self.axes}
-            while not self._stop.is_set() and self.state == "Run":
-                done = True
-                for key, goal in target.items():
-                    a = self.axes[key]
-                    err = goal - a.position
-                    if abs(err) < 1e-9:
-                        continue
-                    done = False
-                    vmax = a.speed * feed
-                    v = velocity[key]
-                    stop_dist = v * v / (2 * a.accel)
-                    v = (
-                        min(abs(v) + a.accel * dt, vmax)
-                        if abs(err) > stop_dist
-                        else max(abs(v) - a.accel * dt, a.accel * dt)
-                    )
-                    step = min(abs(err), v * dt)
-                    a.position += step if err > 0 else -step
-                    velocity[key] = v
-                    if abs(goal - a.position) < 1e-9:
-                        a.position = goal
-                        velocity[key] = 0.0
-                if done:
-                    break
-                time.sleep(dt)
-            with self._lock:
-                if self._queue and self._queue[0] is job:
-                    self._queue.popleft()
-            if not self._queue and self.state == "Run":
-                self.state = "Idle"
+            target, feed, duration, started = job
+            if started is None:
+                # a streamed move follows its predecessor's schedule, not the tick that
+                # noticed its arrival: late ticks must not add up along a trajectory
+                chained = duration and scheduled_end is not None and now - scheduled_end < 0.5
+                started = job[3] = scheduled_end if chained else now
+            remaining = duration - (now - started) if duration else None
+            done = True
+            for key, goal in target.items():
+                a = self.axes[key]
+                err = goal - a.position
+                if abs(err) < 1e-9:
+                    a.position = goal
+                    continue
+                done = False
+                vmax, v = a.speed * feed, velocity[key]
+                if remaining is not None:  # timed: the speed that arrives on time
+                    want = err / max(remaining, dt)
+                elif abs(err) > v * v / (2 * a.accel):  # untimed: accelerate or cruise
+                    want = math.copysign(vmax, err)
+                else:  # untimed: brake to stop at the goal
+                    want = math.copysign(max(math.sqrt(2 * a.accel * abs(err)), a.accel * dt), err)
+                want = max(-vmax, min(vmax, want))
+                v += max(-a.accel * dt, min(a.accel * dt, want - v))
+                step = v * dt
+                if step * err > 0 and abs(step) >= abs(err):  # arrives within this tick
+                    a.position, v = goal, (v if remaining is not None else 0.0)
+                else:
+                    a.position += step
+                velocity[key] = v
+            if done:
+                with self._lock:
+                    if self._queue and self._queue[0] is job:
+                        self._queue.popleft()
+                scheduled_end = started + duration if duration else None
+                if remaining is None:
+                    velocity = {k: 0.0 for k in self.axes}

@@ -184,8 +184,9 @@ class SerialArm:
         """Start following ``trajectory``; returns at once (see ``wait``).
 
         A thread streams the trajectory at ``rate`` samples/s into the
-        controller's 8-move queue (the look-ahead: a full queue answers
-        error:4 and the thread waits).
+        controller's 8-move queue as timed moves of one period each (the
+        look-ahead: a full queue answers error:4 and the thread waits), so
+        the arm flows through the samples on the trajectory's clock.
         """
         for i, q in enumerate(trajectory.q):
             self.limits.check(q, what=f"trajectory sample {i}")
@@ -200,22 +201,21 @@ class SerialArm:
         self._streamer.start()
 
     def _stream(self, trajectory: JointTrajectory, times: np.ndarray) -> None:
-        start = time.monotonic()
+        """Timed moves (``T``: one sample period each) as fast as the queue takes
+        them: the controller paces the motion, the full queue the thread."""
+        period = times[0] if len(times) else 0.0
         try:
             for t in times:
                 while not self._halt.is_set():
                     try:
-                        self._command(f"G1 {to_wire(trajectory.at(t))}")
+                        self._command(f"G1 {to_wire(trajectory.at(t))} T{period:.4f}")
                         break
                     except ArmError as e:
                         if "error:4" not in str(e):
                             raise
-                        time.sleep(0.005)  # the queue is full: the look-ahead is ahead
+                        time.sleep(period / 4)  # the queue is full: the look-ahead is ahead
                 if self._halt.is_set():
                     return
-                delay = start + t - time.monotonic()
-                if delay > 0:
-                    time.sleep(min(delay, 0.05))
         except ArmError as e:
             self._stream_error = e
 

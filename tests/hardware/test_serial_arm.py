@@ -115,3 +115,28 @@ def test_twin_hw_emulate_serves_a_port_that_twin_hw_check_finds(capsys):
     finally:
         proc.terminate()
         proc.wait(5)
+
+
+def test_a_streamed_trajectory_runs_on_its_own_clock(link):
+    """Timed moves flow without stops: the arm keeps to the trajectory's time
+    (a move-and-stop stream took 2.3 times as long)."""
+    emulator, arm = link
+    arm.home()
+    T = 2.0
+    t = np.linspace(0, T, 201)
+    s = (1 - np.cos(np.pi * t / T)) / 2  # from rest to rest
+    q = np.c_[0.05 + 0.04 * s, 0.4 * s, -0.3 * s]
+    trajectory = JointTrajectory(t, q)
+    arm.follow(trajectory)
+    start, lag = time.monotonic(), []
+    while (state := arm.state()).moving:
+        elapsed = time.monotonic() - start
+        if elapsed < T:
+            lag.append(np.abs(state.q - trajectory.at(elapsed)))
+        time.sleep(0.02)
+    took = time.monotonic() - start
+    end = arm.wait()
+    assert 0.9 * T < took < T + 0.6
+    lag = np.max(lag, axis=0)
+    assert lag[0] < 1e-3 and np.degrees(lag[1:]).max() < 1.0, lag  # measured 0.11 mm, 0.1 deg
+    assert np.all(np.abs(end.q - q[-1]) <= STEP / 2 + 1e-9)

@@ -37,11 +37,13 @@ bool known(int key) {
 AccelStepper slide(AccelStepper::DRIVER, PIN_STEP, PIN_DIR);
 Servo yawServo, pitchServo;
 
-struct Move { float s, y, p, feed; };
+struct Move { float s, y, p, feed, t; };  // t > 0: a timed move (seconds), 0: untimed
 Move queue[QUEUE_SIZE];
 int qHead = 0, qCount = 0;
 bool homed = false, alarm = false, moving = false;
 float yawNow = 0, pitchNow = 0, yawGoal = 0, pitchGoal = 0;
+float yawSpeed = 0, pitchSpeed = 0;  // deg/s of the current move
+bool timed = false;
 unsigned long lastServoUs = 0;
 char line[64];
 int lineLen = 0;
@@ -69,6 +71,17 @@ void startNext() {
   slide.moveTo(mmToSteps(m.s));
   yawGoal = m.y;
   pitchGoal = m.p;
+  timed = m.t > 0;
+  if (timed) {
+    // every joint at the constant speed that arrives after t seconds (a streamed
+    // trajectory segment: no stop between segments)
+    float steps = fabs((float)slide.distanceToGo());
+    slide.setSpeed(min(steps / m.t, setting(110) * setting(100)) * (slide.distanceToGo() < 0 ? -1 : 1));
+    yawSpeed = min(fabs(yawGoal - yawNow) / m.t, setting(111));
+    pitchSpeed = min(fabs(pitchGoal - pitchNow) / m.t, setting(111));
+  } else {
+    yawSpeed = pitchSpeed = setting(111) * m.feed;
+  }
   moving = true;
 }
 
@@ -78,9 +91,8 @@ void stepServos() {
   float dt = (now - lastServoUs) * 1e-6;
   if (dt < 0.002) return;
   lastServoUs = now;
-  float maxStep = setting(111) * dt;
-  yawNow += constrain(yawGoal - yawNow, -maxStep, maxStep);
-  pitchNow += constrain(pitchGoal - pitchNow, -maxStep, maxStep);
+  yawNow += constrain(yawGoal - yawNow, -yawSpeed * dt, yawSpeed * dt);
+  pitchNow += constrain(pitchGoal - pitchNow, -pitchSpeed * dt, pitchSpeed * dt);
   yawServo.writeMicroseconds(degToUs(yawNow, 130));
   pitchServo.writeMicroseconds(degToUs(pitchNow, 140));
 }
@@ -90,7 +102,7 @@ bool idle() {
 }
 
 void service() {
-  slide.run();
+  if (timed) slide.runSpeedToPosition(); else slide.run();
   stepServos();
   if (moving && idle()) {
     qHead = (qHead + 1) % QUEUE_SIZE;
@@ -106,6 +118,8 @@ void home() {
   while (digitalRead(PIN_LIMIT) == HIGH && slide.distanceToGo() != 0) slide.run();
   slide.setCurrentPosition(0);  // the switch is at home_mm ($102)
   yawGoal = pitchGoal = 0;
+  timed = false;
+  yawSpeed = pitchSpeed = setting(111);
   while (!idle()) service();
   homed = true;
 }
@@ -157,12 +171,13 @@ void handle(char *cmd) {
   if (strcmp(cmd, "M400") == 0) { while ((moving || qCount) && !alarm) service(); Serial.println(alarm ? "error:9" : "ok"); return; }
   if (cmd[0] == 'G' && cmd[1] == '1') {
     if (!homed) { Serial.println("error:9"); return; }
-    Move m = {stepsToMm(slide.targetPosition()), yawGoal, pitchGoal, 1.0};
+    Move m = {stepsToMm(slide.targetPosition()), yawGoal, pitchGoal, 1.0, 0.0};
     for (char *w = strtok(cmd + 2, " "); w; w = strtok(NULL, " ")) {
       float v;
       if (!number(w + 1, v)) { Serial.println("error:2"); return; }
       if (w[0] == 'S') m.s = v; else if (w[0] == 'Y') m.y = v; else if (w[0] == 'P') m.p = v;
       else if (w[0] == 'F') m.feed = constrain(v, 1, 100) / 100.0;
+      else if (w[0] == 'T' && v >= 0) m.t = v;
       else { Serial.println("error:2"); return; }
     }
     if (m.s < 0 || m.s > SLIDE_MAX_MM || fabs(m.y) > YAW_LIMIT || fabs(m.p) > PITCH_LIMIT ||
