@@ -158,7 +158,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
         scenario, source = _bench_scenario(args)
     backend = _hardware_backend(args, scenario) if args.backend == "hardware" else None
     if not args.resume:
-        out = _out_dir(args.out or f"runs/{scenario.id}", args.force)
+        try:
+            out = _out_dir(args.out or f"runs/{scenario.id}", args.force)
+        except UsageError:
+            if backend is not None:
+                backend.close()  # the arm was connected and homed: release its port
+            raise
     errors: tuple[type[BaseException], ...] = (StreamEnded,)
     if backend is not None:
         from hardware.serial_arm import ArmError
