@@ -256,7 +256,7 @@ class ArmEmulator:
             for key, goal in target.items():
                 a = self.axes[key]
                 err = goal - a.position
-                if abs(err) < 1e-9:
+                if abs(err) < 1e-9:  # arrived (its speed carries on into a next timed move)
                     a.position = goal
                     continue
                 done = False

@@ -5,6 +5,7 @@ hardware run must reproduce the twin run's poses."""
 
 import json
 import os
+import re
 
 import numpy as np
 import pytest
@@ -95,12 +96,13 @@ def test_setup_errors_are_one_line_before_anything_moves(
     rehearsal, emulator, tmp_path, capsys, extra, gt, message
 ):
     out = tmp_path / "hw"
-    code = bench(emulator, rehearsal / "camera.db3", rehearsal / "gt.json" if gt else None, out,
-                 *extra)  # fmt: skip
+    code = bench(
+        emulator, rehearsal / "camera.db3", rehearsal / "gt.json" if gt else None, out, *extra
+    )
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1 and "Traceback" not in err
     assert err.startswith("twin bench: error:")
-    assert __import__("re").search(message, err), err
+    assert re.search(message, err), err
     assert not out.exists()
     assert not any(c.startswith("G1") for c in emulator.received)
 
@@ -118,14 +120,36 @@ def test_a_gt_file_without_a_configuration(rehearsal, emulator, tmp_path, capsys
 def test_no_hardware_options_on_the_twin_and_no_resume_of_a_playback(rehearsal, tmp_path, capsys):
     assert main(["bench", "--quick", "--port", "/dev/ttyACM0", "--out", str(tmp_path / "a")]) == 2
     assert "for --backend hardware" in capsys.readouterr().err
-    code = main(["bench", "--backend", "hardware", "--resume", str(rehearsal / "sim"),
-                 "--port", "p", "--camera", "x.db3"])  # fmt: skip
+    code = main(
+        [
+            "bench",
+            "--backend",
+            "hardware",
+            "--resume",
+            str(rehearsal / "sim"),
+            "--port",
+            "p",
+            "--camera",
+            "x.db3",
+        ]
+    )
     assert code == 2 and "a sim run; resume it with --backend sim" in capsys.readouterr().err
     stopped = tmp_path / "stopped"
     stopped.mkdir()
     (stopped / "run.json").write_text(json.dumps({"backend": "hardware", "scenario": "quick-v1"}))
-    code = main(["bench", "--backend", "hardware", "--resume", str(stopped), "--port", "p",
-                 "--camera", str(rehearsal / "camera.db3")])  # fmt: skip
+    code = main(
+        [
+            "bench",
+            "--backend",
+            "hardware",
+            "--resume",
+            str(stopped),
+            "--port",
+            "p",
+            "--camera",
+            str(rehearsal / "camera.db3"),
+        ]
+    )
     assert code == 2 and "would start again at its first frame" in capsys.readouterr().err
 
 

@@ -20,12 +20,6 @@ def emulator():
     e.close()
 
 
-def write(tmp_path, text: str):
-    path = tmp_path / "calibration.toml"
-    path.write_text(DEFAULT_FILE.read_text() + text)
-    return path
-
-
 def test_the_reference_calibration_is_the_firmwares_default():
     c = ArmCalibration.load()
     assert c.settings()[100] == 80.0 and c.settings()[131] == 10.0
@@ -35,7 +29,7 @@ def test_the_reference_calibration_is_the_firmwares_default():
             RESOLUTION["S"] / 1000,
             math.radians(RESOLUTION["Y"]),
             math.radians(RESOLUTION["P"]),
-        ],  # fmt: skip
+        ],
     )
     c.check(LIMITS.lower, LIMITS.upper)
 
@@ -44,8 +38,10 @@ def test_serial_arm_uploads_it_and_the_drives_follow_it(emulator, tmp_path):
     path = tmp_path / "fine.toml"
     text = DEFAULT_FILE.read_text()
     text = text.replace("steps_per_mm = 80.0", "steps_per_mm = 100.0")
-    text = text.replace("us_per_deg = 10.0\ndirection = 1\nus_min = 900.0",
-                        "us_per_deg = 12.5\ndirection = -1\nus_min = 700.0")  # fmt: skip
+    text = text.replace(
+        "us_per_deg = 10.0\ndirection = 1\nus_min = 900.0",
+        "us_per_deg = 12.5\ndirection = -1\nus_min = 700.0",
+    )
     text = text.replace("us_max = 2100.0", "us_max = 2300.0")
     path.write_text(text)
     arm = SerialArm(emulator.port, path, timeout=1.0, move_timeout=10.0)
@@ -79,14 +75,32 @@ def test_bad_files_name_the_key(tmp_path, extra, message):
 def test_a_servo_range_that_does_not_cover_the_joint_limits(tmp_path, emulator, capsys):
     path = tmp_path / "narrow.toml"
     path.write_text(DEFAULT_FILE.read_text().replace("us_max = 2100.0", "us_max = 2000.0"))
-    with pytest.raises(ConfigError, match=r"yaw: the joint limit 60 deg needs 2100 us, outside "
-                                          r"us_min..us_max = 900..2000"):  # fmt: skip
+    with pytest.raises(
+        ConfigError,
+        match=r"yaw: the joint limit 60 deg needs 2100 us, outside "
+        r"us_min..us_max = 900..2000",
+    ):
         SerialArm(emulator.port, path, timeout=1.0)
     direction = tmp_path / "direction.toml"
     direction.write_text(DEFAULT_FILE.read_text().replace("direction = 1 ", "direction = 2 "))
-    code = main(["bench", "--backend", "hardware", "--quick", "--trackers", "ir-pnp",
-                 "--port", emulator.port, "--camera", "x.db3", "--calibration", str(direction),
-                 "--out", str(tmp_path / "run")])  # fmt: skip
+    code = main(
+        [
+            "bench",
+            "--backend",
+            "hardware",
+            "--quick",
+            "--trackers",
+            "ir-pnp",
+            "--port",
+            emulator.port,
+            "--camera",
+            "x.db3",
+            "--calibration",
+            str(direction),
+            "--out",
+            str(tmp_path / "run"),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2 and "slide.direction = 2: expected 1 or -1" in err, err
     assert not (tmp_path / "run").exists()
