@@ -196,14 +196,13 @@ class SerialArm:
         self._halt.clear()
         self._stream_error = None
         self._streamer = threading.Thread(
-            target=self._stream, args=(trajectory, times), daemon=True
+            target=self._stream, args=(trajectory, times, 1.0 / rate), daemon=True
         )
         self._streamer.start()
 
-    def _stream(self, trajectory: JointTrajectory, times: np.ndarray) -> None:
+    def _stream(self, trajectory: JointTrajectory, times: np.ndarray, period: float) -> None:
         """Timed moves (``T``: one sample period each) as fast as the queue takes
         them: the controller paces the motion, the full queue the thread."""
-        period = times[0] if len(times) else 0.0
         try:
             for t in times:
                 while not self._halt.is_set():

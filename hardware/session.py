@@ -22,7 +22,7 @@ from hardware.realsense import RealSenseCamera, connected_serials
 from hardware.serial_arm import LIMITS, ArmError, SerialArm
 from twin.camera_spec import load_camera_spec
 from twin.gt_file import GtFile, GtFileError, unknown_ground_truth
-from twin.interfaces import FrameSet, GroundTruth, Intrinsics, ToolModel
+from twin.interfaces import CameraContext, FrameSet, GroundTruth, Intrinsics, ToolModel
 
 
 class HardwareSetupError(ValueError):
@@ -30,9 +30,9 @@ class HardwareSetupError(ValueError):
 
 
 @dataclass
-class _StreamingCamera:
+class _StreamingCamera(CameraContext):
     """The group's camera as the runner sees it per unit: ``with`` starts it
-    once and leaves it streaming; the session stops it."""
+    once and leaves it streaming (``stop`` does nothing); the session closes it."""
 
     camera: RealSenseCamera
     settle_s: float = 0.0
@@ -49,13 +49,6 @@ class _StreamingCamera:
             self._started = True
 
     def stop(self) -> None:  # the session stops the camera at the group's end
-        pass
-
-    def __enter__(self) -> _StreamingCamera:
-        self.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
         pass
 
     def settle(self, static: bool) -> None:
@@ -201,7 +194,7 @@ class HardwareBackend:
         camera = RealSenseCamera(
             self.camera,
             group.streams,
-            sizes=_modes(group),
+            sizes={s: (i.width, i.height) for s, i in intrinsics.items()},  # the runner's modes
             fps=group.fps,
             emitter=None if self.playback else group.emitter,
             stereo=hw.stereo,

@@ -18,12 +18,12 @@ import numpy as np
 
 from twin.config import ConfigError
 from twin.gt_file import entry, new_gt_file
-from twin.interfaces import STREAMS, FrameSet
+from twin.interfaces import STREAMS, CameraContext, FrameSet
 from twin.protocol import BenchScenario
 from twin.runner import Group, Progress, SimBackend, SimSession, group_trackers, run_bench
 
 
-class _RecordedCamera:
+class _RecordedCamera(CameraContext):
     """A SimCamera whose every frameset is also written to the recorder."""
 
     def __init__(self, camera, recorder, on_first_read) -> None:
@@ -39,13 +39,6 @@ class _RecordedCamera:
     def stop(self) -> None:
         self._camera.stop()
 
-    def __enter__(self) -> _RecordedCamera:
-        self.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
-
     def read(self) -> FrameSet:
         frames = self._camera.read()
         self._on_first_read()
@@ -57,9 +50,7 @@ class _RecordingSession(SimSession):
     """The twin's session, recording frames and each static configuration's GT."""
 
     def __init__(self, group: Group, intrinsics: dict, scenario, backend: RecordingBackend):
-        from twin.camera_spec import load_camera_spec
-
-        super().__init__(group, intrinsics, load_camera_spec(), scenario.sensor)
+        super().__init__(group, intrinsics, backend.spec, scenario.sensor)
         self.backend = backend
         self._pending: str | None = None
 
@@ -86,6 +77,7 @@ class RecordingBackend(SimBackend):
     """The twin, also recording the camera to ``recording`` and the GT to ``gt_file``."""
 
     def __init__(self, recording: Path) -> None:
+        super().__init__()
         self.recording = Path(recording)
         self.gt_file = new_gt_file()
         self._recorder = None

@@ -242,8 +242,11 @@ class SimBackend:
 
     name = "sim"
 
+    def __init__(self) -> None:
+        self.spec = load_camera_spec()
+
     def session(self, group: Group, intrinsics: dict, scenario: BenchScenario) -> SimSession:
-        return SimSession(group, intrinsics, load_camera_spec(), scenario.sensor)
+        return SimSession(group, intrinsics, self.spec, scenario.sensor)
 
     def describe(self) -> dict:
         return {}
