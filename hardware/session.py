@@ -145,17 +145,6 @@ class HardwareBackend(Backend):
                 f"the rig mounts one tool at a time: pick trackers of one tool with --trackers "
                 f"({by_tool})"
             )
-        if self.playback:
-            if not Path(self.camera).exists():
-                raise HardwareSetupError(f"--camera {self.camera}: no such recording")
-            if len(groups) > 1:
-                raise HardwareSetupError(
-                    f"--camera {self.camera}: a recording holds one camera setting, these "
-                    f"trackers need {len(groups)} ({', '.join(g.label for g in groups)})"
-                )
-            if self.record_dir:
-                raise HardwareSetupError("--record: a played-back recording is not recorded again")
-        self._probe_camera(groups)
         static = "static" in scenario.phases
         if static and self.gt is None:
             raise HardwareSetupError(
@@ -169,6 +158,17 @@ class HardwareBackend(Backend):
                     self._gt.check([c.name for c in scenario.static.configurations], streams)
             except GtFileError as e:
                 raise HardwareSetupError(str(e)) from None
+        if self.playback:
+            if not Path(self.camera).exists():
+                raise HardwareSetupError(f"--camera {self.camera}: no such recording")
+            if len(groups) > 1:
+                raise HardwareSetupError(
+                    f"--camera {self.camera}: a recording holds one camera setting, these "
+                    f"trackers need {len(groups)} ({', '.join(g.label for g in groups)})"
+                )
+            if self.record_dir:
+                raise HardwareSetupError("--record: a played-back recording is not recorded again")
+        self._probe_camera(groups)
 
     def _probe_camera(self, groups: Sequence[CaptureGroup]) -> None:
         """The recording holds the streams and modes asked for; the device is connected."""

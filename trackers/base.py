@@ -4,6 +4,13 @@ A tracker turns a FrameSet into a ToolEstimate: the pose ``T_L_T`` of the
 tool frame T in the lens frame L of the stream it reports in (metres), or no
 pose and the reason.  It never sees ground truth, and it never raises on a
 frame: a frame without the tool is a result.
+
+The contract, kept here for every method (:meth:`TrackerBase.track`): a
+malformed frame (a missing, empty or wrongly typed image, an image that does
+not match its intrinsics, non-finite intrinsics, extrinsics or timestamp) is
+a miss with its reason, before the method sees it; whatever the method
+raises is a miss with the exception named; "detected" means a finite rigid
+pose, or it is a miss too.
 """
 
 from __future__ import annotations
@@ -67,8 +74,62 @@ class Tracker(Protocol):
         ...
 
 
+#: Each stream's image: its dtype and number of channels (None: a plain HxW image).
+IMAGE_KINDS = {
+    "color": (np.uint8, 3),
+    "ir1": (np.uint8, None),
+    "ir2": (np.uint8, None),
+    "depth": (np.uint16, None),
+}
+
+
+def frame_problem(frames: FrameSet, streams: tuple[str, ...]) -> str:
+    """Why ``frames`` cannot be tracked on ``streams`` ("" when it can)."""
+    if not isinstance(frames, FrameSet):
+        return f"not a FrameSet: {type(frames).__name__}"
+    if not np.isfinite(frames.timestamp):
+        return f"timestamp = {frames.timestamp}: expected a finite time in s"
+    for s in streams:
+        img = frames.image(s)
+        dtype, channels = IMAGE_KINDS[s]
+        shape = "HxW" if channels is None else f"HxWx{channels}"
+        if not isinstance(img, np.ndarray):
+            return f"stream {s!r}: the image is {type(img).__name__}, expected an array"
+        ok_shape = img.ndim == 2 if channels is None else img.ndim == 3 and img.shape[2] == channels
+        if img.dtype != dtype or not ok_shape:
+            return f"stream {s!r}: image {img.dtype} {img.shape}, expected {shape} {dtype.__name__}"
+        intr = frames.intrinsics[s]
+        values = (intr.fx, intr.fy, intr.cx, intr.cy, *intr.coeffs)
+        if not (np.all(np.isfinite(values)) and intr.fx > 0 and intr.fy > 0):
+            return f"stream {s!r}: intrinsics fx, fy, cx, cy = {values[:4]}: expected finite, f > 0"
+        if img.shape[:2] != (intr.height, intr.width):
+            return (
+                f"stream {s!r}: image {img.shape[1]}x{img.shape[0]} does not match its "
+                f"intrinsics {intr.width}x{intr.height}"
+            )
+        T = frames.T_depth_stream.get(s)
+        if T is not None and not is_rigid(T):
+            return f"stream {s!r}: its extrinsics are not a finite rigid transform"
+    if "depth" in streams and not (np.isfinite(frames.depth_scale) and frames.depth_scale > 0):
+        return f"depth_scale = {frames.depth_scale}: expected a finite scale > 0 m"
+    return ""
+
+
+def is_rigid(T: object, tol: float = 1e-6) -> bool:
+    """Whether ``T`` is a finite 4x4 rigid transform (rotation with det +1)."""
+    T = np.asarray(T)
+    if T.shape != (4, 4) or not np.issubdtype(T.dtype, np.number) or not np.isfinite(T).all():
+        return False
+    R = T[:3, :3]
+    return bool(
+        np.allclose(R.T @ R, np.eye(3), atol=tol)
+        and abs(np.linalg.det(R) - 1.0) < tol
+        and np.allclose(T[3], (0.0, 0.0, 0.0, 1.0), atol=tol)
+    )
+
+
 class TrackerBase(ABC):
-    """Shared plumbing: timing, missing streams, exceptions turned into results."""
+    """Shared plumbing: timing, the frame checks, exceptions turned into results."""
 
     name = ""
     tool = ""
@@ -78,13 +139,23 @@ class TrackerBase(ABC):
     def track(self, frames: FrameSet) -> ToolEstimate:
         start = time.perf_counter()
         try:
-            for s in self.streams:
-                frames.image(s)
-            estimate = self._track(frames)
+            problem = frame_problem(frames, self.streams)
+            if problem:
+                estimate = ToolEstimate(self.report_stream, reason=f"bad frame: {problem}")
+            else:
+                estimate = self._track(frames)
+                if estimate.detected and not is_rigid(estimate.T_L_T):
+                    estimate = ToolEstimate(
+                        estimate.stream, reason="failed: the pose is not finite and rigid"
+                    )
         except MissingStreamError as e:
             estimate = ToolEstimate(self.report_stream, reason=f"missing stream: {e}")
-        except (ValueError, np.linalg.LinAlgError) as e:  # a degenerate frame, not a bug
+        except (ValueError, np.linalg.LinAlgError) as e:  # a degenerate frame
             estimate = ToolEstimate(self.report_stream, reason=f"failed: {e}")
+        except Exception as e:  # the contract: a frame never stops a run
+            estimate = ToolEstimate(
+                self.report_stream, reason=f"failed: {type(e).__name__}: {e}".strip()
+            )
         ms = (time.perf_counter() - start) * 1000.0
         return ToolEstimate(**{**estimate.__dict__, "track_ms": ms})
 

@@ -16,13 +16,15 @@ from pathlib import Path
 
 import numpy as np
 
-from trackers.base import ToolEstimate, TrackerBase, register
+from trackers.base import ToolEstimate, TrackerBase, is_rigid, register
 from twin.interfaces import FrameSet
 from twin.tools import ToolModel
 from twin.transforms import make_T, matrix_from_quat
 
 QUATERNION = ("qw", "qx", "qy", "qz", "x", "y", "z")
 MATRIX = tuple(f"m{i}{j}" for i in range(4) for j in range(4))
+#: How far a logged quaternion's norm may be from 1 (a float32 log's rounding).
+QUATERNION_TOLERANCE = 1e-4
 
 
 @dataclass(frozen=True)
@@ -35,31 +37,62 @@ class PoseLogConfig:
 
 
 def read_pose_log(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """Timestamps (N,) and poses (N, 4, 4), NaN for logged dropouts."""
+    """Timestamps (N,) and poses (N, 4, 4), NaN for logged dropouts; ValueError
+    names the line of a non-finite or repeated time, a pose that is not rigid
+    (|q| off 1, a reflection), a short row or a cell that is not a number."""
     path = Path(path)
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    if not rows:
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except UnicodeDecodeError as e:
+        raise ValueError(f"pose log {path}: not UTF-8 text (byte at {e.start})") from None
+    if len(rows) < 2:
         raise ValueError(f"pose log {path} has no rows")
-    header = set(rows[0])
+    header = rows[0]
     if "t" not in header:
         raise ValueError(f"pose log {path}: no 't' column (has: {', '.join(sorted(header))})")
-    kind = QUATERNION if set(QUATERNION) <= header else MATRIX if set(MATRIX) <= header else None
+    kind = (
+        QUATERNION if set(QUATERNION) <= set(header)
+        else MATRIX if set(MATRIX) <= set(header) else None
+    )  # fmt: skip
     if kind is None:
         raise ValueError(
             f"pose log {path}: expected columns t,{','.join(QUATERNION)} or t,m00..m33"
         )
-    t = np.empty(len(rows))
-    T = np.full((len(rows), 4, 4), np.nan)
-    for i, row in enumerate(rows):
+    cols = [header.index(k) for k in ("t", *kind)]
+    t = np.empty(len(rows) - 1)
+    T = np.full((len(rows) - 1, 4, 4), np.nan)
+    seen: dict[float, int] = {}
+    for i, row in enumerate(rows[1:]):
+        where = f"pose log {path} line {i + 2}"
+        if len(row) < len(header):
+            raise ValueError(f"{where}: {len(row)} values, expected {len(header)}")
+        cells = [row[c].strip() for c in cols]
+        dropout = any(c == "" for c in cells[1:])
         try:
-            t[i] = float(row["t"])
-            if any(row[k] in ("", None) for k in kind):
-                continue
-            v = np.array([float(row[k]) for k in kind])
+            t[i] = float(cells[0])
+            v = np.zeros(len(kind)) if dropout else np.array([float(c) for c in cells[1:]])
         except ValueError:
-            raise ValueError(f"pose log {path} line {i + 2}: not a number in {dict(row)}") from None
-        T[i] = v.reshape(4, 4) if kind is MATRIX else make_T(matrix_from_quat(v[:4]), v[4:])
+            shown = dict(zip(header, row, strict=False))
+            raise ValueError(f"{where}: not a number in {shown}") from None
+        if not np.isfinite(t[i]):
+            raise ValueError(f"{where}: t = {t[i]}: expected a finite time in s")
+        if t[i] in seen:
+            raise ValueError(f"{where}: t = {t[i]} repeats line {seen[t[i]]}")
+        seen[t[i]] = i + 2
+        if dropout:
+            continue
+        if not np.isfinite(v).all():
+            raise ValueError(f"{where}: the pose is not finite")
+        if kind is QUATERNION:
+            norm = float(np.linalg.norm(v[:4]))
+            if abs(norm - 1.0) > QUATERNION_TOLERANCE:
+                raise ValueError(f"{where}: |q| = {norm:.6g}: expected a unit quaternion")
+            T[i] = make_T(matrix_from_quat(v[:4] / norm), v[4:])
+        else:
+            T[i] = v.reshape(4, 4)
+            if not is_rigid(T[i], tol=1e-5):
+                raise ValueError(f"{where}: not a rigid transform (rotation, det +1, 0 0 0 1)")
     order = np.argsort(t)
     return t[order], T[order]
 

@@ -14,10 +14,12 @@ import numpy as np
 from twin.config import ConfigError, check_distinct, load_file, read_toml
 from twin.interfaces import ImagerSettings, JointTrajectory
 from twin.realism import Realism
-from twin.scenario import Configuration, find_scenario
+from twin.scenario import MAX_FRAMES, Configuration, find_scenario
 from twin.sensor_model import SensorModel
 
 PHASES = ("static", "dynamic")
+#: Bounds that keep a run finite: a loop's duration (s); frames as twin.scenario.
+MAX_DURATION_S = 3600.0
 
 
 @dataclass(frozen=True)
@@ -46,10 +48,13 @@ class StaticPhase:
     configurations: tuple[Configuration, ...]
 
     def __post_init__(self) -> None:
-        if self.frames < 1:
-            raise ConfigError(f"static.frames = {self.frames}: expected an integer >= 1")
+        if not 1 <= self.frames <= MAX_FRAMES:
+            raise ConfigError(
+                f"static.frames = {self.frames}: expected an integer in [1, {MAX_FRAMES}]"
+            )
         if not self.configurations:
             raise ConfigError("static.configurations: expected at least one")
+        check_distinct([c.name for c in self.configurations], "static.configurations")
 
 
 @dataclass(frozen=True)
@@ -71,8 +76,10 @@ class DynamicPhase:
     accel_fraction: float = 0.2
 
     def __post_init__(self) -> None:
-        if not self.duration > 0:
-            raise ConfigError(f"dynamic.duration = {self.duration}: expected > 0 s")
+        if not 0 < self.duration <= MAX_DURATION_S:
+            raise ConfigError(
+                f"dynamic.duration = {self.duration}: expected in (0, {MAX_DURATION_S:g}] s"
+            )
         if len(self.waypoints) < 3:
             raise ConfigError(
                 f"dynamic.waypoints: {len(self.waypoints)} given, expected at least 3"
@@ -118,6 +125,16 @@ class GtSettings:
     k: str = "2"
     n: int = 0
 
+    def __post_init__(self) -> None:
+        if not all(0 <= v <= 0.01 for v in self.s):
+            raise ConfigError(f"gt.s = {list(self.s)}: expected three values in [0, 0.01] m")
+        if not 0 <= self.u_ref <= 0.01:
+            raise ConfigError(f"gt.u_ref = {self.u_ref}: expected in [0, 0.01] m")
+        if self.k not in ("2", "t"):
+            raise ConfigError(f"gt.k = {self.k!r}: expected '2' or 't'")
+        if self.n < 0:
+            raise ConfigError(f"gt.n = {self.n}: expected an integer >= 0 (0: the frames')")
+
 
 @dataclass(frozen=True)
 class HardwareSettings:
@@ -160,6 +177,8 @@ class BenchScenario:
                 raise ConfigError(f"phases lists {phase!r} but there is no [{phase}] table")
         if not self.trackers:
             raise ConfigError("trackers: expected at least one [[trackers]] table")
+        if not 0 <= self.seed < 2**63:
+            raise ConfigError(f"seed = {self.seed}: expected an integer >= 0")
         check_distinct([t.name for t in self.trackers], "trackers")
 
     def select(self, names: list[str] | None) -> BenchScenario:

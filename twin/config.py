@@ -7,6 +7,7 @@ line, so a command line can print them as they are.
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 import types
 import typing
@@ -71,10 +72,14 @@ def convert(value: Any, tp: Any, where: str) -> Any:
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(f"{where} = {value!r}: expected an integer")
+        if not -(2**63) <= value < 2**63:
+            raise ConfigError(f"{where} = {value!r}: expected a 64-bit integer")
         return value
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigError(f"{where} = {value!r}: expected a number")
+        if not math.isfinite(value):
+            raise ConfigError(f"{where} = {value!r}: expected a finite number")
         return float(value)
     if tp is str:
         if not isinstance(value, str):
@@ -85,11 +90,20 @@ def convert(value: Any, tp: Any, where: str) -> Any:
 
 def read_toml(path: Path) -> dict[str, Any]:
     """A TOML file as a table; ConfigError names the file when it is not TOML."""
+    path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"{path} is a folder: expected a TOML file")
     try:
         with open(path, "rb") as f:
             return tomllib.load(f)
+    except UnicodeDecodeError as e:
+        raise ConfigError(
+            f"{path}: not UTF-8 text (byte {e.object[e.start]:#04x} at {e.start})"
+        ) from None
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: not valid TOML: {e}") from None
+    except PermissionError:
+        raise ConfigError(f"{path}: not readable (permission denied)") from None
 
 
 def load_file(cls: type[T], path: Path, table: dict[str, Any] | None = None) -> T:

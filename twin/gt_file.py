@@ -57,7 +57,26 @@ def _pose(value: object, where: str) -> np.ndarray:
     R = T[:3, :3]
     if np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or np.abs(T[3] - [0, 0, 0, 1]).max() > 1e-12:
         raise GtFileError(f"{where}: not a rigid transform (rotation not orthonormal)")
+    if np.linalg.det(R) < 0:
+        raise GtFileError(f"{where}: a reflection, not a rotation (det = -1)")
     return T
+
+
+#: How far T_L_T may differ from T_L_W T_W_T (eq. 1): rounding, not a second truth (m, rad).
+CHAIN_TOLERANCE = 1e-6
+
+
+def _check_chain(poses: dict[str, np.ndarray], where: str) -> None:
+    """GtFileError unless the entry's T_L_T is T_L_W T_W_T (paper, eq. 1)."""
+    chain = poses["T_L_W"] @ poses["T_W_T"]
+    dt = np.linalg.norm(chain[:3, 3] - poses["T_L_T"][:3, 3])
+    cos = (np.trace(chain[:3, :3].T @ poses["T_L_T"][:3, :3]) - 1) / 2
+    angle = float(np.arccos(np.clip(cos, -1.0, 1.0)))
+    if dt > CHAIN_TOLERANCE or angle > CHAIN_TOLERANCE:
+        raise GtFileError(
+            f"{where}: T_L_T differs from T_L_W T_W_T by {dt * 1e3:.3g} mm and "
+            f"{np.degrees(angle):.3g} deg (eq. 1 must hold)"
+        )
 
 
 class GtFile:
@@ -65,6 +84,10 @@ class GtFile:
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
+        if self.path.is_dir():
+            raise GtFileError(
+                f"GT file {self.path} is a folder: expected the JSON of `twin gt fit`"
+            )
         try:
             content = json.loads(self.path.read_text())
         except FileNotFoundError:
@@ -90,9 +113,9 @@ class GtFile:
                 missing = [k for k in KEYS if k not in entry]
                 if missing:
                     raise GtFileError(f"{where}.{stream}: missing {', '.join(missing)}")
-                self.poses[config][stream] = {
-                    k: _pose(entry[k], f"{where}.{stream}.{k}") for k in KEYS
-                }
+                poses = {k: _pose(entry[k], f"{where}.{stream}.{k}") for k in KEYS}
+                _check_chain(poses, f"{where}.{stream}")
+                self.poses[config][stream] = poses
 
     def check(self, configs: list[str], streams: tuple[str, ...]) -> None:
         """GtFileError naming the first configuration or stream the file lacks."""

@@ -50,8 +50,12 @@ class Intrinsics:
             raise ValueError(
                 f"Intrinsics width/height = {self.width}x{self.height}: must be positive"
             )
-        if self.fx <= 0 or self.fy <= 0:
-            raise ValueError(f"Intrinsics fx, fy = {self.fx}, {self.fy}: must be positive")
+        if not (self.fx > 0 and self.fy > 0 and np.isfinite([self.fx, self.fy]).all()):
+            raise ValueError(f"Intrinsics fx, fy = {self.fx}, {self.fy}: must be finite and > 0")
+        if not np.isfinite([self.cx, self.cy, *self.coeffs]).all():
+            raise ValueError(
+                f"Intrinsics cx, cy = {self.cx}, {self.cy}, coeffs = {self.coeffs}: must be finite"
+            )
         if self.model not in DISTORTION_MODELS:
             raise ValueError(
                 f"Intrinsics model = {self.model!r}: expected one of {DISTORTION_MODELS}"

@@ -134,8 +134,8 @@ class RunWriter:
         """Reopen a stopped run: keep the rows of its completed units, drop the rest."""
         out = Path(out)
         try:
-            meta = json.loads((out / "run.json").read_text())
-        except (OSError, ValueError):
+            meta = read_meta(out)
+        except RunFolderError:
             raise ResumeError(f"--resume {out}: no readable run.json, not a run folder") from None
         if meta.get("scenario") != scenario_id:
             raise ResumeError(
@@ -143,16 +143,25 @@ class RunWriter:
             )
         if meta.get("status") == "complete":
             raise ResumeError(f"--resume {out}: the run is complete; nothing to resume")
-        done = meta.get("completed_units", [])
-        with open(out / "frames.csv", newline="") as f:
-            rows = list(csv.reader(f))
-        header, body = rows[0], rows[1:]
+        try:
+            header, body = read_rows(out)
+        except RunFolderError:  # nothing of it is readable: every unit runs again
+            header, body = list(FRAME_COLUMNS), []
         i_tracker, i_phase, i_config = (header.index(c) for c in ("tracker", "phase", "config"))
-        kept = [r for r in body if _unit_of(meta, r[i_tracker], r[i_phase], r[i_config]) in done]
+        # a row cut by the interruption is dropped; a unit done with no rows left runs again
+        units = [
+            _unit_of(meta, r[i_tracker], r[i_phase], r[i_config])
+            for r in body
+            if len(r) == len(header)
+        ]
+        done = [u for u in meta.get("completed_units", []) if u in units]
+        kept = [r for r, u in zip((r for r in body if len(r) == len(header)), units, strict=True)
+                if u in done]  # fmt: skip
         with open(out / "frames.csv", "w", newline="") as f:
             w = csv.writer(f)
-            w.writerow(header)
-            w.writerows(kept)
+            w.writerow(FRAME_COLUMNS)
+            w.writerows([[r[header.index(c)] for c in FRAME_COLUMNS] for r in kept])
+        meta["completed_units"] = done
         meta.setdefault("resumed", []).append(now())
         return cls(out, meta, append=True)
 
@@ -202,20 +211,81 @@ def _fmt(v: object) -> object:
     return v
 
 
+class RunFolderError(ValueError):
+    """A run folder whose run.json or frames.csv cannot be read; the message says where."""
+
+
+TEXT_COLUMNS = ("tracker", "phase", "config", "stream", "reason")
+
+
+def read_meta(run_dir: Path) -> dict:
+    """``run.json`` of a run folder; RunFolderError when it is missing or not a run's."""
+    path = Path(run_dir) / "run.json"
+    if not Path(run_dir).is_dir():
+        raise RunFolderError(f"{run_dir} is not a run folder: expected a folder of `twin bench`")
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise RunFolderError(f"{run_dir}: no run.json, not a run folder") from None
+    except (OSError, ValueError) as e:
+        raise RunFolderError(f"{path}: not readable JSON ({e})") from None
+    if not isinstance(meta, dict):
+        raise RunFolderError(f"{path}: expected a JSON object, found {type(meta).__name__}")
+    missing = [k for k in ("scenario", "seed", "trackers") if k not in meta]
+    if missing or not isinstance(meta.get("trackers"), dict):
+        raise RunFolderError(f"{path}: missing {', '.join(missing) or 'the trackers table'}")
+    return meta
+
+
+def read_rows(run_dir: Path) -> tuple[list[str], list[list[str]]]:
+    """The header and rows of ``frames.csv``; RunFolderError for a file that is missing,
+    empty, not UTF-8 or lacking columns.  Rows are as written (a cut one included)."""
+    path = Path(run_dir) / "frames.csv"
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except FileNotFoundError:
+        raise RunFolderError(f"{run_dir}: no frames.csv, not a run folder") from None
+    except UnicodeDecodeError as e:
+        raise RunFolderError(f"{path}: not UTF-8 text (byte at {e.start})") from None
+    if not rows:
+        raise RunFolderError(f"{path}: frames.csv is empty (the run recorded nothing)")
+    missing = [c for c in FRAME_COLUMNS if c not in rows[0]]
+    if missing:
+        raise RunFolderError(f"{path}: the header lacks {', '.join(missing[:3])}")
+    return rows[0], rows[1:]
+
+
 def read_frames(run_dir: Path) -> dict[str, np.ndarray]:
-    """``frames.csv`` as columns: strings for the labels, floats (NaN for empty) for the rest."""
-    with open(Path(run_dir) / "frames.csv", newline="") as f:
-        rows = list(csv.DictReader(f))
-    text = {"tracker", "phase", "config", "stream", "reason"}
-    out = {}
-    for c in FRAME_COLUMNS:
-        col = [r[c] for r in rows]
-        out[c] = (
-            np.array(col, dtype=object)
-            if c in text
-            else np.array([float(x) if x != "" else np.nan for x in col])
-        )
-    return out
+    """``frames.csv`` as columns: strings for the labels, floats (NaN for empty) for the
+    rest; RunFolderError names the line of a cut row or a cell that is not a number."""
+    header, rows = read_rows(run_dir)
+    path = Path(run_dir) / "frames.csv"
+    if not rows:
+        raise RunFolderError(f"{path}: frames.csv has no frames (only its header)")
+    index = {c: header.index(c) for c in FRAME_COLUMNS}
+    values: dict[str, list] = {c: [] for c in FRAME_COLUMNS}
+    for line, row in enumerate(rows, start=2):
+        if len(row) != len(header):
+            raise RunFolderError(
+                f"{path} line {line}: cut short ({len(row)} of {len(header)} fields, an "
+                "interrupted write); `twin bench --resume` drops it"
+            )
+        for c, i in index.items():
+            x = row[i]
+            if c in TEXT_COLUMNS:
+                values[c].append(x)
+                continue
+            try:
+                values[c].append(float(x) if x != "" else np.nan)
+            except ValueError:
+                raise RunFolderError(
+                    f"{path} line {line}: column {c!r} = {x!r} is not a number"
+                ) from None
+    return {
+        c: np.array(v, dtype=object) if c in TEXT_COLUMNS else np.array(v, float)
+        for c, v in values.items()
+    }
 
 
 def write_tum(path: Path, t: np.ndarray, poses: np.ndarray) -> int:

@@ -16,6 +16,9 @@ from twin.paths import scenarios_dir
 from twin.sensor_model import SensorModel
 from twin.tools import tool_names
 
+#: Frames per configuration a run may ask for (an hour at 30 fps is 108,000).
+MAX_FRAMES = 100_000
+
 
 @dataclass(frozen=True)
 class Configuration:
@@ -49,8 +52,8 @@ class CameraSettings:
                 f"camera.streams = {list(self.streams)}: expected distinct names from "
                 f"{', '.join(STREAMS)}"
             )
-        if self.fps <= 0:
-            raise ConfigError(f"camera.fps = {self.fps}: expected a positive frame rate")
+        if not 0 < self.fps <= 300:
+            raise ConfigError(f"camera.fps = {self.fps}: expected a frame rate in (0, 300]")
 
     def size(self, stream: str) -> tuple[int, int] | None:
         """The requested (width, height) of ``stream``, None for its default mode."""
@@ -73,8 +76,8 @@ class Scenario:
     def __post_init__(self) -> None:
         if self.tool not in tool_names():
             raise ConfigError(f"tool = {self.tool!r}: expected one of {', '.join(tool_names())}")
-        if self.frames < 1:
-            raise ConfigError(f"frames = {self.frames}: expected an integer >= 1")
+        if not 1 <= self.frames <= MAX_FRAMES:
+            raise ConfigError(f"frames = {self.frames}: expected an integer in [1, {MAX_FRAMES}]")
         if not self.configurations:
             raise ConfigError("configurations: expected at least one [[configurations]] table")
         check_distinct([c.name for c in self.configurations], "configurations")
@@ -104,11 +107,13 @@ def find_scenario(name_or_path: str | Path) -> Path:
     shipped = scenarios_dir()
     known = ", ".join(sorted(f.stem for f in shipped.glob("*.toml")))
     missing = f"scenario {str(name_or_path)!r} not found: give a file or one of {known}"
-    if p.parent != Path("."):  # a path, not a name: never stand in a shipped file for it
+    if p.is_dir():
+        raise ConfigError(f"scenario {str(name_or_path)!r} is a folder: expected a TOML file")
+    if p.parent != Path(".") or p.suffix == ".toml":
+        # a path, not a name: never stand in a shipped file for it
         raise ConfigError(missing)
-    for candidate in (shipped / p.name, shipped / f"{p.name}.toml"):
-        if candidate.is_file():
-            return candidate
+    if (shipped / f"{p.name}.toml").is_file():
+        return shipped / f"{p.name}.toml"
     # An unversioned name means its newest version: "paper" -> "paper-v1".
     versions = sorted(
         (int(f.stem.rsplit("-v", 1)[1]), f)

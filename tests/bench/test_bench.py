@@ -185,7 +185,7 @@ def test_same_seed_gives_identical_results(small_run, tmp_path, capsys):
         (lambda s: s.replace("seed = 7", "seed = 7\ncolour = 1"), r"colour: unknown key"),
         (
             lambda s: s.replace("frames = 3", "frames = 0"),
-            r"static.frames = 0: expected an integer >= 1",
+            r"static.frames = 0: expected an integer in \[1, 100000\]",
         ),
         (
             lambda s: s.replace("fps = 30", 'fps = "fast"'),
@@ -351,4 +351,4 @@ def test_compare_two_runs(small_run, capsys, tmp_path):
     assert code == 0 and "| ir-pnp | TRE |" in out and "+0.000" in out
     assert (tmp_path / "cmp.md").read_text() == out
     code = main(["compare", str(small_run), str(tmp_path / "nothing")])
-    assert code == 2 and "has no results.json" in capsys.readouterr().err
+    assert code == 2 and "nothing is not a run folder" in capsys.readouterr().err

@@ -75,7 +75,7 @@ BAD = [
         r"camera.ir: ir1 resolution 1920x1080 is not a D435i mode: "
         r"expected one of 1280x800, 848x480",
     ),
-    (GOOD.replace("frames = 3", "frames = 0"), r"frames = 0: expected an integer >= 1"),
+    (GOOD.replace("frames = 3", "frames = 0"), r"frames = 0: expected an integer in \[1, 100000\]"),
     (
         GOOD.replace("seed = 2024", "seed = 2024\ncolour = 1"),
         r"colour: unknown key; expected one of",

@@ -111,6 +111,8 @@ def validate(scenario: BenchScenario, limits: JointLimits, spec: CameraSpec | No
             for i, c in enumerate(scenario.static.configurations):
                 limits.check(c.q, what=f"static.configurations[{i}] ({c.name})")
         if scenario.dynamic and "dynamic" in scenario.phases:
+            for i, w in enumerate(scenario.dynamic.waypoints):
+                limits.check((w.slide, w.yaw, w.pitch), what=f"dynamic.waypoints[{i}]")
             for i, q in enumerate(scenario.dynamic.joint_path()):
                 limits.check(q, what=f"dynamic path sample {i} (from dynamic.waypoints)")
     except ValueError as e:

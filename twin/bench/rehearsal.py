@@ -103,6 +103,16 @@ class RecordingBackend(SimBackend):
         return self._recorder.count
 
 
+def check_rehearsal(scenario: BenchScenario) -> None:
+    """ConfigError unless the trackers share one tool and camera setting (one recording)."""
+    groups = group_trackers(scenario)
+    if len(groups) != 1:
+        raise ConfigError(
+            "a rehearsal records one camera setting and one tool: pick trackers that share them "
+            f"with --trackers (these form {len(groups)}: {', '.join(g.label for g in groups)})"
+        )
+
+
 def rehearse(
     scenario: BenchScenario,
     out: Path,
@@ -111,12 +121,7 @@ def rehearse(
 ) -> dict:
     """Run ``scenario`` on the twin into ``out/sim``; write ``out/camera.db3`` and
     ``out/gt.json``.  Returns the twin run's metadata with the recording's paths."""
-    groups = group_trackers(scenario)
-    if len(groups) != 1:
-        raise ConfigError(
-            "a rehearsal records one camera setting and one tool: pick trackers that share them "
-            f"with --trackers (these form {len(groups)}: {', '.join(g.label for g in groups)})"
-        )
+    check_rehearsal(scenario)
     backend = RecordingBackend(out / "camera.db3")
     try:
         meta = run_bench(scenario, out / "sim", progress, source=source, backend=backend)

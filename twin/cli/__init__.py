@@ -15,6 +15,7 @@ from twin.cli import bench, calibrate, characterise, gt, hw, info, render, repor
 from twin.cli.common import UsageError
 from twin.config import ConfigError
 from twin.results import ResultsError
+from twin.run_folder import RunFolderError
 
 COMMAND_GROUPS = (render, bench, report, info, gt, hw, characterise, calibrate)
 
@@ -36,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (UsageError, ConfigError, ResultsError, FileNotFoundError) as e:
+    except (UsageError, ConfigError, ResultsError, RunFolderError, FileNotFoundError) as e:
         print(f"twin {args.command}: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

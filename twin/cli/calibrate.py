@@ -7,7 +7,6 @@ import argparse
 import shutil
 import sys
 import tempfile
-import tomllib
 from dataclasses import replace
 from pathlib import Path
 
@@ -16,6 +15,7 @@ from twin.cli.common import UsageError
 
 def _reference(name: str):
     """A paper-format reference: a reference file's, or one made from a run folder."""
+    from twin.config import read_toml
     from twin.report import paper
     from twin.results import Results
     from twin.scenario import find_scenario
@@ -25,7 +25,7 @@ def _reference(name: str):
         results = Results.load(path if path.is_dir() else path.parent)
         configs = sorted({c for t in results.static().values() for c in t.configurations})
         return paper.reference_from_run(results.lookup, list(results.trackers), configs)
-    raw = tomllib.loads(find_scenario(name).read_text())
+    raw = read_toml(find_scenario(name))
     if raw.get("kind") != "reference":
         raise UsageError(f"--reference {name}: not a reference file (kind = {raw.get('kind')!r})")
     return raw

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import tomllib
 
 from twin.cli.common import UsageError
 
@@ -26,6 +25,7 @@ def cmd_characterise_camera(args: argparse.Namespace) -> int:
     from twin.bench.characterise import characterise
     from twin.bench.plan import load_bench
     from twin.camera_spec import load_camera_spec
+    from twin.config import read_toml
     from twin.realism import RigInstance
     from twin.scenario import find_scenario
 
@@ -54,7 +54,7 @@ def cmd_characterise_camera(args: argparse.Namespace) -> int:
         else (scenario.realism)
     )
     instance = RigInstance.draw(realism, "passive") if realism.enabled else None
-    reference = tomllib.loads(find_scenario(args.reference).read_text())
+    reference = read_toml(find_scenario(args.reference))
     rng = np.random.default_rng(args.seed)
     rows = []
     for size in modes:

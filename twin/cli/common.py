@@ -14,6 +14,32 @@ class UsageError(Exception):
     """A command-line error: printed as one line, exit status 2."""
 
 
+def at_least(value: int | None, low: int, flag: str) -> None:
+    """UsageError unless the integer option ``flag`` is None or >= ``low``."""
+    if value is not None and value < low:
+        raise UsageError(f"{flag} {value}: expected an integer >= {low}")
+
+
+def finite_nonneg(values: float | list[float], flag: str, what: str = "a finite number") -> None:
+    """UsageError unless every value of option ``flag`` is finite and >= 0."""
+    import math
+
+    vals = values if isinstance(values, list | tuple) else [values]
+    if not all(math.isfinite(v) and v >= 0 for v in vals):
+        shown = " ".join(map(str, vals))
+        raise UsageError(f"{flag} {shown}: expected {what} >= 0")
+
+
+def out_file(path: str) -> Path:
+    """A file to write: UsageError for a folder or a missing parent folder."""
+    p = Path(path)
+    if p.is_dir():
+        raise UsageError(f"--out {p} is a folder: expected a file name")
+    if not p.parent.is_dir():
+        raise UsageError(f"--out {p}: its folder {p.parent} does not exist")
+    return p
+
+
 def out_dir(path: str, force: bool) -> Path:
     out = Path(path)
     if out.exists() and not out.is_dir():
@@ -52,8 +78,7 @@ def bench_scenario(args: argparse.Namespace):
     names = args.trackers.split(",") if args.trackers else None
     scenario = load_bench(str(source)).select(names)
     if args.seed is not None:
-        if args.seed < 0:
-            raise UsageError(f"--seed {args.seed}: expected an integer >= 0")
+        at_least(args.seed, 0, "--seed")
         scenario = replace(scenario, seed=args.seed)
     return scenario, source
 

@@ -5,9 +5,8 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
-from twin.cli.common import UsageError
+from twin.cli.common import UsageError, at_least, finite_nonneg, out_file
 
 
 def cmd_gt_fit(args: argparse.Namespace) -> int:
@@ -21,14 +20,17 @@ def cmd_gt_fit(args: argparse.Namespace) -> int:
         config, sep, path = item.partition("=")
         if not sep or not config or not path:
             raise UsageError(f"--scan {item!r}: expected CONFIG=FILE, e.g. C1=scans/c1.ply")
+        if config in scans:
+            raise UsageError(f"--scan {config} is given twice ({scans[config]}, {path})")
         scans[config] = path
+    out = out_file(args.out)
     rig = SimRig("active")  # the CAD: each lens on the camera support
     T_C_L = {s: invert(rig.T_M_C()) @ rig.T_M_lens(s) for s in ("color", "ir1", "ir2", "depth")}
     try:
         gt = gt_from_scans(args.camera_scan, scans, T_C_L)
     except ScanError as e:
         raise UsageError(str(e)) from None
-    Path(args.out).write_text(json.dumps(gt, indent=1))
+    out.write_text(json.dumps(gt, indent=1))
     print(f"wrote the GT of {len(scans)} configurations to {args.out}")
     return 0
 
@@ -41,6 +43,11 @@ def cmd_gt_qualify(args: argparse.Namespace) -> int:
     from twin.bench.qualification import qualify
     from twin.scenario import load_scenario
 
+    at_least(args.repetitions, 2, "--repetitions")  # a repeatability needs two scans
+    finite_nonneg(args.u_ref_mm, "--u-ref-mm")
+    finite_nonneg(list(args.injected_mm), "--injected-mm", "three finite numbers")
+    at_least(args.seed, 0, "--seed")
+    out = out_file(args.out) if args.out else None
     injected = np.array(args.injected_mm, float) * 1e-3
     configs = [c.q for c in load_scenario("render-v1").configurations]
     q = qualify(
@@ -52,8 +59,8 @@ def cmd_gt_qualify(args: argparse.Namespace) -> int:
         print(f"  d{axis}    {b.bias[i] * 1e3:7.4f} {b.mean_abs[i] * 1e3:8.3f} {b.s[i] * 1e3:7.3f} "
               f"{b.u[i] * 1e3:6.3f} {b.U[i] * 1e3:6.3f}")  # fmt: skip
     print(f"U_3D (95 %, k = 2) = {b.U_3d * 1e3:.3f} mm from {b.n} discrepancy samples")
-    if args.out:
-        Path(args.out).write_text(json.dumps(json_safe(b.to_dict()), indent=1))
+    if out:
+        out.write_text(json.dumps(json_safe(b.to_dict()), indent=1))
     return 0
 
 

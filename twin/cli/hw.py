@@ -26,13 +26,14 @@ def cmd_hw_emulate(args: argparse.Namespace) -> int:
 def cmd_hw_rehearse(args: argparse.Namespace) -> int:
     """A hardware run rehearsed on the twin: the twin's run, its frames as a .db3, its GT file."""
     from twin.bench.plan import validate
-    from twin.bench.rehearsal import rehearse
+    from twin.bench.rehearsal import check_rehearsal, rehearse
     from twin.report.analysis import analyse
     from twin.report.document import write_report
     from twin.sim.rig import joint_limits
 
     scenario, source = bench_scenario(args)
     validate(scenario, joint_limits())
+    check_rehearsal(scenario)
     out = out_dir(args.out, args.force)
     try:
         meta = rehearse(

@@ -13,9 +13,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     from twin.report.document import write_report
 
     run = Path(args.run_dir)
-    if not (run / "frames.csv").exists() or not (run / "run.json").exists():
-        raise UsageError(f"{run} is not a run folder: expected run.json and frames.csv in it")
-    analyse(run)
+    analyse(run)  # a damaged run folder is an error before results.json is touched
     md, page = write_report(run)
     print(f"wrote {md} and {page}")
     return 0
@@ -23,7 +21,12 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     from twin.report.compare import compare_runs
+    from twin.run_folder import read_meta
 
+    for run in (args.run_a, args.run_b):
+        read_meta(Path(run))
+        if not (Path(run) / "results.json").is_file():
+            raise UsageError(f"{run}: no results.json; `twin report {run}` makes it")
     text = compare_runs(Path(args.run_a), Path(args.run_b))
     print(text, end="")
     if args.out:

@@ -35,11 +35,17 @@ class Sphere:
     points: int
 
 
+#: A scan's coordinates stay within this (m): anything beyond is a unit error or garbage.
+MAX_EXTENT_M = 100.0
+
+
 def load_points(path: str | Path) -> np.ndarray:
     """(N, 3) points of a point cloud or mesh file (PLY, STL, OBJ, ... through trimesh), m."""
     import trimesh
 
     path = Path(path)
+    if path.is_dir():
+        raise ScanError(f"scan {path} is a folder: expected a point cloud or mesh file")
     if not path.exists():
         raise ScanError(f"scan {path}: no such file")
     try:
@@ -51,6 +57,14 @@ def load_points(path: str | Path) -> np.ndarray:
     points = np.asarray(getattr(data, "vertices", np.zeros((0, 3))), float).reshape(-1, 3)
     if len(points) == 0:
         raise ScanError(f"scan {path}: no points (expected a point cloud or mesh of spheres)")
+    bad = ~np.isfinite(points).all(axis=1)
+    if bad.any():
+        raise ScanError(f"scan {path}: {bad.sum()} points with non-finite coordinates")
+    if np.abs(points).max() > MAX_EXTENT_M:
+        raise ScanError(
+            f"scan {path}: coordinates up to {np.abs(points).max():.3g} beyond "
+            f"{MAX_EXTENT_M:g} m (expected metres)"
+        )
     return points
 
 

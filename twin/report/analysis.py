@@ -18,7 +18,15 @@ from metrics.statistics import kruskal, pairwise
 from metrics.trajectory import thd
 from twin.camera_spec import load_camera_spec
 from twin.results import SCHEMA
-from twin.run_folder import GT_POSE, N_MARKERS, POSE, pose_from_values, read_frames, write_tum
+from twin.run_folder import (
+    GT_POSE,
+    N_MARKERS,
+    POSE,
+    pose_from_values,
+    read_frames,
+    read_meta,
+    write_tum,
+)
 from twin.tools import ToolModel
 
 
@@ -96,8 +104,8 @@ def _fle_px(cols: dict, mask: np.ndarray) -> np.ndarray | None:
 def analyse(run_dir: Path) -> dict:
     """Compute results.json for a run folder (also after an interrupted run)."""
     run_dir = Path(run_dir)
-    meta = json.loads((run_dir / "run.json").read_text())
-    cols = read_frames(run_dir)
+    meta = read_meta(run_dir)
+    cols = read_frames(run_dir)  # RunFolderError before anything is written
     out: dict = {
         "schema": SCHEMA,
         "units": "SI: m, rad, s; image residuals px",

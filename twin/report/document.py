@@ -6,13 +6,13 @@ from __future__ import annotations
 
 import base64
 import html
-import json
 import re
-import tomllib
 from pathlib import Path
 
+from twin.config import read_toml
 from twin.report import paper, tables
 from twin.results import Results
+from twin.run_folder import read_meta
 from twin.scenario import find_scenario
 
 
@@ -21,7 +21,7 @@ def _reference(meta: dict) -> dict | None:
     if not name:
         return None
     try:
-        return tomllib.loads(find_scenario(name).read_text())
+        return read_toml(find_scenario(name))
     except (OSError, ValueError):
         return None
 
@@ -29,7 +29,7 @@ def _reference(meta: dict) -> dict | None:
 def render_markdown(run_dir: Path) -> str:
     """The report of a run folder (run.json and results.json) as Markdown."""
     run_dir = Path(run_dir)
-    meta = json.loads((run_dir / "run.json").read_text())
+    meta = read_meta(run_dir)
     results = Results.load(run_dir)
     lines = tables.run_summary(meta, results)
     static = results.static()

@@ -78,8 +78,8 @@ def lookup_of(summary: dict):
 def write_rigs_report(out: Path, run_dirs: list[Path], reference_name: str | None) -> Path:
     """``rigs.json`` and the report across rigs (``report.md``, ``report.html``): the
     paper's cells beside the rigs' median and band, the rankings, the rig folders."""
-    import tomllib
 
+    from twin.config import read_toml
     from twin.report import paper
     from twin.report.document import html_page
     from twin.scenario import find_scenario
@@ -95,7 +95,7 @@ def write_rigs_report(out: Path, run_dirs: list[Path], reference_name: str | Non
         "",
     ]
     if reference_name:
-        reference = tomllib.loads(find_scenario(reference_name).read_text())
+        reference = read_toml(find_scenario(reference_name))
         lookup = lookup_of(summary)
         found = paper.cells(reference, lookup)
         summary["paper"] = {
