@@ -17,6 +17,7 @@ from collections import deque
 from dataclasses import dataclass, field
 
 from hardware.calibration import ArmCalibration
+from hardware.line import parse_numbered, sign
 
 VERSION = "twin-arm 1.0"
 LIMITS = {"S": (0.0, 200.0), "Y": (-60.0, 60.0), "P": (-45.0, 45.0)}  # mm, deg, deg
@@ -46,10 +47,16 @@ class ArmEmulator:
 
     homing_s: float = 0.2
     garble_next: int = 0  # corrupt this many upcoming replies (for tests)
+    garble_every: int = 0  # corrupt every k-th reply from now on (0: none)
+    corrupt_next: int = 0  # corrupt this many incoming lines before they are read
+    frozen: bool = False  # read commands, answer nothing (a hung controller)
     axes: dict[str, Axis] = field(default_factory=lambda: {k: Axis() for k in LIMITS})
     received: list[str] = field(default_factory=list)
     settings: dict[int, float] = field(default_factory=lambda: dict(DEFAULTS))
     refused: int = 0  # moves answered error:4 (queue full)
+    #: the move log: (line number, command) of every numbered line executed, in order
+    executed: list[tuple[int, str]] = field(default_factory=list)
+    resends_answered: int = 0  # resent lines answered from memory, not executed again
 
     def __post_init__(self) -> None:
         self._master, slave = os.openpty()
@@ -60,6 +67,8 @@ class ArmEmulator:
         self._slave = slave
         self.state = "Idle"
         self.homed = False
+        self._last_line, self._last_reply = -1, []
+        self._replies = 0
         self._queue: deque = deque()
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -82,8 +91,9 @@ class ArmEmulator:
     # -- wire ---------------------------------------------------------------
 
     def _send(self, line: str) -> None:
-        if self.garble_next > 0:
-            self.garble_next -= 1
+        self._replies += 1
+        if self.garble_next > 0 or (self.garble_every and self._replies % self.garble_every == 0):
+            self.garble_next = max(self.garble_next - 1, 0)
             line = "\x7f#" + line[::-1]
         try:
             os.write(self._master, (line + "\n").encode())
@@ -103,10 +113,43 @@ class ArmEmulator:
             while b"\n" in buffer:
                 raw, buffer = buffer.split(b"\n", 1)
                 line = raw.decode(errors="replace").strip()
-                if line:
+                if self.corrupt_next > 0 and line:
+                    self.corrupt_next -= 1
+                    line = line[:-1] + ("0" if line[-1] != "0" else "1")  # a flipped byte
+                if line and not self.frozen:
                     self.received.append(line)
-                    for reply in self.handle(line):
+                    for reply in self.dispatch(line):
                         self._send(reply)
+
+    def commands(self) -> list[str]:
+        """Every command received, without its line number and checksum (resends included)."""
+        out = []
+        for line in self.received:
+            parsed = parse_numbered(line)
+            out.append(parsed[1] if isinstance(parsed, tuple) else line)
+        return out
+
+    def dispatch(self, line: str) -> list[str]:
+        """A plain command's replies, or a numbered line's, signed (PROTOCOL.md)."""
+        parsed = parse_numbered(line)
+        if parsed is None:
+            return self.handle(line)
+        if parsed == "checksum":
+            return [sign(f"rs {self._last_line + 1}"), sign(f"error:5 N{self._last_line + 1}")]
+        n, command = parsed
+        if command.split()[:1] == ["M110"]:
+            self._last_line = n
+            return [sign(f"ok N{n}")]
+        if n == self._last_line:  # a resend of what was executed: its reply, not the motion
+            self.resends_answered += 1
+            return self._last_reply
+        if n != self._last_line + 1:
+            return [sign(f"rs {self._last_line + 1}"), sign(f"error:6 N{n}")]
+        replies = self.handle(command)
+        replies[-1] = f"{replies[-1]} N{n}"
+        self.executed.append((n, command))
+        self._last_line, self._last_reply = n, [sign(r) for r in replies]
+        return self._last_reply
 
     # -- commands -----------------------------------------------------------
 

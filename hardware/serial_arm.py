@@ -1,8 +1,11 @@
 """The real arm (the ``Arm`` protocol) over a serial line to its
 microcontroller, speaking ``hardware/PROTOCOL.md``.
 
-Joint limits are checked before anything is sent; every reply has a
-timeout; a garbled reply is retried once; a vanished port is a clear error;
+Joint limits are checked before anything is sent; every command is
+numbered and checksummed, every reply line checksummed, and a command whose
+reply is garbled, lost or refused as damaged is resent under its number (the
+controller answers a line it already executed from memory, so no motion runs
+twice); every reply has a timeout; a vanished port is a clear error;
 trajectories stream with a look-ahead of queued moves; Ctrl-C during a move
 sends the emergency stop.  SI units here (m, rad), mm and degrees on the wire.
 """
@@ -19,12 +22,26 @@ from pathlib import Path
 import numpy as np
 
 from hardware.calibration import DEFAULT_FILE, ArmCalibration
+from hardware.line import number, verify
 from twin.interfaces import ArmState, JointLimits, JointTrajectory
 
 try:  # pyserial is a hardware extra
     import serial
 except ImportError:  # pragma: no cover - exercised only without the extra
     serial = None
+try:  # pyserial's POSIX backend lets termios.error out of a vanished port
+    import termios
+
+    _TERMIOS_ERRORS: tuple[type[BaseException], ...] = (termios.error,)
+except ImportError:  # pragma: no cover - Windows
+    _TERMIOS_ERRORS = ()
+
+#: Resends of a command whose reply was garbled, refused as damaged, or missing.
+RESENDS = 3
+#: After a garbled line, how long to wait for the rest of the reply (s).
+GARBLED_SETTLE_S = 0.2
+#: Commands whose reply carries data lines (a garbled line may have been one).
+DATA_COMMANDS = ("V", "?", "$$")
 
 STATUS = re.compile(r"^<(Idle|Run|Home|Alarm)\|S:(-?[\d.]+)\|Y:(-?[\d.]+)\|P:(-?[\d.]+)>$")
 LIMITS = JointLimits(
@@ -38,6 +55,8 @@ ERRORS = {
     2: "bad number",
     3: "outside the joint limits",
     4: "queue full",
+    5: "checksum mismatch",
+    6: "line number out of sequence",
     9: "alarm or not homed",
 }
 
@@ -76,6 +95,8 @@ class SerialArm:
         except (serial.SerialException, OSError) as e:
             raise ArmError(f"serial port {port}: cannot open ({e})") from None
         self.port = port
+        self._line = -1
+        self._command("M110")  # line 0: the controller numbers from here
         version = self._command("V")
         if not version or not version[0].startswith("twin-arm 1."):
             raise ArmError(f"serial port {port}: not a twin-arm 1.x controller (said {version!r})")
@@ -108,49 +129,79 @@ class SerialArm:
 
     # -- wire ---------------------------------------------------------------
 
-    def _readline(self, deadline: float) -> str:
+    def _io(self, action, *args):
+        """A port operation; every OS error of a vanished or failing port is ArmError."""
+        try:
+            return action(*args)
+        except (serial.SerialException, OSError, *_TERMIOS_ERRORS) as e:
+            raise ArmError(f"serial port {self.port} went away: {e}") from None
+
+    def _readline(self, deadline: float) -> str | None:
+        """One reply line, or None when ``deadline`` passes first."""
         buffer = b""
         while time.monotonic() < deadline:
-            try:
-                chunk = self._port.readline()
-            except (serial.SerialException, OSError) as e:
-                raise ArmError(f"serial port {self.port} went away: {e}") from None
-            buffer += chunk
+            buffer += self._io(self._port.readline)
             if buffer.endswith(b"\n"):
                 return buffer.decode(errors="replace").strip()
-        raise ArmError(f"serial port {self.port}: no reply within {deadline - self._sent_at:.1f} s")
+        return None
 
     def _command(self, line: str, timeout: float | None = None, retry: bool = True) -> list[str]:
-        """Send ``line``; return the data lines before ``ok``; ArmError on ``error:N``."""
+        """Send ``line`` numbered and checksummed; return the data lines before its ``ok``;
+        ArmError on ``error:N``, or when no clean reply came after ``RESENDS`` resends."""
         with self._lock:
-            return self._exchange(line, timeout, retry)
+            return self._exchange(line, timeout, RESENDS if retry else 0)
 
-    def _exchange(self, line: str, timeout: float | None, retry: bool) -> list[str]:
-        try:
-            self._port.reset_input_buffer()
-            self._port.write((line + "\n").encode())
-        except (serial.SerialException, OSError) as e:
-            raise ArmError(f"serial port {self.port} went away: {e}") from None
-        self._sent_at = time.monotonic()
-        deadline = self._sent_at + (timeout or self.timeout)
-        data = []
+    def _exchange(self, line: str, timeout: float | None, resends: int) -> list[str]:
+        self._line += 1
+        n, wire = self._line, number(self._line, line)
+        trouble = ""
+        for _ in range(resends + 1):
+            self._io(self._port.reset_input_buffer)
+            self._io(self._port.write, (wire + "\n").encode())
+            self._sent_at = time.monotonic()
+            outcome = self._replies(line, n, wire, self._sent_at + (timeout or self.timeout))
+            if isinstance(outcome, list):
+                return outcome
+            trouble = outcome  # resend: a line the controller executed is answered, not redone
+        raise ArmError(
+            f"controller on {self.port}: {trouble} to {line!r} (line N{n}, {resends} resends)"
+        )
+
+    def _replies(self, line: str, n: int, wire: str, deadline: float) -> list[str] | str:
+        """The data lines of command ``n`` up to its ``ok N<n>``; ArmError on its
+        ``error:K``; or why it must be sent again (a garbled line, a resend request,
+        no reply in time)."""
+        data: list[str] = []
+        garbled = ""
         while True:
-            reply = self._readline(deadline)
-            if reply == line:  # a terminal that echoes: not the controller's answer
+            raw = self._readline(deadline)
+            if raw is None:
+                return garbled or f"no reply within {deadline - self._sent_at:.1f} s"
+            if raw == wire:  # a terminal that echoes: not the controller's answer
                 continue
-            if reply == "ok":
-                return data
-            if reply.startswith("error:"):
-                code = int(reply[6:]) if reply[6:].isdigit() else 0
+            reply = verify(raw)
+            if reply is None:
+                garbled = f"a garbled reply {raw!r}"
+                deadline = min(deadline, time.monotonic() + GARBLED_SETTLE_S)
+                continue
+            if reply.startswith("rs "):
+                return f"a resend request ({reply})"
+            head, _, tag = reply.rpartition(" ")
+            if tag != f"N{n}":
+                if reply.startswith(("ok", "error:")):
+                    continue  # the answer to an earlier line, arriving late
+                data.append(reply)
+                continue
+            if head.startswith("error:"):
+                code = int(head[6:]) if head[6:].isdigit() else 0
+                if code in (5, 6):  # the line arrived damaged or out of turn
+                    return f"a resend request ({reply})"
                 raise ArmError(
                     f"controller refused {line!r}: error:{code} ({ERRORS.get(code, 'unknown')})"
                 )
-            if reply.isprintable() and reply.startswith(("<", "twin-arm", "$")):
-                data.append(reply)
-            elif retry and line in ("V", "?"):
-                return self._command(line, timeout, retry=False)  # a garbled reply: ask again
-            else:
-                raise ArmError(f"controller sent a garbled reply to {line!r}: {reply!r}")
+            if garbled and line in DATA_COMMANDS:
+                return garbled  # a data line may be the one lost: ask again
+            return data
 
     # -- Arm protocol -------------------------------------------------------
 

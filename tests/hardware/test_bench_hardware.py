@@ -60,7 +60,7 @@ def test_quick_scenario_on_the_hardware_path(rehearsal, emulator, tmp_path):
     assert info["arm"] == "twin-arm 1.0" and info["camera_kind"] == "playback"
     assert info["frames_delivered"] == 5 * 20 + 121 and info["frames_dropped"] == 0
     # the arm went through the protocol: homed, five configurations, the streamed loop
-    assert "H" in emulator.received and sum(c.startswith("G1") for c in emulator.received) > 50
+    assert "H" in emulator.commands() and sum(c.startswith("G1") for c in emulator.commands()) > 50
 
     sim, hw = read_frames(rehearsal / "sim"), read_frames(out)
     assert list(hw["phase"]) == list(sim["phase"]) and list(hw["config"]) == list(sim["config"])
@@ -104,7 +104,7 @@ def test_setup_errors_are_one_line_before_anything_moves(
     assert err.startswith("twin bench: error:")
     assert re.search(message, err), err
     assert not out.exists()
-    assert not any(c.startswith("G1") for c in emulator.received)
+    assert not any(c.startswith("G1") for c in emulator.commands())
 
 
 def test_a_gt_file_without_a_configuration(rehearsal, emulator, tmp_path, capsys):
@@ -188,13 +188,18 @@ def test_a_controller_gone_bad_mid_run_is_one_line_and_keeps_the_frames(
     out = tmp_path / "hw"
     assert bench(emulator, rehearsal / "camera.db3", rehearsal / "gt.json", out) == 2
     err = capsys.readouterr().err.strip().splitlines()[-1]
-    assert err.startswith("twin bench: error: controller sent a garbled reply to 'G1 S20.0000")
+    assert err.startswith("twin bench: error: controller on ") and "a garbled reply" in err
+    assert "to 'G1 S20.0000" in err and "3 resends" in err
     assert err.endswith(f"the frames recorded so far are in {out}") and "Traceback" not in err
     cols = read_frames(out)
     assert list(dict.fromkeys(cols["config"])) == ["C1", "C2"] and len(cols["frame"]) == 40
     meta = json.loads((out / "run.json").read_text())
     assert meta["status"] == "failed" and "garbled" in meta["error"]
     assert meta["completed_units"] == ["ir-pnp/static/C1", "ir-pnp/static/C2"]
+    assert (out / "results.json").exists() and (out / "report.html").exists()
+    # the move log: every numbered line executed once, however often it was resent
+    numbers = [n for n, _ in emulator.executed]
+    assert len(numbers) == len(set(numbers)) and emulator.resends_answered >= 1
 
 
 def test_ctrl_c_in_the_loop_stops_the_arm_and_keeps_the_frames(
@@ -221,7 +226,7 @@ def test_ctrl_c_in_the_loop_stops_the_arm_and_keeps_the_frames(
     out = tmp_path / "hw"
     assert bench(emulator, rehearsal / "camera.db3", rehearsal / "gt.json", out) == 130
     assert "interrupted; the frames recorded so far are in" in capsys.readouterr().err
-    assert "!" in emulator.received  # the emergency stop, the trajectory still streaming
+    assert "!" in emulator.commands()  # the emergency stop, the trajectory still streaming
     cols = read_frames(out)
     assert (cols["phase"] == "static").sum() == 100 and (cols["phase"] == "dynamic").sum() == 9
     assert json.loads((out / "run.json").read_text())["status"] == "interrupted"

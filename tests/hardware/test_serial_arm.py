@@ -39,10 +39,10 @@ def test_handshake_home_and_the_five_configurations(link):
 def test_out_of_limits_is_refused_before_a_byte_is_sent(link):
     emulator, arm = link
     arm.home()
-    sent = len(emulator.received)
+    sent = len(emulator.commands())
     with pytest.raises(ValueError, match=r"joint 'pitch' = 1 rad is outside its limits"):
         arm.move_to([0.1, 0.0, 1.0])
-    assert len(emulator.received) == sent
+    assert len(emulator.commands()) == sent
 
 
 def test_follow_the_dynamic_trajectory(link):
@@ -55,7 +55,7 @@ def test_follow_the_dynamic_trajectory(link):
     arm.follow(JointTrajectory(t, q))
     end = arm.wait()
     assert np.all(np.abs(end.q - q[-1]) <= STEP / 2 + 1e-9)
-    assert sum(line.startswith("G1") for line in emulator.received) >= 20
+    assert sum(line.startswith("G1") for line in emulator.commands()) >= 20
 
 
 def test_a_killed_controller_is_a_clear_error_within_the_timeout(link):
@@ -69,14 +69,72 @@ def test_a_killed_controller_is_a_clear_error_within_the_timeout(link):
     assert time.monotonic() - start < arm.move_timeout + 1
 
 
-def test_a_garbled_reply_is_retried_or_reported(link):
+def moves(emulator):
+    """The motion commands the controller executed, in order (its move log)."""
+    return [(n, c) for n, c in emulator.executed if c.startswith(("G1", "H"))]
+
+
+def test_a_garbled_reply_is_resent_under_its_number_and_executed_once(link):
     emulator, arm = link
     arm.home()
     emulator.garble_next = 2  # the status line and its ok
-    assert not arm.state().moving  # retried once, then answered cleanly
-    emulator.garble_next = 1
-    with pytest.raises(ArmError, match="garbled reply to 'M400'"):
-        arm.wait()
+    assert not arm.state().moving  # asked again: a data line may be the one lost
+    before, answered = len(moves(emulator)), emulator.resends_answered
+    emulator.garble_next = 1  # the ok of a motion command
+    state = arm.move_to([0.12, 0.1, -0.1])
+    assert np.all(np.abs(state.q - [0.12, 0.1, -0.1]) <= STEP / 2 + 1e-9)
+    # sent twice, executed once: the resend was answered from the controller's memory
+    assert [c for c in emulator.commands() if c.startswith("G1 S120")] == [
+        "G1 S120.0000 Y5.730 P-5.730 F100"
+    ] * 2
+    assert len(moves(emulator)) == before + 1 and emulator.resends_answered == answered + 1
+
+
+def test_a_damaged_command_is_asked_for_again(link):
+    emulator, arm = link
+    arm.home()
+    emulator.corrupt_next = 1  # the move's line loses a byte on the way in
+    arm.move_to([0.08, -0.2, 0.0])
+    g1 = [c for _, c in moves(emulator) if c.startswith("G1")]
+    assert g1 == ["G1 S80.0000 Y-11.459 P0.000 F100"]  # refused (rs), resent, run once
+
+
+def test_every_reply_garbled_is_an_error_within_the_resends(link):
+    emulator, arm = link
+    arm.home()
+    before = len(moves(emulator))
+    emulator.garble_every = 1
+    start = time.monotonic()
+    with pytest.raises(ArmError, match=r"a garbled reply .* to 'G1 S50.0000 .*3 resends\)"):
+        arm.move_to([0.05, 0.0, 0.0])
+    assert time.monotonic() - start < 4 * arm.timeout + 1
+    assert len(moves(emulator)) == before + 1  # four sends, one motion
+
+
+def test_a_frozen_controller_is_an_error_after_its_timeout(link):
+    emulator, arm = link
+    arm.home()
+    emulator.frozen = True
+    start = time.monotonic()
+    with pytest.raises(ArmError, match=r"no reply within 1.0 s to '\?' \(line N\d+, 3 resends\)"):
+        arm.state()
+    assert time.monotonic() - start < 4 * arm.timeout + 1
+
+
+@pytest.mark.parametrize("phase", ["moving", "streaming", "idle"])
+def test_an_unplugged_port_is_one_clear_error_in_every_phase(link, phase):
+    emulator, arm = link
+    arm.home()
+    if phase == "moving":
+        arm._command("G1 S150 Y50 P40 F5")
+    elif phase == "streaming":
+        t = np.linspace(0, 2.0, 41)
+        arm.follow(JointTrajectory(t, np.c_[0.1 + 0.02 * t, 0.1 * t, 0.05 * t]))
+    emulator.close()
+    start = time.monotonic()
+    with pytest.raises(ArmError, match=r"(serial port .* went away|no reply within)"):
+        arm.wait() if phase != "idle" else arm.move_to([0.1, 0.0, 0.0])
+    assert time.monotonic() - start < 4 * arm.move_timeout
 
 
 def test_controller_errors_are_named(link):

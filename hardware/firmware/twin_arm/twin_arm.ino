@@ -45,8 +45,50 @@ float yawNow = 0, pitchNow = 0, yawGoal = 0, pitchGoal = 0;
 float yawSpeed = 0, pitchSpeed = 0;  // deg/s of the current move
 bool timed = false;
 unsigned long lastServoUs = 0;
-char line[64];
+char line[72];
 int lineLen = 0;
+
+// Replies are built here, then sent: plain for a plain command, each line with
+// its checksum for a numbered one, the last reply kept to answer a resend of
+// the same line without executing it twice (PROTOCOL.md, line numbers).
+char out[420];
+int outLen = 0;
+long lastLine = -1;       // the last numbered line executed (-1: none since power-on)
+char lastReply[420];      // its reply, signed
+void put(const char *s) { while (*s && outLen < (int)sizeof(out) - 2) out[outLen++] = *s++; }
+void putNum(float v, int digits) { char b[20]; dtostrf(v, 1, digits, b); put(b); }
+void putInt(long v) { char b[12]; ltoa(v, b, 10); put(b); }
+void say(const char *s) { put(s); put("\n"); }
+
+byte checksum(const char *s, int n) { byte cs = 0; for (int i = 0; i < n; i++) cs ^= s[i]; return cs; }
+
+// Send the buffered reply: as it is (plain), or each line signed, the last
+// line (ok / error:K) tagged with the command's number.
+void flush(long n, bool numbered, bool keep = true) {
+  out[outLen] = 0;
+  if (!numbered) { Serial.print(out); outLen = 0; return; }
+  int len = 0;
+  char *start = out;
+  for (char *nl = strchr(start, '\n'); nl; start = nl + 1, nl = strchr(start, '\n')) {
+    *nl = 0;
+    char signedLine[80];
+    int k = strlen(start);
+    if (k > 60) k = 60;
+    memcpy(signedLine, start, k);
+    if (!strchr(nl + 1, '\n')) {  // the terminal line
+      signedLine[k++] = ' '; signedLine[k++] = 'N';
+      char b[12]; ltoa(n, b, 10); for (char *c = b; *c; c++) signedLine[k++] = *c;
+    }
+    byte cs = checksum(signedLine, k);
+    signedLine[k++] = '*';
+    char b[5]; itoa(cs, b, 10); for (char *c = b; *c; c++) signedLine[k++] = *c;
+    signedLine[k] = 0;
+    Serial.println(signedLine);
+    if (keep && len + k + 2 < (int)sizeof(lastReply)) { memcpy(lastReply + len, signedLine, k); len += k; lastReply[len++] = '\n'; }
+  }
+  if (keep) lastReply[len] = 0;
+  outLen = 0;
+}
 
 // The servo pulse for a joint angle; base is 130 (yaw) or 140 (pitch).
 long degToUs(float deg, int base) {
@@ -126,11 +168,11 @@ void home() {
 
 void status() {
   const char *state = alarm ? "Alarm" : (moving ? "Run" : "Idle");
-  Serial.print('<'); Serial.print(state);
-  Serial.print("|S:"); Serial.print(stepsToMm(slide.currentPosition()), 4);
-  Serial.print("|Y:"); Serial.print(yawNow, 2);
-  Serial.print("|P:"); Serial.print(pitchNow, 2);
-  Serial.println('>');
+  put("<"); put(state);
+  put("|S:"); putNum(stepsToMm(slide.currentPosition()), 4);
+  put("|Y:"); putNum(yawNow, 2);
+  put("|P:"); putNum(pitchNow, 2);
+  say(">");
 }
 
 bool number(const char *s, float &out) {
@@ -140,55 +182,76 @@ bool number(const char *s, float &out) {
 }
 
 void handle(char *cmd) {
-  if (strcmp(cmd, "V") == 0) { Serial.println(VERSION); Serial.println("ok"); return; }
-  if (strcmp(cmd, "?") == 0) { status(); Serial.println("ok"); return; }
+  if (strcmp(cmd, "V") == 0) { say(VERSION); say("ok"); return; }
+  if (strcmp(cmd, "?") == 0) { status(); say("ok"); return; }
   if (strcmp(cmd, "!") == 0) {
     slide.stop(); slide.setCurrentPosition(slide.currentPosition());
     yawGoal = yawNow; pitchGoal = pitchNow; qCount = 0; moving = false; alarm = true;
-    Serial.println("ok"); return;
+    say("ok"); return;
   }
-  if (strcmp(cmd, "X") == 0) { alarm = false; homed = false; Serial.println("ok"); return; }
+  if (strcmp(cmd, "X") == 0) { alarm = false; homed = false; say("ok"); return; }
   if (strcmp(cmd, "$$") == 0) {
     for (int i = 0; i < N_SETTINGS; i++) {
-      Serial.print('$'); Serial.print(settings[i].key); Serial.print('='); Serial.println(settings[i].value, 4);
+      put("$"); putInt(settings[i].key); put("="); putNum(settings[i].value, 4); say("");
     }
-    Serial.println("ok"); return;
+    say("ok"); return;
   }
   if (cmd[0] == '$') {
     float v;
     char *eq = strchr(cmd, '=');
     int key = atoi(cmd + 1);
-    if (!known(key)) { Serial.println("error:1"); return; }
+    if (!known(key)) { say("error:1"); return; }
     bool sign = key == 101 || key == 132 || key == 142;
     if (!eq || !number(eq + 1, v) || (sign && v != 1 && v != -1) || (!sign && key != 102 && v <= 0)) {
-      Serial.println("error:2"); return;
+      say("error:2"); return;
     }
     setting(key) = v;
-    Serial.println("ok"); return;
+    say("ok"); return;
   }
-  if (alarm) { Serial.println("error:9"); return; }
-  if (strcmp(cmd, "H") == 0) { home(); Serial.println("ok"); return; }
-  if (strcmp(cmd, "M400") == 0) { while ((moving || qCount) && !alarm) service(); Serial.println(alarm ? "error:9" : "ok"); return; }
+  if (alarm) { say("error:9"); return; }
+  if (strcmp(cmd, "H") == 0) { home(); say("ok"); return; }
+  if (strcmp(cmd, "M400") == 0) { while ((moving || qCount) && !alarm) service(); say(alarm ? "error:9" : "ok"); return; }
   if (cmd[0] == 'G' && cmd[1] == '1') {
-    if (!homed) { Serial.println("error:9"); return; }
+    if (!homed) { say("error:9"); return; }
     Move m = {stepsToMm(slide.targetPosition()), yawGoal, pitchGoal, 1.0, 0.0};
     for (char *w = strtok(cmd + 2, " "); w; w = strtok(NULL, " ")) {
       float v;
-      if (!number(w + 1, v)) { Serial.println("error:2"); return; }
+      if (!number(w + 1, v)) { say("error:2"); return; }
       if (w[0] == 'S') m.s = v; else if (w[0] == 'Y') m.y = v; else if (w[0] == 'P') m.p = v;
       else if (w[0] == 'F') m.feed = constrain(v, 1, 100) / 100.0;
       else if (w[0] == 'T' && v >= 0) m.t = v;
-      else { Serial.println("error:2"); return; }
+      else { say("error:2"); return; }
     }
     if (m.s < 0 || m.s > SLIDE_MAX_MM || fabs(m.y) > YAW_LIMIT || fabs(m.p) > PITCH_LIMIT ||
-        !pulseOk(m.y, 130) || !pulseOk(m.p, 140)) { Serial.println("error:3"); return; }
-    if (qCount >= QUEUE_SIZE) { Serial.println("error:4"); return; }
+        !pulseOk(m.y, 130) || !pulseOk(m.p, 140)) { say("error:3"); return; }
+    if (qCount >= QUEUE_SIZE) { say("error:4"); return; }
     queue[(qHead + qCount) % QUEUE_SIZE] = m;
     qCount++;
     if (!moving) startNext();
-    Serial.println("ok"); return;
+    say("ok"); return;
   }
-  Serial.println("error:1");
+  say("error:1");
+}
+
+// A numbered line N<n> <command>*<cs>: a bad checksum or a skipped number asks
+// for the expected line (rs); a resent line already executed is answered from
+// memory, not executed again; N<n> M110 sets the line number.
+void dispatch(char *text) {
+  if (text[0] != 'N') { handle(text); flush(0, false); return; }
+  char *star = strrchr(text, '*');
+  char *space = strchr(text, ' ');
+  long n = atol(text + 1);
+  if (!star || !space || space > star || checksum(text, star - text) != atoi(star + 1)) {
+    put("rs "); putInt(lastLine + 1); say(""); say("error:5"); flush(lastLine + 1, true, false); return;
+  }
+  *star = 0;
+  char *cmd = space + 1;
+  if (strncmp(cmd, "M110", 4) == 0) { lastLine = n; say("ok"); flush(n, true); return; }
+  if (n == lastLine) { Serial.print(lastReply); return; }  // a resend: the reply again
+  if (n != lastLine + 1) { put("rs "); putInt(lastLine + 1); say(""); say("error:6"); flush(n, true, false); return; }
+  handle(cmd);
+  lastLine = n;
+  flush(n, true);
 }
 
 void setup() {
@@ -205,7 +268,7 @@ void loop() {
   while (Serial.available()) {
     char c = Serial.read();
     if (c == '\r') continue;
-    if (c == '\n') { line[lineLen] = 0; if (lineLen) handle(line); lineLen = 0; }
+    if (c == '\n') { line[lineLen] = 0; if (lineLen) dispatch(line); lineLen = 0; }
     else if (lineLen < (int)sizeof(line) - 1) line[lineLen++] = c;
   }
 }

@@ -1,0 +1,2 @@
+#pragma once
+struct Servo { void attach(int) {} void writeMicroseconds(int) {} };
