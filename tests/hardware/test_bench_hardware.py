@@ -202,6 +202,40 @@ def test_a_controller_gone_bad_mid_run_is_one_line_and_keeps_the_frames(
     assert len(numbers) == len(set(numbers)) and emulator.resends_answered >= 1
 
 
+@pytest.mark.parametrize("phase, config", [("static", "C3"), ("dynamic", "loop")])
+def test_a_port_unplugged_mid_run_is_one_line_and_keeps_a_complete_folder(
+    rehearsal, emulator, tmp_path, capsys, monkeypatch, phase, config
+):
+    from hardware.session import HardwareSession
+
+    begin = HardwareSession.begin_unit
+
+    def unplug(self, previous_q, clock, unit_phase, unit_config):
+        if unit_phase == phase and unit_config == config:
+            emulator.close()  # the USB cable pulled
+        begin(self, previous_q, clock, unit_phase, unit_config)
+
+    monkeypatch.setattr(HardwareSession, "begin_unit", unplug)
+    out = tmp_path / "hw"
+    assert bench(emulator, rehearsal / "camera.db3", rehearsal / "gt.json", out) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert re.match(
+        r"twin bench: error: (serial port .* went away|controller on .*no reply)", err[-1]
+    )
+    assert "Traceback" not in "".join(err)
+    cols = read_frames(out)
+    done = ["C1", "C2"] if phase == "static" else ["C1", "C2", "C3", "C4", "C5"]
+    assert list(dict.fromkeys(cols["config"][cols["phase"] == "static"])) == done
+    assert len(cols["frame"]) == 20 * len(done)  # every frame recorded before the cable went
+    results = json.loads((out / "results.json").read_text())["trackers"][TRACKER]
+    assert sorted(results["static"]["configurations"]) == done
+    assert (out / "report.html").exists()
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["status"] == "failed"
+    numbers = [n for n, _ in emulator.executed]
+    assert len(numbers) == len(set(numbers))  # no line executed twice
+
+
 def test_ctrl_c_in_the_loop_stops_the_arm_and_keeps_the_frames(
     rehearsal, emulator, tmp_path, capsys, monkeypatch
 ):
