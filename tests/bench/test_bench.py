@@ -5,6 +5,7 @@ interruptions."""
 import csv
 import json
 import re
+import shutil
 
 import numpy as np
 import pytest
@@ -336,6 +337,26 @@ def test_evo_ape_on_the_tum_files_agrees_with_the_run(small_run):
         )
 
 
+def test_evo_ape_on_the_tip_files_is_the_tre(small_run):
+    """`evo_ape tum <tip_gt> <tip_est> -r trans_part` is results.json's static TRE."""
+    from evo.core import metrics, sync
+    from evo.tools import file_interface
+
+    results = json.loads((small_run / "results.json").read_text())["trackers"]
+    for name, r in results.items():
+        folder = small_run / "trajectories"
+        ref = file_interface.read_tum_trajectory_file(str(folder / f"{name}_static_tip_gt.tum"))
+        est = file_interface.read_tum_trajectory_file(str(folder / f"{name}_static_tip_est.tum"))
+        ref, est = sync.associate_trajectories(ref, est, max_diff=1e-4)
+        ape = metrics.APE(metrics.PoseRelation.translation_part)
+        ape.process_data((ref, est))
+        tre = r["static"]["overall"]["tre"]["norm"]
+        assert len(ape.error) == tre["n"]
+        assert ape.get_statistic(metrics.StatisticsType.mean) == pytest.approx(
+            tre["mean"], rel=1e-6
+        )
+
+
 def test_image_space_fle_for_the_pnp_method(small_run):
     """METRICS.md: a monocular method's FLE is the detected minus the projected true centre."""
     res = json.loads((small_run / "results.json").read_text())["trackers"]["ir-pnp"]["static"]
@@ -352,3 +373,25 @@ def test_compare_two_runs(small_run, capsys, tmp_path):
     assert (tmp_path / "cmp.md").read_text() == out
     code = main(["compare", str(small_run), str(tmp_path / "nothing")])
     assert code == 2 and "nothing is not a run folder" in capsys.readouterr().err
+
+
+def test_compare_any_number_of_runs_as_json_and_a_figure(small_run, capsys, tmp_path):
+    """Three runs, the last with its TRE doubled: each against the first, in SI."""
+    runs = [tmp_path / n for n in ("a", "b", "c")]
+    for r in runs:
+        shutil.copytree(small_run, r)
+    res = json.loads((runs[2] / "results.json").read_text())
+    tre = res["trackers"]["ir-pnp"]["static"]["overall"]["tre"]["norm"]
+    tre["mean"] *= 2
+    (runs[2] / "results.json").write_text(json.dumps(res))
+    fig = tmp_path / "cmp.png"
+    code = main(["compare", *map(str, runs), "--json", "--figure", str(fig)])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and [r["path"] for r in data["runs"]] == list(map(str, runs))
+    row = next(r for r in data["rows"] if r["tracker"] == "ir-pnp" and r["metric"] == "TRE")
+    a = row["values"][0]
+    assert row["values"] == [a, a, 2 * a] and row["minus_first"] == [0.0, a]
+    assert row["distinguishable"] == [False, a > data["U_3d"]]
+    assert fig.stat().st_size > 5000
+    assert main(["compare", str(runs[0])]) == 2
+    assert "compare needs two runs or more: 1 given" in capsys.readouterr().err

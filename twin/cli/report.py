@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from twin.cli.common import UsageError
+from twin.cli.common import UsageError, out_file
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -20,17 +20,25 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from twin.report.compare import compare_runs
+    import json
+
+    from twin.report.compare import compare_data, plain_json, render_markdown, write_figure
     from twin.run_folder import read_meta
 
-    for run in (args.run_a, args.run_b):
+    if len(args.runs) < 2:
+        raise UsageError(f"compare needs two runs or more: {len(args.runs)} given")
+    for run in args.runs:
         read_meta(Path(run))
         if not (Path(run) / "results.json").is_file():
             raise UsageError(f"{run}: no results.json; `twin report {run}` makes it")
-    text = compare_runs(Path(args.run_a), Path(args.run_b))
+    outs = [out_file(p) for p in (args.out, args.figure) if p]
+    data = compare_data([Path(r) for r in args.runs])
+    text = json.dumps(plain_json(data), indent=1) + "\n" if args.json else render_markdown(data)
     print(text, end="")
     if args.out:
-        Path(args.out).write_text(text)
+        outs[0].write_text(text)
+    if args.figure:
+        write_figure(data, outs[-1])
     return 0
 
 
@@ -39,8 +47,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("run_dir", help="a run folder of `twin bench`")
     p.set_defaults(func=cmd_report)
 
-    p = sub.add_parser("compare", help="two runs side by side (sim against hardware, two settings)")
-    p.add_argument("run_a", help="the first run folder")
-    p.add_argument("run_b", help="the second run folder")
-    p.add_argument("--out", help="also write the table to this file")
+    p = sub.add_parser(
+        "compare",
+        help="runs side by side, each against the first (sim and hardware, settings, rigs)",
+    )
+    p.add_argument("runs", nargs="+", metavar="RUN", help="run folders; each against the first")
+    p.add_argument("--out", help="also write the table (or the JSON) to this file")
+    p.add_argument("--json", action="store_true", help="print JSON instead of the table")
+    p.add_argument("--figure", help="write grouped bars of TRE, TOE and TJM (PNG)")
     p.set_defaults(func=cmd_compare)

@@ -189,7 +189,7 @@ def analyse(run_dir: Path) -> dict:
             config_means[name] = np.array(
                 [np.nanmean(g) if np.isfinite(g).any() else np.nan for g in groups.values()]
             )
-            _export_tum(run_dir, name, "static", cols, static)
+            _export_tum(run_dir, name, "static", cols, static, model.tip)
         dynamic = mine & (cols["phase"] == "dynamic")
         if dynamic.any():
             tips = _columns(cols, dynamic, ["tip_x", "tip_y", "tip_z"])
@@ -217,7 +217,7 @@ def analyse(run_dir: Path) -> dict:
                 )
             else:
                 dyn["reason"] = "fewer than 3 tracked points"
-            _export_tum(run_dir, name, "dynamic", cols, dynamic)
+            _export_tum(run_dir, name, "dynamic", cols, dynamic, model.tip)
             dyn["failures"] = _reasons(cols["reason"][dynamic])
             result["dynamic"] = dyn
         result["track_ms_median"] = float(np.nanmedian(cols["track_ms"][mine]))
@@ -253,12 +253,19 @@ def analyse(run_dir: Path) -> dict:
     return out
 
 
-def _export_tum(run_dir: Path, name: str, phase: str, cols: dict, mask: np.ndarray) -> None:
-    """``trajectories/<tracker>_<phase>_{est,gt}.tum`` for evo."""
+def _export_tum(
+    run_dir: Path, name: str, phase: str, cols: dict, mask: np.ndarray, tip: np.ndarray
+) -> None:
+    """For evo, in the lens frame L of the tracker's stream: ``<tracker>_<phase>_{est,gt}.tum``
+    hold the tool frame T (its origin and axes), ``<tracker>_<phase>_tip_{est,gt}.tum`` the
+    tooltip with T's axes, so that ``evo_ape tum GT EST -r trans_part`` on them is the TRE
+    (``tip`` in T, m, placed by each pose as the TRE places it)."""
     t = cols["t"][mask]
     for suffix, names in (("est", POSE), ("gt", GT_POSE)):
-        path = run_dir / "trajectories" / f"{name}_{phase}_{suffix}.tum"
-        write_tum(path, t, pose_from_values(_columns(cols, mask, names)))
+        poses = pose_from_values(_columns(cols, mask, names))
+        write_tum(run_dir / "trajectories" / f"{name}_{phase}_{suffix}.tum", t, poses)
+        poses[:, :3, 3] = poses[:, :3, :3] @ tip + poses[:, :3, 3]
+        write_tum(run_dir / "trajectories" / f"{name}_{phase}_tip_{suffix}.tum", t, poses)
 
 
 def _reasons(reasons: np.ndarray) -> dict[str, int]:

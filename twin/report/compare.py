@@ -1,6 +1,7 @@
-"""``twin compare RUN_A RUN_B``: two runs side by side (the twin against the
-real rig, or two tracker settings), per tracker and metric, with the
-difference flagged when it is below the GT's U_3D."""
+"""``twin compare RUN...``: runs side by side (the twin against the real rig,
+tracker settings, rig instances), per tracker and metric, each against the
+first, the difference flagged when it is below the GT's U_3D (as evo_res
+tabulates trajectories)."""
 
 from __future__ import annotations
 
@@ -26,31 +27,95 @@ ROWS = (
 )
 
 
-def compare_runs(a: Path, b: Path) -> str:
-    """Markdown table of both runs' figures, the difference, and its distinguishability."""
-    ra, rb = Results.load(a), Results.load(b)
-    U = ra.U_3d
-    lines = [
-        f"# {Path(a).name} ({ra.scenario}) against {Path(b).name} ({rb.scenario})",
-        "",
-        f"Differences of lengths below the GT's U_3D = {U * MM:.3f} mm are not distinguishable.",
-        "",
-        "| tracker | metric | A | B | B - A | distinguishable |",
-        "|---|---|---|---|---|---|",
-    ]
-    for name in dict.fromkeys(list(ra.trackers) + list(rb.trackers)):
-        ta, tb = ra.trackers.get(name), rb.trackers.get(name)
+def compare_data(runs: list[Path]) -> dict:
+    """Every run's figures per tracker and metric (SI), each run's difference from the
+    first, and whether a length difference exceeds the first run's GT U_3D."""
+    results = [Results.load(r) for r in runs]
+    U = results[0].U_3d
+    names = list(dict.fromkeys(n for r in results for n in r.trackers))
+    rows = []
+    for name in names:
         for label, path, scale, unit in ROWS:
-            va = ta.value(*path) if ta else None
-            vb = tb.value(*path) if tb else None
-            if va is None and vb is None:
+            values = [
+                r.trackers[name].value(*path) if name in r.trackers else None for r in results
+            ]
+            if all(v is None for v in values):
                 continue
-            fa = "n/a" if va is None else f"{va * scale:.3f} {unit}"
-            fb = "n/a" if vb is None else f"{vb * scale:.3f} {unit}"
-            diff, flag = "", ""
-            if va is not None and vb is not None:
-                diff = f"{(vb - va) * scale:+.3f}"
-                if unit == "mm":
-                    flag = "yes" if abs(vb - va) > U else "**no**"
-            lines.append(f"| {name} | {label} | {fa} | {fb} | {diff} | {flag} |")
+            base = values[0]
+            diffs = [None if v is None or base is None else v - base for v in values[1:]]
+            flags = [None if d is None or unit != "mm" else abs(d) > U for d in diffs]
+            rows.append(
+                {
+                    "tracker": name, "metric": label, "unit": unit, "scale": scale,
+                    "values": values, "minus_first": diffs, "distinguishable": flags,
+                }
+            )  # fmt: skip
+    return {
+        "runs": [
+            {"path": str(r), "scenario": res.scenario} for r, res in zip(runs, results, strict=True)
+        ],
+        "U_3d": U,
+        "rows": rows,
+    }
+
+
+def render_markdown(data: dict) -> str:
+    """The comparison as a Markdown table: a column per run, then each run minus the first."""
+    runs = data["runs"]
+    label = [f"{Path(r['path']).name} ({r['scenario']})" for r in runs]
+    head = ["tracker", "metric", *label[:1], *label[1:], *(f"{x} - first" for x in label[1:])]
+    lines = [
+        f"# {len(runs)} runs against {label[0]}",
+        "",
+        f"Differences of lengths below the first run's GT U_3D = {data['U_3d'] * MM:.3f} mm "
+        "are not distinguishable (marked no).",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
+    for row in data["rows"]:
+        s, unit = row["scale"], row["unit"]
+        cells = ["n/a" if v is None else f"{v * s:.3f} {unit}".strip() for v in row["values"]]
+        for d, flag in zip(row["minus_first"], row["distinguishable"], strict=True):
+            text = "" if d is None else f"{d * s:+.3f}"
+            cells.append(text + (" (no)" if flag is False else ""))
+        lines.append(f"| {row['tracker']} | {row['metric']} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def plain_json(data: dict) -> dict:
+    """The comparison for ``--json`` (SI values, no display scale)."""
+    return {**data, "rows": [{k: v for k, v in r.items() if k != "scale"} for r in data["rows"]]}
+
+
+def write_figure(data: dict, path: Path, metrics: tuple[str, ...] = ("TRE", "TOE", "TJM")) -> Path:
+    """Grouped bars: each metric per tracker, a bar per run."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    runs = [Path(r["path"]).name for r in data["runs"]]
+    fig, axes = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics), 3.4), squeeze=False)
+    for ax, metric in zip(axes[0], metrics, strict=True):
+        rows = [r for r in data["rows"] if r["metric"] == metric]
+        x = np.arange(len(rows))
+        width = 0.8 / max(len(runs), 1)
+        for i, run in enumerate(runs):
+            values = [
+                np.nan if r["values"][i] is None else r["values"][i] * r["scale"] for r in rows
+            ]
+            ax.bar(x + (i - (len(runs) - 1) / 2) * width, values, width, label=run)
+        ax.set_xticks(x, [r["tracker"] for r in rows], rotation=30, ha="right", fontsize=8)
+        ax.set_title(f"{metric} ({rows[0]['unit']})" if rows else metric)
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def compare_runs(a: Path, b: Path) -> str:
+    """Two runs as a Markdown table (``render_markdown`` of ``compare_data``)."""
+    return render_markdown(compare_data([Path(a), Path(b)]))
