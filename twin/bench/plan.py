@@ -39,7 +39,7 @@ def resolve(run: TrackerRun) -> TrackerRun:
     if not entry.streams:
         raise ConfigError(
             f"trackers.name = {run.name!r}: a pose log is not run on the rig; score an "
-            "external tracker's log against a run's GT with the pose-log tracker's reader"
+            "external tracker's log against a run's GT with `twin score LOG --run RUN_DIR`"
         )
     if run.tool is not None and run.tool != entry.tool:
         raise ConfigError(

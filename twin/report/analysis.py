@@ -220,7 +220,8 @@ def analyse(run_dir: Path) -> dict:
             _export_tum(run_dir, name, "dynamic", cols, dynamic, model.tip)
             dyn["failures"] = _reasons(cols["reason"][dynamic])
             result["dynamic"] = dyn
-        result["track_ms_median"] = float(np.nanmedian(cols["track_ms"][mine]))
+        ms = cols["track_ms"][mine]  # none for a scored external log
+        result["track_ms_median"] = float(np.nanmedian(ms)) if np.isfinite(ms).any() else None
         out["trackers"][name] = result
 
     gt_cfg = meta.get("gt", {})

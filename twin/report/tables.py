@@ -92,7 +92,7 @@ def run_summary(meta: dict, results: Results) -> Lines:
                 f"{s.overall['detection_rate'] * 100:.1f} %" if s else "-",
                 str(d.frames) if d else "-",
                 f"{d.detection_rate * 100:.1f} %" if d else "-",
-                f"{r.track_ms_median:.1f}",
+                "-" if r.track_ms_median is None else f"{r.track_ms_median:.1f}",
             ]
         )
     header = ["tracker", "tool", "stream", "static frames", "static detection"]

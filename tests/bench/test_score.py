@@ -1,0 +1,205 @@
+"""`twin score`: an external tracker's log, in each format a user has, scored
+against a run's GT: a known injected error comes back within its noise, a
+clock offset is found within a frame, a foreign frame is aligned."""
+
+import csv
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from trackers.pose_formats import MIRROR_Y, read_log
+from twin.cli import main
+from twin.run_folder import GT_POSE, pose_from_values, read_frames
+from twin.transforms import make_T, quat_from_matrix, rotation_from_rpy
+
+SAMPLES = Path(__file__).parents[2] / "docs" / "pose-logs"
+SCENARIO = """
+kind = "bench"
+id = "score-small"
+seed = 11
+phases = ["static", "dynamic"]
+[static]
+frames = 4
+[[static.configurations]]
+name = "C1"
+slide = 0.10
+yaw = 0.0
+pitch = 0.0
+[[static.configurations]]
+name = "C4"
+slide = 0.10
+yaw = 0.1745
+pitch = 0.6109
+[dynamic]
+duration = 2.0
+[[dynamic.waypoints]]
+slide = 0.10
+yaw = 0.0
+pitch = 0.0
+[[dynamic.waypoints]]
+slide = 0.14
+yaw = 0.35
+pitch = 0.10
+[[dynamic.waypoints]]
+slide = 0.06
+yaw = -0.30
+pitch = 0.35
+[[trackers]]
+name = "ir-pnp"
+"""
+#: A tracking system's own frame: where a world-frame log (MRTK, NDI, Motive) sits.
+WORLD = make_T(rotation_from_rpy(0.3, -1.1, 2.0), [0.4, -1.2, 2.5])
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("score")
+    (root / "s.toml").write_text(SCENARIO)
+    assert main(["bench", "--scenario", str(root / "s.toml"), "--out", str(root / "run")]) == 0
+    return root / "run"
+
+
+def truth(run):
+    cols = read_frames(run)
+    T = pose_from_values(np.column_stack([cols[c] for c in GT_POSE]))
+    return cols["t"], T
+
+
+def with_error(T, offset_L=(0.0, 0.0, 0.0), sd=0.0, seed=0):
+    """The true poses with a constant offset (m, in L) and Gaussian noise (m per axis)."""
+    out = T.copy()
+    out[:, :3, 3] += np.asarray(offset_L) + np.random.default_rng(seed).normal(0, sd, (len(T), 3))
+    return out
+
+
+def unity(T):
+    """A pose in OpenCV's lens frame as Unity's left-handed one (y up)."""
+    return make_T(MIRROR_Y @ T[:3, :3] @ MIRROR_Y, MIRROR_Y @ T[:3, 3])
+
+
+def write(fmt, path, t, T, lost=()):
+    rows = []
+    for i, (ti, Ti) in enumerate(zip(t, T, strict=True)):
+        gone = i in lost
+        if fmt == "csv":
+            w, x, y, z = quat_from_matrix(Ti[:3, :3])
+            rows.append([ti] + ([""] * 7 if gone else [w, x, y, z, *Ti[:3, 3]]))
+        elif fmt == "tum":
+            if not gone:
+                w, x, y, z = quat_from_matrix(Ti[:3, :3])
+                rows.append([ti, *Ti[:3, 3], x, y, z, w])
+        elif fmt in ("unity", "mrtk"):
+            U = unity(Ti if fmt == "unity" else WORLD @ Ti)
+            w, x, y, z = quat_from_matrix(U[:3, :3])
+            stamp = ti if fmt == "unity" else int(round(ti * 1e7))
+            rows.append([stamp] + ([""] * 7 if gone else [*U[:3, 3], x, y, z, w]))
+        elif fmt == "ndi":
+            N = WORLD @ Ti
+            w, x, y, z = quat_from_matrix(N[:3, :3])
+            pose = ["", "", "", "", "", "", ""] if gone else [w, x, y, z, *(N[:3, 3] * 1e3)]
+            rows.append([i, ti, "Missing" if gone else "OK", *pose])
+        elif fmt == "motive":
+            M = WORLD @ Ti
+            w, x, y, z = quat_from_matrix(M[:3, :3])
+            rows.append([i, ti] + ([""] * 7 if gone else [x, y, z, w, *M[:3, 3]]))
+    header = {
+        "csv": ["t", "qw", "qx", "qy", "qz", "x", "y", "z"],
+        "unity": ["time", "pos_x", "pos_y", "pos_z", "rot_x", "rot_y", "rot_z", "rot_w"],
+        "mrtk": ["Timestamp", "PositionX", "PositionY", "PositionZ",
+                 "RotationX", "RotationY", "RotationZ", "RotationW"],
+        "ndi": ["Frame", "Time", "State", "Q0", "Qx", "Qy", "Qz", "Tx", "Ty", "Tz"],
+    }  # fmt: skip
+    with open(path, "w", newline="") as f:
+        if fmt == "tum":
+            f.write("# timestamp tx ty tz qx qy qz qw\n")
+            f.writelines(" ".join(f"{v:.9f}" for v in r) + "\n" for r in rows)
+            return path
+        w = csv.writer(f)
+        if fmt == "motive":
+            w.writerows([
+                ["Format Version", "1.23", "Length Units", "Meters", "Rotation Type", "Quaternion"],
+                [], ["", "", "Rigid Body"] * 1 + ["Rigid Body"] * 6,
+                ["", "", *["tool"] * 7], ["", "", *["1"] * 7],
+                ["", "", *["Rotation"] * 4, *["Position"] * 3],
+                ["Frame", "Time (Seconds)", "X", "Y", "Z", "W", "X", "Y", "Z"],
+            ])  # fmt: skip
+        else:
+            w.writerow(header[fmt])
+        w.writerows(rows)
+    return path
+
+
+def score(run, log, fmt, tmp_path, capsys, *extra):
+    out = tmp_path / f"scored-{fmt}"
+    code = main(["score", str(log), "--run", str(run), "--format", fmt, "--out", str(out), *extra])
+    assert code == 0, capsys.readouterr().err
+    return out, json.loads((out / "results.json").read_text())["trackers"]["external"]
+
+
+@pytest.mark.parametrize("fmt", ["csv", "tum", "unity"])
+def test_a_known_offset_in_the_lens_frame_comes_back(run, tmp_path, capsys, fmt):
+    t, T = truth(run)
+    offset = np.array([0.002, -0.001, 0.0])  # 2.24 mm, the same in every frame
+    log = write(fmt, tmp_path / f"log.{fmt}", t, with_error(T, offset, sd=5e-5), lost=(3,))
+    out, r = score(run, log, fmt, tmp_path, capsys)
+    tre = r["static"]["overall"]["tre"]
+    assert tre["norm"]["mean"] == pytest.approx(np.linalg.norm(offset), abs=1e-4)
+    assert tre["x"]["mean"] == pytest.approx(0.002, abs=5e-5)
+    assert r["static"]["overall"]["detected"] == r["static"]["overall"]["frames"] - 1
+    rows = list(csv.DictReader(open(out / "frames.csv")))
+    assert rows[3]["detected"] == "0" and rows[3]["reason"] in (
+        "logged as lost",
+        "no logged pose within 17 ms",
+    )
+    assert r["dynamic"]["thd_h"] < 0.004  # the programmed path came along
+
+
+@pytest.mark.parametrize("fmt", ["mrtk", "ndi", "motive"])
+def test_a_world_frame_log_is_aligned_and_scored_within_its_noise(run, tmp_path, capsys, fmt):
+    t, T = truth(run)
+    sd = 3e-4
+    log = write(fmt, tmp_path / f"log-{fmt}.csv", t, with_error(T, sd=sd, seed=4))
+    out, r = score(run, log, fmt, tmp_path, capsys, "--align")
+    # the tip error is the noise: its norm's mean is a Maxwell's, 1.596 sd
+    assert r["static"]["overall"]["tre"]["norm"]["mean"] == pytest.approx(1.596 * sd, rel=0.35)
+    info = json.loads((out / "run.json").read_text())["score"]
+    T_L_log = np.array(info["T_L_log"])
+    err = T_L_log @ WORLD
+    assert np.linalg.norm(err[:3, 3]) < 5e-4
+    assert np.degrees(np.arccos(np.clip((np.trace(err[:3, :3]) - 1) / 2, -1, 1))) < 0.1
+
+
+def test_a_clock_offset_of_a_quarter_second_is_found_within_a_frame(run, tmp_path, capsys):
+    t, T = truth(run)
+    log = write("tum", tmp_path / "late.tum", t - 0.25, with_error(T, sd=5e-5))
+    out, r = score(run, log, "tum", tmp_path, capsys, "--sync")
+    offset = json.loads((out / "run.json").read_text())["score"]["clock_offset_s"]
+    assert offset == pytest.approx(0.25, abs=1 / 30)
+    assert r["static"]["overall"]["detection_rate"] == 1.0
+    assert re.search(r"clock offset \+2[45]\d\.\d ms", capsys.readouterr().out)
+
+
+@pytest.mark.parametrize("fmt", ["csv", "tum", "unity", "mrtk", "ndi", "motive"])
+def test_the_sample_of_each_format_reads_to_its_documented_pose(fmt):
+    """docs/pose-logs/: the same two poses in every format (the README there)."""
+    sample = next(SAMPLES.glob(f"{fmt}.*"))
+    t, T = read_log(sample, fmt)
+    expected = make_T(rotation_from_rpy(0.1, -0.2, 0.3), [0.05, -0.02, 0.45])
+    world = WORLD if fmt in ("mrtk", "ndi", "motive") else np.eye(4)
+    np.testing.assert_allclose(T[0], world @ expected, atol=1e-6)
+    if fmt == "tum":  # TUM has no row for a lost frame
+        np.testing.assert_allclose(t, [10.0], atol=1e-6)
+    else:
+        np.testing.assert_allclose(t, [10.0, 10.0 + 1 / 30], atol=1e-6)
+        assert np.isnan(T[1]).all()  # the second row is a logged loss
+
+
+def test_a_bad_log_is_one_line(run, tmp_path, capsys):
+    log = tmp_path / "bad.tum"
+    log.write_text("1.0 0 0 0.4 0 0 0\n")
+    assert main(["score", str(log), "--run", str(run), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "line 1: 7 values, expected 8 (TUM)" in err and not (tmp_path / "o").exists()

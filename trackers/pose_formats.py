@@ -1,0 +1,223 @@
+"""Readers of the pose logs external trackers write, each to times (N,) in
+seconds and poses (N, 4, 4) of the tool in metres, right-handed; NaN poses
+for the frames the tracker logged as lost.  Each format's frame and units:
+
+- ``csv``: this project's log (``trackers/pose_log.py``): ``t`` and ``qw..z,x,y,z``
+  or ``m00..m33``, metres, in a lens frame L (OpenCV: x right, y down, z forward).
+- ``tum``: ``timestamp tx ty tz qx qy qz qw`` (evo, TUM RGB-D), metres.
+- ``unity``: a Vuforia/Unity log, ``time,pos_x,pos_y,pos_z,rot_x,rot_y,rot_z,rot_w``:
+  the target in the ARCamera's frame, Unity's left-handed axes (x right, y up,
+  z forward), metres; mirrored in y to OpenCV's lens frame.
+- ``mrtk``: HoloLens research mode / MRTK pose CSV,
+  ``Timestamp,PositionX..Z,RotationX..W``: the timestamp in 100 ns ticks, Unity's
+  left-handed world, metres (a world frame: score it with ``--align``).
+- ``ndi``: NDI Polaris/Aurora tool transforms (NDI Track / ToolBox CSV),
+  ``Frame,State,Q0,Qx,Qy,Qz,Tx,Ty,Tz`` (and ``Time`` in s if logged; else
+  ``Frame`` at the tracker's 60 Hz), millimetres, the tracker's frame;
+  ``State`` other than ``OK`` is a lost frame.
+- ``motive``: OptiTrack Motive's CSV export (its 7 header rows, then ``Frame,
+  Time (Seconds)`` and one rigid body's quaternion X,Y,Z,W and position X,Y,Z),
+  metres, Motive's y-up world (score it with ``--align``).
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from trackers.pose_log import QUATERNION_TOLERANCE, read_pose_log
+from twin.transforms import make_T, matrix_from_quat
+
+#: Unity's left-handed axes (y up) to OpenCV's (y down): a mirror in y.
+MIRROR_Y = np.diag([1.0, -1.0, 1.0])
+NDI_RATE_HZ = 60.0
+
+
+class PoseFormatError(ValueError):
+    """A pose log that is not of its format; the message names the file and line."""
+
+
+def _rows(path: Path, delimiter: str = ",") -> list[list[str]]:
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as f:
+            return [r for r in csv.reader(f, delimiter=delimiter) if any(c.strip() for c in r)]
+    except FileNotFoundError:
+        raise PoseFormatError(f"pose log {path}: no such file") from None
+    except UnicodeDecodeError as e:
+        raise PoseFormatError(f"pose log {path}: not UTF-8 text (byte at {e.start})") from None
+
+
+def _pose(q_wxyz: np.ndarray, p: np.ndarray, where: str) -> np.ndarray:
+    if not (np.isfinite(q_wxyz).all() and np.isfinite(p).all()):
+        raise PoseFormatError(f"{where}: the pose is not finite")
+    norm = float(np.linalg.norm(q_wxyz))
+    if abs(norm - 1.0) > QUATERNION_TOLERANCE:
+        raise PoseFormatError(f"{where}: |q| = {norm:.6g}: expected a unit quaternion")
+    return make_T(matrix_from_quat(q_wxyz / norm), p)
+
+
+def _columns(
+    path: Path, rows: list[list[str]], header: list[str], names: tuple[str, ...], first: int
+) -> tuple[list[int], list[tuple[int, list[str]]]]:
+    missing = [n for n in names if n not in header]
+    if missing:
+        raise PoseFormatError(
+            f"pose log {path}: no column {', '.join(missing)} (has: {', '.join(header)})"
+        )
+    return [header.index(n) for n in names], [(first + i, r) for i, r in enumerate(rows)]
+
+
+def _numbers(row: list[str], cols: list[int], where: str) -> np.ndarray | None:
+    """The row's values at ``cols``; None when they are all empty (a logged loss)."""
+    cells = [row[c].strip() if c < len(row) else "" for c in cols]
+    if all(c == "" for c in cells):
+        return None
+    try:
+        return np.array([float(c) for c in cells])
+    except ValueError:
+        raise PoseFormatError(f"{where}: not a number in {cells}") from None
+
+
+def _finish(path: Path, t: list[float], T: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    if not t:
+        raise PoseFormatError(f"pose log {path} has no rows")
+    times, poses = np.array(t), np.array(T)
+    if not np.isfinite(times).all():
+        raise PoseFormatError(f"pose log {path}: a time is not finite")
+    order = np.argsort(times, kind="stable")
+    return times[order], poses[order]
+
+
+def read_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        return read_pose_log(path)
+    except ValueError as e:
+        raise PoseFormatError(str(e)) from None
+
+
+def read_tum(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    t, T = [], []
+    with open(path, encoding="utf-8") as f:
+        for line_no, line in enumerate(f, start=1):
+            if not line.strip() or line.lstrip().startswith("#"):
+                continue
+            where = f"pose log {path} line {line_no}"
+            parts = line.split()
+            if len(parts) != 8:
+                raise PoseFormatError(f"{where}: {len(parts)} values, expected 8 (TUM)")
+            try:
+                v = np.array([float(x) for x in parts])
+            except ValueError:
+                raise PoseFormatError(f"{where}: not a number in {parts}") from None
+            t.append(v[0])
+            T.append(_pose(v[[7, 4, 5, 6]], v[1:4], where))
+    return _finish(path, t, T)
+
+
+def _unity_like(
+    path: Path, names: tuple[str, ...], time_scale: float
+) -> tuple[np.ndarray, np.ndarray]:
+    rows = _rows(path)
+    if not rows:
+        raise PoseFormatError(f"pose log {path} has no rows")
+    cols, body = _columns(path, rows[1:], [h.strip() for h in rows[0]], names, 2)
+    t, T = [], []
+    for line_no, row in body:
+        where = f"pose log {path} line {line_no}"
+        time = _numbers(row, cols[:1], where)
+        if time is None:
+            raise PoseFormatError(f"{where}: no time")
+        v = _numbers(row, cols[1:], where)
+        t.append(time[0] * time_scale)
+        if v is None:
+            T.append(np.full((4, 4), np.nan))
+            continue
+        pose = _pose(v[[6, 3, 4, 5]], v[:3], where)  # Unity: x, y, z, w
+        T.append(make_T(MIRROR_Y @ pose[:3, :3] @ MIRROR_Y, MIRROR_Y @ pose[:3, 3]))
+    return _finish(path, t, T)
+
+
+def read_unity(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    names = ("time", "pos_x", "pos_y", "pos_z", "rot_x", "rot_y", "rot_z", "rot_w")
+    return _unity_like(path, names, 1.0)
+
+
+def read_mrtk(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    names = ("Timestamp", "PositionX", "PositionY", "PositionZ",
+             "RotationX", "RotationY", "RotationZ", "RotationW")  # fmt: skip
+    return _unity_like(path, names, 1e-7)
+
+
+def read_ndi(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    rows = _rows(path)
+    if not rows:
+        raise PoseFormatError(f"pose log {path} has no rows")
+    header = [h.strip() for h in rows[0]]
+    names = ("Frame", "State", "Q0", "Qx", "Qy", "Qz", "Tx", "Ty", "Tz")
+    cols, body = _columns(path, rows[1:], header, names, 2)
+    time_col = header.index("Time") if "Time" in header else None
+    t, T = [], []
+    for line_no, row in body:
+        where = f"pose log {path} line {line_no}"
+        frame = _numbers(row, cols[:1], where)
+        if frame is None:
+            raise PoseFormatError(f"{where}: no frame number")
+        stamp = _numbers(row, [time_col], where) if time_col is not None else None
+        t.append(stamp[0] if stamp is not None else frame[0] / NDI_RATE_HZ)
+        state = row[cols[1]].strip() if cols[1] < len(row) else ""
+        v = _numbers(row, cols[2:], where) if state == "OK" else None
+        T.append(np.full((4, 4), np.nan) if v is None else _pose(v[:4], v[4:] * 1e-3, where))
+    return _finish(path, t, T)
+
+
+def read_motive(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    rows = _rows(path)
+    header_at = next((i for i, r in enumerate(rows) if r[:1] == ["Frame"]), None)
+    if header_at is None or header_at < 2 or len(rows[header_at]) < 9:
+        raise PoseFormatError(
+            f"pose log {path}: not a Motive CSV export "
+            "(no 'Frame,Time (Seconds),X,Y,Z,W,X,Y,Z' row)"
+        )
+    kinds = rows[header_at - 1]  # "Rotation" x4, "Position" x3
+    rot = [i for i, k in enumerate(kinds) if k == "Rotation"][:4]
+    pos = [i for i, k in enumerate(kinds) if k == "Position"][:3]
+    if len(rot) != 4 or len(pos) != 3:
+        raise PoseFormatError(f"pose log {path}: expected one rigid body's quaternion and position")
+    scale = 1e-3 if "Millimeters" in ",".join(rows[0]) else 1.0
+    t, T = [], []
+    for i, row in enumerate(rows[header_at + 1 :], start=header_at + 2):
+        where = f"pose log {path} line {i}"
+        time = _numbers(row, [1], where)
+        if time is None:
+            raise PoseFormatError(f"{where}: no time")
+        q = _numbers(row, rot, where)
+        p = _numbers(row, pos, where)
+        t.append(time[0])
+        lost = q is None or p is None
+        T.append(np.full((4, 4), np.nan) if lost else _pose(q[[3, 0, 1, 2]], p * scale, where))
+    return _finish(path, t, T)
+
+
+READERS: dict[str, Callable[[Path], tuple[np.ndarray, np.ndarray]]] = {
+    "csv": read_csv,
+    "tum": read_tum,
+    "unity": read_unity,
+    "mrtk": read_mrtk,
+    "ndi": read_ndi,
+    "motive": read_motive,
+}
+
+
+def read_log(path: str | Path, fmt: str) -> tuple[np.ndarray, np.ndarray]:
+    """Times (s) and poses (m) of the log at ``path`` in format ``fmt`` (a key of READERS)."""
+    if fmt not in READERS:
+        raise PoseFormatError(f"--format {fmt!r}: expected one of {', '.join(READERS)}")
+    path = Path(path)
+    if path.is_dir():
+        raise PoseFormatError(f"pose log {path} is a folder: expected a file")
+    if not path.exists():
+        raise PoseFormatError(f"pose log {path}: no such file")
+    return READERS[fmt](path)
