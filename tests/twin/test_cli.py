@@ -179,3 +179,42 @@ def test_version():
     out = subprocess.run([sys.executable, "-m", "twin.cli", "--version"], capture_output=True,
                          text=True, timeout=60)  # fmt: skip
     assert out.returncode == 0 and out.stdout.strip() == f"twin {twin.__version__}"
+
+
+def test_scenarios_and_trackers_as_json(capsys):
+    import json
+
+    assert main(["scenarios", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    paper = next(r for r in rows if r["name"] == "paper-v1")
+    assert paper["kind"] == "bench" and paper["path"].endswith("paper-v1.toml")
+    assert main(["trackers", "--json"]) == 0
+    methods = {m["name"]: m for m in json.loads(capsys.readouterr().out)}
+    assert methods["ir-pnp"]["tool"] == "active" and methods["ir-pnp"]["streams"] == ["ir1"]
+    assert isinstance(methods["rgbd-spheres"]["settings"]["hue"], list)  # JSON values
+
+
+def test_progress_is_plain_lines_in_a_log_and_quiet_silences_it(tmp_path, capsys):
+    assert (
+        main(["render", "--scenario", "render-v1", "--frames", "4", "--out", str(tmp_path / "a")])
+        == 0
+    )
+    err = capsys.readouterr().err.splitlines()
+    assert err[:4] == [f"render C1: {k}/4 frames" for k in range(1, 5)] and "\r" not in "".join(err)
+    assert (
+        main(
+            [
+                "-q",
+                "render",
+                "--scenario",
+                "render-v1",
+                "--frames",
+                "1",
+                "--out",
+                str(tmp_path / "b"),
+            ]
+        )
+        == 0
+    )
+    captured = capsys.readouterr()
+    assert captured.err == "" and "wrote 5 framesets" in captured.out

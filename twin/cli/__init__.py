@@ -11,7 +11,7 @@ import argparse
 import sys
 
 import twin
-from twin.cli import bench, calibrate, characterise, gt, hw, info, render, report, score
+from twin.cli import bench, calibrate, characterise, common, gt, hw, info, render, report, score
 from twin.cli.common import UsageError
 from twin.config import ConfigError
 from twin.results import ResultsError
@@ -26,6 +26,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Digital twin and benchmark of marker-based optical tooltip tracking.",
     )
     parser.add_argument("--version", action="version", version=f"twin {twin.__version__}")
+    parser.add_argument(
+        "-q", "--quiet", action="store_true", help="no progress or notes on stderr (errors print)"
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     for group in COMMAND_GROUPS:
         group.add_parsers(sub)
@@ -35,6 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    common.QUIET = args.quiet
     try:
         return args.func(args)
     except (UsageError, ConfigError, ResultsError, RunFolderError, FileNotFoundError) as e:

@@ -11,6 +11,7 @@ from pathlib import Path
 from twin.cli.common import (
     UsageError,
     bench_scenario,
+    note,
     out_dir,
     progress_bar,
     sha256,
@@ -167,7 +168,7 @@ def bench_rigs(args: argparse.Namespace) -> int:
     for seed in range(first, first + args.rigs):
         rig = replace(scenario, realism=scenario.realism.with_rig_seed(seed))
         run = out / f"rig-{seed:03d}"
-        print(f"rig {seed} ({seed - first + 1} of {args.rigs}) -> {run}", file=sys.stderr)
+        note(f"rig {seed} ({seed - first + 1} of {args.rigs}) -> {run}")
         run_bench(rig, run, progress_bar, source=source_info(source))
         analyse(run)
         write_report(run)

@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import argparse
 import shutil
-import sys
 import tempfile
 from dataclasses import replace
 from pathlib import Path
 
-from twin.cli.common import UsageError
+from twin.cli.common import UsageError, note
 
 
 def _reference(name: str):
@@ -87,13 +86,13 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         cells = paper.cells(reference, lookup_of(aggregate(runs)))
         shutil.rmtree(here)
         score = log_ratio_objective(static_pairs(cells))
-        print(f"  evaluation {len(history) + 1}: objective {score:.4f}", file=sys.stderr)
+        note(f"  evaluation {len(history) + 1}: objective {score:.4f}")
         history.append(score)
         return score
 
     history: list[float] = []
-    print(f"fitting {len(magnitudes)} magnitudes of {base.id} on {args.rigs} rigs x "
-          f"{args.frames} frames per configuration", file=sys.stderr)  # fmt: skip
+    note(f"fitting {len(magnitudes)} magnitudes of {base.id} on {args.rigs} rigs x "
+         f"{args.frames} frames per configuration")  # fmt: skip
     try:
         result = fit(base, magnitudes, evaluate, args.evaluations)
     finally:

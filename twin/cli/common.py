@@ -83,16 +83,44 @@ def bench_scenario(args: argparse.Namespace):
     return scenario, source
 
 
+#: ``-q/--quiet``: no progress and no notes on stderr (errors still print).
+QUIET = False
+_bars: dict[str, object] = {}
+
+
+def note(text: str) -> None:
+    """A note for the user on stderr (what runs now), unless ``--quiet``."""
+    if not QUIET:
+        print(text, file=sys.stderr, flush=True)
+
+
 def progress_bar(label: str, k: int, n: int, fps: float) -> None:
-    bar = "#" * int(20 * k / max(n, 1))
-    print(
-        f"\r{label:<40} [{bar:<20}] {k}/{n} {fps:5.1f} frames/s",
-        end="",
-        file=sys.stderr,
-        flush=True,
-    )
-    if k >= n:
-        print(file=sys.stderr)
+    """The runner's progress: a tqdm bar with its ETA on a terminal; in a log (stderr
+    not a terminal) a plain line at each quarter, so lines never run together."""
+    if QUIET:
+        return
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = _bars.get(label)
+        if bar is None:
+            import shutil
+
+            width = shutil.get_terminal_size((100, 20)).columns  # 0 on a pty of no size
+            bar = _bars[label] = tqdm(
+                total=n, desc=f"{label:<40}", unit="frame", ncols=width if width >= 60 else 100
+            )
+        bar.update(k - bar.n)
+        if fps:
+            bar.set_postfix_str(f"{fps:5.1f} frames/s", refresh=False)
+        if k >= n:
+            bar.close()
+            del _bars[label]
+        return
+    quarter = max(n // 4, 1)
+    if k >= n or k % quarter == 0:
+        rate = f", {fps:.1f} frames/s" if fps else ""
+        print(f"{label}: {k}/{n} frames{rate}", file=sys.stderr, flush=True)
 
 
 def sha256(path: Path) -> str:

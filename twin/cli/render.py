@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
-from twin.cli.common import UsageError, out_dir
+from twin.cli.common import UsageError, out_dir, progress_bar
 
 
 def cmd_render(args: argparse.Namespace) -> int:
@@ -22,7 +21,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     out = out_dir(args.out, args.force)
 
     def progress(config: str, k: int, n: int) -> None:
-        print(f"\r{config}: frame {k}/{n}", end="" if k < n else "\n", file=sys.stderr, flush=True)
+        progress_bar(f"render {config}", k, n, 0.0)
 
     count = render_scenario(scenario, out, sim, progress)
     streams = ", ".join(sim.camera.streams)
