@@ -59,7 +59,15 @@ def test_exact_dynamic_phase_and_report(exact_run):
         < res["trackers"]["ir-pnp"]["dynamic"]["frames"]
     )
     report = (exact_run / "report.md").read_text()
-    assert "n/a (not measured by this method)" in report  # FLE for the image target and PnP
+    assert "A dash: not measured by this method" in report  # FLE for the image target and PnP
+    # the paper's per-configuration values beside the run's, in each table
+    tre = report.split("## TRE at the tooltip (Table 3)")[1].split("##")[0]
+    assert "| paper TRE |" in tre
+    assert "| image-target | C1 |" in tre and "| 11.682 ± 0.254 |" in tre
+    assert "| ir-pnp | C4 |" in tre and "| 1.623 ± 0.205 |" in tre
+    toe = report.split("## TOE (Table 4)")[1].split("##")[0]
+    assert "| paper TOE |" in toe and "| 15.331 ± 0.203 |" in toe
+    assert "| paper TJM (6 sigma) |" in report
     beside = report.split("## This run beside the paper")[1]
     for metric in ("TRE (Table 3)", "TOE (Table 4)", "TJM (Table 5)", "FLE (Table 2)", "THD_S"):
         assert metric in beside

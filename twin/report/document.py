@@ -26,6 +26,16 @@ def _reference(meta: dict) -> dict | None:
         return None
 
 
+def _newest(meta: dict) -> dict | None:
+    """The newest version of the run's reference (v2 has every configuration's row)."""
+    name = meta.get("reference")
+    if not name:
+        return None
+    family = name.rsplit("-v", 1)[0]
+    ref = _reference({"reference": family})
+    return ref if ref and ref.get("methods") else None
+
+
 def render_markdown(run_dir: Path) -> str:
     """The report of a run folder (run.json and results.json) as Markdown."""
     run_dir = Path(run_dir)
@@ -33,17 +43,22 @@ def render_markdown(run_dir: Path) -> str:
     results = Results.load(run_dir)
     lines = tables.run_summary(meta, results)
     static = results.static()
+    reference = _reference(meta)
+    cells = _newest(meta)  # the paper's per-configuration rows, beside each table
+    paper_cells = tables.paper_values(cells) if cells else None
     if static:
-        lines += tables.table2_fle_fre(static)
-        lines += tables.table3_tre(static)
-        lines += tables.table4_toe(static)
-        lines += tables.table5_tjm(static)
+        if cells:
+            lines += [f"The paper's values (`{cells['id']}`) stand beside the run's in each "
+                      "table: mean ± SD, mm and degrees.", ""]  # fmt: skip
+        lines += tables.table2_fle_fre(static, paper_cells)
+        lines += tables.table3_tre(static, paper_cells)
+        lines += tables.table4_toe(static, paper_cells)
+        lines += tables.table5_tjm(static, paper_cells)
         lines += tables.statistics(static, results.comparisons)
     dynamic = results.dynamic()
     if dynamic:
         lines += tables.dynamic_thd(dynamic)
     lines += tables.gt_uncertainty(results)
-    reference = _reference(meta)
     if reference and "rankings" in reference:  # a v2 reference: every cell
         lookup = results.lookup
         lines += paper.markdown(paper.cells(reference, lookup), paper.rankings(reference, lookup),

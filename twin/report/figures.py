@@ -88,20 +88,27 @@ def write_figures(run_dir: Path) -> list[Path]:
             _bars(ax, measured, configs, data, f"{metric.upper()}: mean and 95 % CI", {})
         written.append(_save(fig, figdir / "fle_fre.png"))
     cols = read_frames(run_dir)
-    first = cols["phase"] == "static"
-    if first.any():
-        config = cols["config"][first][0]
-        names = list(dict.fromkeys(cols["tracker"][first]))
-        fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 3.2), squeeze=False)
-        for ax, n in zip(axes[0], names, strict=True):
-            m = first & (cols["tracker"] == n) & (cols["config"] == config)
-            tips = np.column_stack([cols[f"tip_{a}"][m] for a in "xyz"]) * MM
-            for k, a in enumerate("xyz"):
-                ax.plot(tips[:, k] - np.nanmean(tips[:, k]), label=a, lw=0.8)
-            ax.set_title(f"{n}, {config}", fontsize=9)
-            ax.set_xlabel("frame")
-        axes[0][0].set_ylabel("tip - mean tip, mm")
-        axes[0][0].legend(fontsize=7)
+    static_rows = cols["phase"] == "static"
+    if static_rows.any():  # every configuration (a row) of every tracker (a column)
+        configs = list(dict.fromkeys(cols["config"][static_rows]))
+        names = list(dict.fromkeys(cols["tracker"][static_rows]))
+        fig, axes = plt.subplots(
+            len(configs), len(names), figsize=(3.0 * len(names), 2.2 * len(configs)),
+            squeeze=False, sharex=True,
+        )  # fmt: skip
+        for i, config in enumerate(configs):
+            for ax, n in zip(axes[i], names, strict=True):
+                m = static_rows & (cols["tracker"] == n) & (cols["config"] == config)
+                tips = np.column_stack([cols[f"tip_{a}"][m] for a in "xyz"]) * MM
+                for k, a in enumerate("xyz"):
+                    if np.isfinite(tips[:, k]).any():
+                        ax.plot(tips[:, k] - np.nanmean(tips[:, k]), label=a, lw=0.8)
+                ax.set_title(f"{n}, {config}", fontsize=8)
+                ax.tick_params(labelsize=7)
+            axes[i][0].set_ylabel("tip - mean, mm", fontsize=7)
+        for ax in axes[-1]:
+            ax.set_xlabel("frame", fontsize=7)
+        axes[0][0].legend(fontsize=6)
         written.append(_save(fig, figdir / "jitter.png"))
     dyn = cols["phase"] == "dynamic"
     if dyn.any():

@@ -19,7 +19,10 @@ Lines = list[str]
 def _ms(d: Summary | None, scale: float) -> str:
     """'mean ± SD' of a summary, or the reason it is missing."""
     if not d or d.get("mean") is None:
-        return "n/a" + (f" ({d['reason']})" if d and d.get("reason") else "")
+        reason = d.get("reason") if d else None
+        if reason == "not measured by this method":
+            return "-"
+        return "n/a" + (f" ({reason})" if reason else "")
     sd = d.get("sd")
     return (
         f"{d['mean'] * scale:.3f} ± {sd * scale:.3f}"
@@ -49,6 +52,48 @@ def _config_rows(
         for n, s in static.items()
         for c, d in [*s.configurations.items(), ("all", s.overall)]
     ]
+
+
+#: The paper's value of a cell: (tracker, table, metric, config) -> "mean ± SD" or "".
+PaperValue = Callable[[str, str, str, str], str]
+
+
+def paper_values(reference: dict) -> PaperValue:
+    """The paper's cells of a reference file (``scenarios/paper-reference-v2.toml``)."""
+    methods = {name: str(m) for name, m in reference.get("methods", {}).items()}
+
+    def value(tracker: str, tab: str, metric: str, config: str) -> str:
+        if tracker not in methods:
+            return ""
+        v = reference.get(tab, {}).get(metric, {}).get(methods[tracker], {}).get(config)
+        return "" if v is None else _paper(v)
+
+    return value
+
+
+def _with_paper(
+    rows: list[list[str]], paper: PaperValue | None, cells: list[tuple[str, str, int]]
+) -> list[list[str]]:
+    """``rows`` ([tracker, C, ...]) with the paper's value of each (table, metric)
+    inserted after column index of ``cells``; unchanged without a reference."""
+    if paper is None:
+        return rows
+    out = []
+    for r in rows:
+        r = list(r)
+        for tab, metric, after in sorted(cells, key=lambda c: -c[2]):
+            r.insert(after + 1, paper(r[0], tab, metric, r[1]) or "-")
+        out.append(r)
+    return out
+
+
+def _paper_header(header: list[str], paper: PaperValue | None, cells: list[tuple[str, int]]):
+    if paper is None:
+        return header
+    header = list(header)
+    for label, after in sorted(cells, key=lambda c: -c[1]):
+        header.insert(after + 1, label)
+    return header
 
 
 def table(header: list[str], rows: list[list[str]]) -> Lines:
@@ -100,14 +145,15 @@ def run_summary(meta: dict, results: Results) -> Lines:
     return lines + table(header, rows)
 
 
-def table2_fle_fre(static: dict[str, StaticResults]) -> Lines:
-    """Table 2: FLE and FRE per configuration."""
+def table2_fle_fre(static: dict[str, StaticResults], paper: PaperValue | None = None) -> Lines:
+    """Table 2: FLE and FRE per configuration (the paper's beside, given a reference)."""
     lines = [
         "## FLE and FRE (Table 2), mm",
         "",
         "FRE is a fit diagnostic, not an accuracy figure: it does not predict TRE "
         "(Fitzpatrick 2009). PnP methods report the reprojection RMS (px) instead. "
-        "FLE px is the image-space FLE: the detected minus the projected true centre.",
+        "FLE px is the image-space FLE: the detected minus the projected true centre. "
+        "A dash: not measured by this method.",
         "",
     ]
     rows = _config_rows(
@@ -115,10 +161,12 @@ def table2_fle_fre(static: dict[str, StaticResults]) -> Lines:
         lambda d: [_ms(d["fle"], MM), _ms(d.get("fle_px"), 1.0), _ms(d["fre"], MM),
                    _ms(d["reprojection"], 1.0)],
     )  # fmt: skip
-    return lines + table(["tracker", "C", "FLE", "FLE px", "FRE", "reprojection px"], rows)
+    rows = _with_paper(rows, paper, [("table2", "fle", 2), ("table2", "fre", 4)])
+    header = ["tracker", "C", "FLE", "FLE px", "FRE", "reprojection px"]
+    return lines + table(_paper_header(header, paper, [("paper FLE", 2), ("paper FRE", 4)]), rows)
 
 
-def table3_tre(static: dict[str, StaticResults]) -> Lines:
+def table3_tre(static: dict[str, StaticResults], paper: PaperValue | None = None) -> Lines:
     """Table 3: TRE at the tooltip, signed components and norm; then measured
     against predicted TRE."""
     lines = [
@@ -133,7 +181,9 @@ def table3_tre(static: dict[str, StaticResults]) -> Lines:
         lambda d: [*(_ms(d["tre"][a], MM) for a in ("x", "y", "z", "norm")),
                    _num(d["tre"]["norm"].get("rms"), MM)],
     )  # fmt: skip
-    lines += table(["tracker", "C", "TRE_x", "TRE_y", "TRE_z", "TRE", "RMS"], rows)
+    rows = _with_paper(rows, paper, [("table3", "tre", 5)])
+    header = ["tracker", "C", "TRE_x", "TRE_y", "TRE_z", "TRE", "RMS"]
+    lines += table(_paper_header(header, paper, [("paper TRE", 5)]), rows)
     lines += [
         "Measured against predicted TRE (Fitzpatrick, West and Maurer 1998, eq. 46, "
         "from the measured FLE):",
@@ -154,22 +204,28 @@ def table3_tre(static: dict[str, StaticResults]) -> Lines:
     return lines + table(["tracker", "measured TRE RMS", "predicted TRE RMS"], rows)
 
 
-def table4_toe(static: dict[str, StaticResults]) -> Lines:
+def table4_toe(static: dict[str, StaticResults], paper: PaperValue | None = None) -> Lines:
     """Table 4: TOE, rotation-vector components and geodesic angle."""
     rows = _config_rows(static, lambda d: [_ms(d["toe"][a], DEG) for a in ("x", "y", "z", "angle")])
-    return ["## TOE (Table 4), degrees", ""] + table(
-        ["tracker", "C", "TOE_x", "TOE_y", "TOE_z", "TOE"], rows
-    )
+    rows = _with_paper(rows, paper, [("table4", "toe", 5)])
+    header = _paper_header(["tracker", "C", "TOE_x", "TOE_y", "TOE_z", "TOE"], paper,
+                           [("paper TOE", 5)])  # fmt: skip
+    return ["## TOE (Table 4), degrees", ""] + table(header, rows)
 
 
-def table5_tjm(static: dict[str, StaticResults]) -> Lines:
+def table5_tjm(static: dict[str, StaticResults], paper: PaperValue | None = None) -> Lines:
     """Table 5: tip jitter per configuration and over configurations."""
     lines = [
         "## TJM (Table 5), mm",
         "",
         "SD per axis (ddof 1) and its norm per configuration; the last row is the mean ± SD "
         "over configurations. Range: norm of the per-axis peak-to-peak; p95: 95th percentile "
-        "of the distance from the mean tip.",
+        "of the distance from the mean tip."
+        + (
+            " The paper's TJM is a +-3 sigma band (METRICS.md): 6 x TJM sits beside it."
+            if paper
+            else ""
+        ),
         "",
     ]
     rows = []
@@ -180,10 +236,15 @@ def table5_tjm(static: dict[str, StaticResults]) -> Lines:
             rows.append(
                 [n, c, *(_num(v, MM) for v in (sd["x"], sd["y"], sd["z"], j["norm"],
                                                j["ptp_norm"], j["p95"]))]
+                + ([_num(j["norm"], 6 * MM)] if paper else [])
             )  # fmt: skip
         o = s.overall["tjm"]
-        rows.append([n, "all", *(_ms(o[a], MM) for a in ("x", "y", "z", "norm")), "", ""])
-    return lines + table(["tracker", "C", "TJM_x", "TJM_y", "TJM_z", "TJM", "range", "p95"], rows)
+        rows.append([n, "all", *(_ms(o[a], MM) for a in ("x", "y", "z", "norm")), "", ""]
+                    + ([_ms(o["norm"], 6 * MM)] if paper else []))  # fmt: skip
+    rows = _with_paper(rows, paper, [("table5", "tjm", 8)])
+    header = ["tracker", "C", "TJM_x", "TJM_y", "TJM_z", "TJM", "range", "p95"]
+    header = header + (["6 x TJM"] if paper else [])
+    return lines + table(_paper_header(header, paper, [("paper TJM (6 sigma)", 8)]), rows)
 
 
 def statistics(static: dict[str, StaticResults], comparisons: dict) -> Lines:
