@@ -1,4 +1,5 @@
-"""Rendered frames with ground truth as BOP scene folders (one per stream).
+"""Rendered frames with ground truth as BOP scene folders (one per stream), or as a
+BOP dataset in bop_toolkit's multi-sensor layout (``BopDatasetWriter``).
 
 Layout (BOP, https://bop.felk.cvut.cz/datasets/ "format"), per stream:
 ``scene_camera.json`` (``cam_K``, ``depth_scale`` such that depth PNG x
@@ -75,3 +76,177 @@ class BopStreamWriter:
             ("scene_markers.json", self.markers),
         ):
             (self.dir / name).write_text(json.dumps(data, indent=1))
+
+
+#: A stream of the D435i as a BOP sensor and the modality it carries.
+SENSORS = {
+    "color": ("color", "rgb"),
+    "ir1": ("ir1", "gray"),
+    "ir2": ("ir2", "gray"),
+    "depth": ("stereo", "depth"),
+}
+
+
+def _bbox(mask: np.ndarray) -> list[int]:
+    """(x, y, width, height) of a mask's pixels; -1s for an empty one (as bop_toolkit)."""
+    ys, xs = np.nonzero(mask)
+    if not len(xs):
+        return [-1, -1, -1, -1]
+    return [
+        int(xs.min()),
+        int(ys.min()),
+        int(xs.max() - xs.min() + 1),
+        int(ys.max() - ys.min() + 1),
+    ]
+
+
+class BopDatasetWriter:
+    """A BOP dataset in bop_toolkit's multi-sensor layout (docs/bop_datasets_format.md):
+    ``<split>/<scene:06d>/<modality>_<sensor>/<im:06d>.png``, ``scene_camera_<sensor>.json``,
+    ``scene_gt_<sensor>.json``, ``scene_gt_info_<sensor>.json``, ``mask_<sensor>/`` and
+    ``mask_visib_<sensor>/<im:06d>_000000.png``, with ``camera_<sensor>.json``,
+    ``models/obj_000001.ply`` (the tool in its frame T, mm) and ``models_info.json`` at
+    the root.  A scene is a configuration; the tool is object 1."""
+
+    def __init__(self, root: Path, rig, streams: tuple[str, ...], depth_scale_m: float,
+                 split: str = "test") -> None:  # fmt: skip
+        import mujoco
+
+        from twin.sim.tool_mesh import silhouette, tool_geoms, tool_mesh
+
+        self._silhouette = silhouette
+        self.root, self.rig, self.split = Path(root), rig, split
+        self.streams = streams
+        self.depth_scale_mm = depth_scale_m * 1000.0
+        self.mesh = tool_mesh(rig)
+        self._tool_geoms = np.array(tool_geoms(rig))
+        self._seg = {}
+        for s in streams:
+            intr = rig.intrinsics[s]
+            r = mujoco.Renderer(rig.model, height=intr.height, width=intr.width)
+            r.enable_segmentation_rendering()
+            self._seg[s] = r
+        self._scene: dict | None = None
+        self._write_models()
+        for s in streams:
+            intr = rig.intrinsics[s]
+            camera = {"cx": intr.cx, "cy": intr.cy, "fx": intr.fx, "fy": intr.fy,
+                      "width": intr.width, "height": intr.height,
+                      "depth_scale": self.depth_scale_mm}  # fmt: skip
+            (self.root / f"camera_{SENSORS[s][0]}.json").write_text(json.dumps(camera, indent=1))
+
+    def _write_models(self) -> None:
+        models = self.root / "models"
+        models.mkdir(parents=True, exist_ok=True)
+        mesh = self.mesh.copy()
+        mesh.apply_scale(1000.0)  # BOP models are in mm
+        (models / f"obj_{TOOL_OBJ_ID:06d}.ply").write_bytes(_ascii_ply(mesh))
+        lo, hi = mesh.bounds
+        hull = mesh.convex_hull.vertices
+        diameter = float(np.max(np.linalg.norm(hull[:, None] - hull[None], axis=2)))
+        info = {str(TOOL_OBJ_ID): {"diameter": diameter,
+                                   "min_x": lo[0], "min_y": lo[1], "min_z": lo[2],
+                                   "size_x": hi[0] - lo[0], "size_y": hi[1] - lo[1],
+                                   "size_z": hi[2] - lo[2]}}  # fmt: skip
+        (models / "models_info.json").write_text(json.dumps(info, indent=1, default=float))
+
+    def begin_scene(self, scene_id: int, config: str) -> None:
+        self.close_scene()
+        folder = self.root / self.split / f"{scene_id:06d}"
+        self._scene = {"dir": folder, "config": config, "camera": {}, "gt": {}, "info": {}}
+        for s in self.streams:
+            sensor, modality = SENSORS[s]
+            for sub in (f"{modality}_{sensor}", f"mask_{sensor}", f"mask_visib_{sensor}"):
+                (folder / sub).mkdir(parents=True, exist_ok=True)
+            for table in ("camera", "gt", "info"):
+                self._scene[table][sensor] = {}
+
+    def add(self, image_id: int, frames, timestamp: float) -> None:
+        """The frameset's images, masks and records under ``image_id`` of the scene."""
+        rig, scene = self.rig, self._scene
+        folder = scene["dir"]
+        depth_valid = None
+        if "depth" in self.streams:
+            depth_valid = frames.image("depth") > 0
+        for s in self.streams:
+            sensor, modality = SENSORS[s]
+            image = frames.image(s)
+            if image.ndim == 3:
+                image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
+            cv2.imwrite(str(folder / f"{modality}_{sensor}" / f"{image_id:06d}.png"), image,
+                        PNG_PARAMS)  # fmt: skip
+            gt = rig.ground_truth(s)
+            intr = rig.intrinsics[s]
+            r = self._seg[s]
+            r.update_scene(rig.data, camera=rig.camera_ids[s])
+            seg = r.render()
+            visib = np.isin(seg[..., 0], self._tool_geoms) & (seg[..., 1] == 5)  # mjOBJ_GEOM
+            full = self._silhouette(self.mesh, gt.T_L_T, intr) | visib
+            name = f"{image_id:06d}_{0:06d}.png"
+            cv2.imwrite(str(folder / f"mask_{sensor}" / name), full.astype(np.uint8) * 255)
+            cv2.imwrite(str(folder / f"mask_visib_{sensor}" / name), visib.astype(np.uint8) * 255)
+            key = str(image_id)
+            T_L_W = gt.T_L_W  # the world frame W (the paper's world triplet)
+            scene["camera"][sensor][key] = {
+                "cam_K": intr.K.reshape(-1).tolist(),
+                "depth_scale": self.depth_scale_mm,
+                "cam_R_w2c": np.round(T_L_W[:3, :3], 12).reshape(-1).tolist(),
+                "cam_t_w2c": _mm(T_L_W[:3, 3]),
+                "timestamp": timestamp,
+                "config": scene["config"],
+            }
+            scene["gt"][sensor][key] = [{
+                "obj_id": TOOL_OBJ_ID,
+                "cam_R_m2c": np.round(gt.T_L_T[:3, :3], 12).reshape(-1).tolist(),
+                "cam_t_m2c": _mm(gt.T_L_T[:3, 3]),
+            }]  # fmt: skip
+            n_all, n_visib = int(full.sum()), int(visib.sum())
+            valid = depth_valid if s == "depth" else None
+            scene["info"][sensor][key] = [{
+                "bbox_obj": _bbox(full), "bbox_visib": _bbox(visib),
+                "px_count_all": n_all, "px_count_visib": n_visib,
+                "px_count_valid": int((visib & valid).sum()) if valid is not None else n_visib,
+                "visib_fract": n_visib / n_all if n_all else 0.0,
+            }]  # fmt: skip
+
+    def close_scene(self) -> None:
+        """Write the open scene's JSON files (also after an interruption)."""
+        scene, self._scene = self._scene, None
+        if scene is None:
+            return
+        for sensor in scene["camera"]:
+            for table, name in (("camera", "scene_camera"), ("gt", "scene_gt"),
+                                ("info", "scene_gt_info")):  # fmt: skip
+                path = scene["dir"] / f"{name}_{sensor}.json"
+                path.write_text(json.dumps(scene[table][sensor], indent=1))
+
+    def close(self, provenance: dict) -> None:
+        self.close_scene()
+        for r in self._seg.values():
+            r.close()
+        sensors = {
+            SENSORS[s][0]: {"stream": s, "modalities": [SENSORS[s][1]]} for s in self.streams
+        }
+        info = {**provenance, "split": self.split, "sensors": sensors, "objects": {
+            str(TOOL_OBJ_ID): {"name": self.rig.tool, "model": f"models/obj_{TOOL_OBJ_ID:06d}.ply",
+                               "frame": "the tool frame T (tool.toml), mm"}},
+                "units": "mm (models, translations); depth PNG x depth_scale = mm"}  # fmt: skip
+        (self.root / "dataset_info.json").write_text(json.dumps(info, indent=1))
+
+
+def _ascii_ply(mesh) -> bytes:
+    """An ASCII PLY with vertex normals (what BOP's models are; bop_toolkit's load_ply)."""
+    v, n, f = mesh.vertices, mesh.vertex_normals, mesh.faces
+    head = [
+        "ply",
+        "format ascii 1.0",
+        "comment the tool, mm, in its frame T (twin)",
+        f"element vertex {len(v)}",
+        *(f"property float {a}" for a in ("x", "y", "z", "nx", "ny", "nz")),
+        f"element face {len(f)}",
+        "property list uchar int vertex_indices",
+        "end_header",
+    ]
+    rows = [" ".join(f"{x:.6f}" for x in (*p, *q)) for p, q in zip(v, n, strict=True)]
+    rows += [f"3 {a} {b} {c}" for a, b, c in f]
+    return ("\n".join(head + rows) + "\n").encode()

@@ -9,7 +9,7 @@ from twin.cli.common import UsageError, out_dir, progress_bar
 
 def cmd_render(args: argparse.Namespace) -> int:
     from twin.bench.render import render_scenario
-    from twin.scenario import load_scenario
+    from twin.scenario import find_scenario, load_scenario
     from twin.sim.backend import build_sim
 
     if args.frames is not None and args.frames < 1:
@@ -23,7 +23,22 @@ def cmd_render(args: argparse.Namespace) -> int:
     def progress(config: str, k: int, n: int) -> None:
         progress_bar(f"render {config}", k, n, 0.0)
 
-    count = render_scenario(scenario, out, sim, progress)
+    provenance = {}
+    if args.format == "bop":
+        import shutil
+
+        import twin
+        from twin.run_folder import git_revision
+
+        source = find_scenario(args.scenario)
+        shutil.copyfile(source, out / "scenario.toml")
+        provenance = {
+            "twin": twin.__version__,
+            "git": git_revision(),
+            "scenario_file": str(source.resolve()),
+            "scenario_copy": "scenario.toml",
+        }
+    count = render_scenario(scenario, out, sim, progress, args.format, provenance)
     streams = ", ".join(sim.camera.streams)
     print(f"wrote {count} framesets ({streams}) of {scenario.id} to {out}")
     return 0
@@ -41,4 +56,11 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--tool", choices=tool_names(), help="tool to mount")
     p.add_argument("--force", action="store_true", help="write into a non-empty --out")
+    p.add_argument(
+        "--format",
+        choices=("streams", "bop"),
+        default="streams",
+        help="a BOP scene folder per stream, or a BOP dataset (bop_toolkit's multi-sensor "
+        "layout: a scene per configuration, masks, the tool's model)",
+    )
     p.set_defaults(func=cmd_render)

@@ -1,0 +1,118 @@
+"""`twin render --format bop`: a BOP dataset in bop_toolkit's multi-sensor layout,
+checked against the format document (docs/bop_datasets_format.md) and the path
+templates of bop_toolkit_lib/dataset_params.py (sensor_modalities_have_separate_
+annotations False: one scene_camera/gt/gt_info file per sensor)."""
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from twin.cli import main
+from twin.paths import scenarios_dir
+
+SENSORS = {"color": "rgb", "ir1": "gray", "ir2": "gray", "stereo": "depth"}
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bop") / "d435i"
+    argv = ["render", "--scenario", "render-v1", "--frames", "1", "--format", "bop"]
+    assert main([*argv, "--out", str(out)]) == 0
+    return out
+
+
+def load_ply(path):
+    """Vertices (N, 3) and faces (M, 3) of an ASCII PLY as bop_toolkit's load_ply reads it."""
+    lines = path.read_text().splitlines()
+    end = lines.index("end_header")
+    nv = int(next(x for x in lines if x.startswith("element vertex")).split()[-1])
+    nf = int(next(x for x in lines if x.startswith("element face")).split()[-1])
+    props = [x.split()[-1] for x in lines[:end] if x.startswith("property float")]
+    v = np.array([list(map(float, x.split())) for x in lines[end + 1 : end + 1 + nv]])
+    f = np.array([list(map(int, x.split()))[1:] for x in lines[end + 1 + nv : end + 1 + nv + nf]])
+    return props, v, f
+
+
+def load_json_int_keys(path):
+    return {int(k): v for k, v in json.loads(path.read_text()).items()}
+
+
+def test_scenes_sensors_and_files_follow_the_toolkits_templates(dataset):
+    split = dataset / "test"
+    # get_present_scene_ids: the split's folders, named by integer scene id
+    scene_ids = sorted(int(d.name) for d in split.iterdir() if d.is_dir())
+    assert scene_ids == [1, 2, 3, 4, 5]
+    for scene in scene_ids:
+        folder = split / f"{scene:06d}"
+        for sensor, modality in SENSORS.items():
+            assert (folder / f"{modality}_{sensor}" / "000000.png").is_file()
+            for name in ("scene_camera", "scene_gt", "scene_gt_info"):
+                assert (folder / f"{name}_{sensor}.json").is_file()
+            for mask in ("mask", "mask_visib"):
+                assert (folder / f"{mask}_{sensor}" / "000000_000000.png").is_file()
+    for sensor in SENSORS:
+        cam = json.loads((dataset / f"camera_{sensor}.json").read_text())
+        assert {"cx", "cy", "fx", "fy", "width", "height", "depth_scale"} <= set(cam)
+    info = json.loads((dataset / "dataset_info.json").read_text())
+    assert info["scenario"] == "render-v1" and info["seed"] == 2024 and info["twin"]
+    assert info["scenes"]["000004"] == "C4"
+    copy = (dataset / "scenario.toml").read_text()
+    assert copy == (scenarios_dir() / "render-v1.toml").read_text()
+
+
+def test_cameras_poses_masks_and_gt_info_agree(dataset):
+    _, v, _ = load_ply(dataset / "models" / "obj_000001.ply")
+    v = v[:, :3]
+    for scene in (1, 4):
+        folder = dataset / "test" / f"{scene:06d}"
+        for sensor, modality in SENSORS.items():
+            cams = load_json_int_keys(folder / f"scene_camera_{sensor}.json")
+            gts = load_json_int_keys(folder / f"scene_gt_{sensor}.json")
+            infos = load_json_int_keys(folder / f"scene_gt_info_{sensor}.json")
+            K = np.array(cams[0]["cam_K"]).reshape(3, 3)
+            gt = gts[0][0]
+            R, t = np.array(gt["cam_R_m2c"]).reshape(3, 3), np.array(gt["cam_t_m2c"])
+            np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-9)
+            assert gt["obj_id"] == 1
+            # the model (mm) through the GT pose and K lands on the full mask
+            p = (v @ R.T + t) @ K.T
+            uv = np.round(p[:, :2] / p[:, 2:]).astype(int)
+            mask = cv2.imread(str(folder / f"mask_{sensor}" / "000000_000000.png"), 0) > 0
+            visib = cv2.imread(str(folder / f"mask_visib_{sensor}" / "000000_000000.png"), 0) > 0
+            h, w = mask.shape
+            inside = (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
+            assert inside.all()
+            assert mask[uv[:, 1], uv[:, 0]].mean() > 0.98
+            info = infos[0][0]
+            assert info["px_count_all"] == mask.sum() and info["px_count_visib"] == visib.sum()
+            assert not (visib & ~mask).any() and 0.5 < info["visib_fract"] <= 1.0
+            ys, xs = np.nonzero(mask)
+            assert info["bbox_obj"] == [xs.min(), ys.min(), xs.max() - xs.min() + 1,
+                                        ys.max() - ys.min() + 1]  # fmt: skip
+            if modality == "depth":
+                depth = cv2.imread(str(folder / "depth_stereo" / "000000.png"), -1)
+                z_mm = depth[visib] * cams[0]["depth_scale"]
+                assert depth.dtype == np.uint16
+                # the visible tool's depth against its model's depth range in the camera
+                z_model = (v @ R.T + t)[:, 2]
+                assert z_model.min() - 5 < np.median(z_mm[z_mm > 0]) < z_model.max() + 5
+
+
+def test_the_object_model_and_its_info(dataset):
+    props, v, f = load_ply(dataset / "models" / "obj_000001.ply")
+    assert props == ["x", "y", "z", "nx", "ny", "nz"] and f.shape[1] == 3
+    xyz = v[:, :3]
+    info = json.loads((dataset / "models" / "models_info.json").read_text())["1"]
+    from scipy.spatial import ConvexHull
+    from scipy.spatial.distance import pdist
+
+    hull = xyz[ConvexHull(xyz).vertices]
+    assert info["diameter"] == pytest.approx(pdist(hull).max(), rel=1e-6)
+    assert info["min_x"] == pytest.approx(xyz[:, 0].min(), abs=1e-5)
+    assert info["size_y"] == pytest.approx(np.ptp(xyz[:, 1]), abs=1e-5)
+    # mm, the tool frame T: the tooltip (tool.toml: 50, -130, 8 mm) is on the model
+    tip = np.array([50.0, -130.0, 8.0])
+    assert np.linalg.norm(xyz - tip, axis=1).min() < 3.0
+    assert 100 < info["diameter"] < 300

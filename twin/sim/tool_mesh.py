@@ -1,0 +1,81 @@
+"""The mounted tool as one triangle mesh, from its MJCF geoms through trimesh:
+the object model of a BOP export, in the tool frame T, and the silhouette
+its projection fills in a camera."""
+
+from __future__ import annotations
+
+import cv2
+import mujoco
+import numpy as np
+import trimesh
+
+from twin.interfaces import Intrinsics
+from twin.sim.rig import SimRig
+from twin.transforms import invert
+
+G = mujoco.mjtGeom
+
+
+def tool_geoms(rig: SimRig) -> list[int]:
+    """Geom ids of the tool: every geom in the subtree of the tool frame's body."""
+    m, root = rig.model, rig._tool_body
+
+    def under(body: int) -> bool:
+        while body > 0:
+            if body == root:
+                return True
+            body = int(m.body_parentid[body])
+        return False
+
+    return [g for g in range(m.ngeom) if under(int(m.geom_bodyid[g]))]
+
+
+def _primitive(m: mujoco.MjModel, g: int) -> trimesh.Trimesh:
+    kind, size = int(m.geom_type[g]), m.geom_size[g]
+    if kind == G.mjGEOM_BOX:
+        return trimesh.creation.box(extents=2 * size)
+    if kind == G.mjGEOM_SPHERE:
+        return trimesh.creation.icosphere(subdivisions=3, radius=size[0])
+    if kind == G.mjGEOM_ELLIPSOID:
+        mesh = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
+        mesh.apply_scale(size)
+        return mesh
+    if kind == G.mjGEOM_CYLINDER:
+        return trimesh.creation.cylinder(radius=size[0], height=2 * size[1], sections=48)
+    if kind == G.mjGEOM_CAPSULE:
+        return trimesh.creation.capsule(height=2 * size[1], radius=size[0], count=[24, 24])
+    if kind == G.mjGEOM_MESH:
+        i = int(m.geom_dataid[g])
+        v0, nv = m.mesh_vertadr[i], m.mesh_vertnum[i]
+        f0, nf = m.mesh_faceadr[i], m.mesh_facenum[i]
+        return trimesh.Trimesh(m.mesh_vert[v0 : v0 + nv], m.mesh_face[f0 : f0 + nf], process=False)
+    raise ValueError(f"tool geom {g}: type {kind} has no mesh here")
+
+
+def tool_mesh(rig: SimRig) -> trimesh.Trimesh:
+    """The tool's geoms as one mesh in the tool frame T, metres (the current pose's)."""
+    m, d = rig.model, rig.data
+    T_T_M = invert(rig.T_M_T())
+    parts = []
+    for g in tool_geoms(rig):
+        mesh = _primitive(m, g)
+        T_M_g = np.eye(4)
+        T_M_g[:3, :3], T_M_g[:3, 3] = d.geom_xmat[g].reshape(3, 3), d.geom_xpos[g]
+        mesh.apply_transform(T_T_M @ T_M_g)
+        parts.append(mesh)
+    mesh = trimesh.util.concatenate(parts)
+    mesh.fix_normals()
+    return mesh
+
+
+def silhouette(mesh: trimesh.Trimesh, T_L_T: np.ndarray, intr: Intrinsics) -> np.ndarray:
+    """The image (H, W) bool that the mesh in T fills seen from lens L (no occlusion)."""
+    v = mesh.vertices @ T_L_T[:3, :3].T + T_L_T[:3, 3]
+    mask = np.zeros((intr.height, intr.width), np.uint8)
+    faces = mesh.faces[(v[mesh.faces][:, :, 2] > 1e-3).all(axis=1)]
+    if len(faces):
+        uv = intr.project(v)
+        shift = 4  # cv2's fixed point: 1/16 px
+        tri = np.round(uv[faces] * (1 << shift)).astype(np.int32)
+        cv2.fillPoly(mask, list(tri), 1, lineType=cv2.LINE_8, shift=shift)
+    return mask.astype(bool)
