@@ -110,22 +110,13 @@ class BopDatasetWriter:
 
     def __init__(self, root: Path, rig, streams: tuple[str, ...], depth_scale_m: float,
                  split: str = "test") -> None:  # fmt: skip
-        import mujoco
+        from twin.sim.tool_mesh import ToolMasks
 
-        from twin.sim.tool_mesh import silhouette, tool_geoms, tool_mesh
-
-        self._silhouette = silhouette
         self.root, self.rig, self.split = Path(root), rig, split
         self.streams = streams
         self.depth_scale_mm = depth_scale_m * 1000.0
-        self.mesh = tool_mesh(rig)
-        self._tool_geoms = np.array(tool_geoms(rig))
-        self._seg = {}
-        for s in streams:
-            intr = rig.intrinsics[s]
-            r = mujoco.Renderer(rig.model, height=intr.height, width=intr.width)
-            r.enable_segmentation_rendering()
-            self._seg[s] = r
+        self.masks = ToolMasks(rig, streams)
+        self.mesh = self.masks.mesh
         self._scene: dict | None = None
         self._write_models()
         for s in streams:
@@ -177,11 +168,8 @@ class BopDatasetWriter:
                         PNG_PARAMS)  # fmt: skip
             gt = rig.ground_truth(s)
             intr = rig.intrinsics[s]
-            r = self._seg[s]
-            r.update_scene(rig.data, camera=rig.camera_ids[s])
-            seg = r.render()
-            visib = np.isin(seg[..., 0], self._tool_geoms) & (seg[..., 1] == 5)  # mjOBJ_GEOM
-            full = self._silhouette(self.mesh, gt.T_L_T, intr) | visib
+            visib = self.masks.visible(s)
+            full = self.masks.full(s, gt.T_L_T) | visib
             name = f"{image_id:06d}_{0:06d}.png"
             cv2.imwrite(str(folder / f"mask_{sensor}" / name), full.astype(np.uint8) * 255)
             cv2.imwrite(str(folder / f"mask_visib_{sensor}" / name), visib.astype(np.uint8) * 255)
@@ -222,8 +210,7 @@ class BopDatasetWriter:
 
     def close(self, provenance: dict) -> None:
         self.close_scene()
-        for r in self._seg.values():
-            r.close()
+        self.masks.close()
         sensors = {
             SENSORS[s][0]: {"stream": s, "modalities": [SENSORS[s][1]]} for s in self.streams
         }

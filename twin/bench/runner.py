@@ -12,10 +12,12 @@ with the message, and the run goes on.
 
 from __future__ import annotations
 
+import sys
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
@@ -24,7 +26,7 @@ from twin.backend import Backend, CaptureGroup, Session
 from twin.bench.plan import build_tracker, group_trackers, runs_of, tracker_config
 from twin.bench_scenario import BenchScenario
 from twin.camera_spec import load_camera_spec
-from twin.interfaces import Camera, GroundTruth, Intrinsics, StreamEnded
+from twin.interfaces import Camera, FrameSet, GroundTruth, Intrinsics, StreamEnded
 from twin.run_folder import (
     GT_POSE,
     N_MARKERS,
@@ -42,6 +44,15 @@ from twin.sim.rig import SimRig
 from twin.tools import ToolModel
 
 Progress = Callable[[str, int, int, float], None]
+
+
+class FrameObserver(Protocol):
+    """Sees every frame of a run as it is recorded (a live viewer, an OpenIGTLink
+    server); a failing observer is dropped with a note, the run goes on."""
+
+    def frame(self, frames: FrameSet, record: FrameRecord) -> None: ...
+
+    def close(self) -> None: ...
 
 
 def safe_track(tracker: Tracker, frames, stream: str) -> ToolEstimate:
@@ -151,6 +162,7 @@ class GroupRun:
     writer: RunWriter
     progress: Progress | None = None
     done: set[str] = field(default_factory=set)
+    observers: list[FrameObserver] = field(default_factory=list)
     trackers: dict[str, Tracker] = field(default_factory=dict)
     seeds: list[np.random.SeedSequence] = field(default_factory=list)
     unit: int = 0
@@ -187,6 +199,12 @@ class GroupRun:
                 name, phase, config, k, frames.timestamp, e, gts[e.stream], tracker.model, intr
             )
             self.writer.row(record.row())
+            for obs in list(self.observers):
+                try:
+                    obs.frame(frames, record)
+                except Exception as err:  # noqa: BLE001  (a viewer must not end a run)
+                    self.observers.remove(obs)
+                    print(f"{type(obs).__name__} stopped: {err}", file=sys.stderr)
 
     def tick(self, label: str, k: int, n: int, start: float) -> None:
         if self.progress:
@@ -312,10 +330,12 @@ def run_bench(
     resume: bool = False,
     source: dict | None = None,
     backend: Backend | None = None,
+    observers: Sequence[FrameObserver] = (),
 ) -> dict:
     """Run ``scenario`` on ``backend`` (default the twin) into ``out``; returns the run metadata.
 
-    ``resume``: continue the stopped run in ``out``, keeping its completed units.
+    ``resume``: continue the stopped run in ``out``, keeping its completed units;
+    ``observers`` see every recorded frame.
     """
     backend = backend or SimBackend()
     spec = load_camera_spec()
@@ -330,14 +350,15 @@ def run_bench(
     earlier_wall = writer.metadata.get("wall_s", 0.0)
     protocol_s = writer.metadata.get("protocol_s", 0.0)
     wall_start, status = time.perf_counter(), "complete"
+    live = list(observers)  # shared by the groups: one that fails is dropped for the run
     try:
         for index, group in enumerate(groups):
             intrinsics = {s: spec.mode(s, group.sizes[s]).intrinsics for s in group.streams}
             session = backend.session(group, intrinsics, scenario)
             try:
                 protocol_s += GroupRun(
-                    group, index, scenario, session, intrinsics, writer, progress, done
-                ).run()
+                    group, index, scenario, session, intrinsics, writer, progress, done, live,
+                ).run()  # fmt: skip
             finally:
                 session.close()
     except KeyboardInterrupt:

@@ -13,6 +13,7 @@ from twin.cli.common import (
     bench_scenario,
     note,
     out_dir,
+    out_file,
     progress_bar,
     sha256,
     source_info,
@@ -41,6 +42,31 @@ def hardware_backend(args: argparse.Namespace, scenario):
     except (HardwareSetupError, ArmError) as e:
         raise UsageError(str(e)) from None
     return backend
+
+
+def live_observers(args: argparse.Namespace) -> list:
+    """The viewers of --viewer rerun (--rrd FILE or --viewer-url) and --igtl PORT."""
+    from twin.report.live import IgtlServer, RerunView
+
+    if (args.rrd or args.viewer_url) and args.viewer != "rerun":
+        raise UsageError("--rrd and --viewer-url are for --viewer rerun")
+    if args.igtl_iface and args.igtl is None:
+        raise UsageError("--igtl-iface names where --igtl PORT serves: give --igtl PORT")
+    if args.igtl is not None and not 0 < args.igtl < 65536:
+        raise UsageError(f"--igtl {args.igtl}: expected a TCP port in 1-65535")
+    observers = []
+    try:
+        if args.viewer == "rerun":
+            if args.rrd:
+                out_file(args.rrd)
+            observers.append(RerunView(args.rrd, args.viewer_url))
+        if args.igtl is not None:
+            observers.append(IgtlServer(args.igtl, args.igtl_iface))
+    except ImportError as e:
+        raise UsageError(str(e)) from None
+    except OSError as e:
+        raise UsageError(f"--igtl {args.igtl}: cannot serve ({e.strerror})") from None
+    return observers
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -91,12 +117,15 @@ def cmd_bench(args: argparse.Namespace) -> int:
     else:
         backend = None
         validate(scenario, joint_limits())
+    observers = live_observers(args)  # a port is taken or a viewer met before --out is made
     if not args.resume:
         try:
             out = out_dir(args.out or f"runs/{scenario.id}", args.force)
         except UsageError:
             if backend is not None:
                 backend.close()  # the arm was connected and homed: release its port
+            for obs in observers:
+                obs.close()
             raise
     errors: tuple[type[BaseException], ...] = (StreamEnded,)
     if backend is not None:
@@ -111,6 +140,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
             resume=bool(args.resume),
             source=source_info(source),
             backend=backend,
+            observers=observers,
         )
     except ResumeError as e:
         raise UsageError(str(e)) from None
@@ -129,6 +159,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     finally:
         if backend is not None:
             backend.close()
+        for obs in observers:
+            obs.close()
     analyse(out)
     md, page = write_report(out)
     print(
@@ -155,6 +187,8 @@ def bench_rigs(args: argparse.Namespace) -> int:
     if args.backend != "sim" or args.resume:
         raise UsageError("--rigs draws rig instances of the twin: not with --backend hardware "
                          "or --resume")  # fmt: skip
+    if args.viewer or args.igtl is not None:
+        raise UsageError("--viewer and --igtl show one run: not with --rigs")
     scenario, source = bench_scenario(args)
     if not scenario.realism.enabled:
         raise UsageError(
@@ -202,5 +236,14 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--record", metavar="DIR", help="hardware: record the live streams to DIR")
     p.add_argument(
         "--calibration", help="hardware: the arm's drive calibration (hardware/calibration.toml)"
+    )
+    p.add_argument("--viewer", choices=("rerun",), help="show the run live in Rerun")
+    p.add_argument("--rrd", help="--viewer rerun: write the recording to this .rrd file")
+    p.add_argument(
+        "--viewer-url", help="--viewer rerun: a running viewer's address (default Rerun's local)"
+    )
+    p.add_argument("--igtl", type=int, metavar="PORT", help="serve poses over OpenIGTLink (mm)")
+    p.add_argument(
+        "--igtl-iface", help="--igtl: serve on this network interface (default loopback only)"
     )
     p.set_defaults(func=cmd_bench)

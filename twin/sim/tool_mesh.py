@@ -79,3 +79,32 @@ def silhouette(mesh: trimesh.Trimesh, T_L_T: np.ndarray, intr: Intrinsics) -> np
         tri = np.round(uv[faces] * (1 << shift)).astype(np.int32)
         cv2.fillPoly(mask, list(tri), 1, lineType=cv2.LINE_8, shift=shift)
     return mask.astype(bool)
+
+
+class ToolMasks:
+    """The tool's masks in each stream of the rig's current state: ``visible`` from
+    MuJoCo's segmentation (occlusion included), ``full`` its model's silhouette."""
+
+    def __init__(self, rig: SimRig, streams: tuple[str, ...]) -> None:
+        self.rig, self.mesh = rig, tool_mesh(rig)
+        self._geoms = np.array(tool_geoms(rig))
+        self._renderers: dict[str, mujoco.Renderer] = {}
+        for s in streams:
+            intr = rig.intrinsics[s]
+            r = mujoco.Renderer(rig.model, height=intr.height, width=intr.width)
+            r.enable_segmentation_rendering()
+            self._renderers[s] = r
+
+    def visible(self, stream: str) -> np.ndarray:
+        r = self._renderers[stream]
+        r.update_scene(self.rig.data, camera=self.rig.camera_ids[stream])
+        seg = r.render()  # (H, W, 2): object id and type
+        return np.isin(seg[..., 0], self._geoms) & (seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM)
+
+    def full(self, stream: str, T_L_T: np.ndarray) -> np.ndarray:
+        return silhouette(self.mesh, T_L_T, self.rig.intrinsics[stream])
+
+    def close(self) -> None:
+        for r in self._renderers.values():
+            r.close()
+        self._renderers = {}

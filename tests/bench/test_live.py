@@ -1,0 +1,122 @@
+"""A run seen live: `--viewer rerun --rrd` writes a recording that Rerun's own
+reader loads, with a TRE sample per tracked frame; `--igtl PORT` serves each
+tracked pose to an OpenIGTLink client (pyigtl, as 3D Slicer connects), in mm,
+equal to frames.csv, on the loopback address."""
+
+import csv
+import os
+import re
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from twin.cli import main
+from twin.run_folder import POSE, pose_from_values
+
+SCENARIO = """
+kind = "bench"
+id = "live-small"
+seed = 3
+phases = ["static", "dynamic"]
+[static]
+frames = 3
+[[static.configurations]]
+name = "C1"
+slide = 0.10
+yaw = 0.0
+pitch = 0.0
+[dynamic]
+duration = 1.0
+[[dynamic.waypoints]]
+slide = 0.10
+yaw = 0.0
+pitch = 0.0
+[[dynamic.waypoints]]
+slide = 0.14
+yaw = 0.35
+pitch = 0.10
+[[dynamic.waypoints]]
+slide = 0.06
+yaw = -0.30
+pitch = 0.35
+[[trackers]]
+name = "ir-pnp"
+"""
+
+
+def rows(run):
+    with open(run / "frames.csv", newline="") as f:
+        return [r for r in csv.DictReader(f)]
+
+
+def test_an_rrd_of_the_run_loads_in_rerun(tmp_path, capsys):
+    pytest.importorskip("rerun")
+    (tmp_path / "s.toml").write_text(SCENARIO)
+    rrd = tmp_path / "run.rrd"
+    argv = ["bench", "--scenario", str(tmp_path / "s.toml"), "--out", str(tmp_path / "run")]
+    assert main([*argv, "--viewer", "rerun", "--rrd", str(rrd)]) == 0
+    # Rerun's CLI keeps its settings (analytics: off here) in the test's own home
+    home = {"HOME": str(tmp_path), "XDG_CONFIG_HOME": str(tmp_path / "config"),
+            "XDG_DATA_HOME": str(tmp_path / "data")}  # fmt: skip
+    env = {**os.environ, **home}
+    cli = [sys.executable, "-m", "rerun"]
+    subprocess.run([*cli, "analytics", "disable"], capture_output=True, env=env)
+    verify = subprocess.run([*cli, "rrd", "verify", str(rrd)], capture_output=True, text=True,
+                            env=env)  # fmt: skip
+    assert verify.returncode == 0, verify.stderr
+    printed = subprocess.run([*cli, "rrd", "print", "-v", str(rrd)], capture_output=True,
+                             text=True, env=env)  # fmt: skip
+    count: dict[str, int] = {}
+    for n, entity in re.findall(r"with (\d+) rows \([^)]*\) - (/\S+)", printed.stdout):
+        count[entity] = count.get(entity, 0) + int(n)
+    detected = sum(r["detected"] == "1" for r in rows(tmp_path / "run"))
+    assert count["/errors/ir-pnp/tre_mm"] == detected == count["/world/ir-pnp/est"]
+    assert count["/camera/ir1"] == len(rows(tmp_path / "run"))  # one image per frameset
+    assert count["/world/ir-pnp/gt"] == len(rows(tmp_path / "run"))
+
+
+def test_poses_reach_an_openigtlink_client_in_mm(tmp_path, capsys):
+    pyigtl = pytest.importorskip("pyigtl")
+    (tmp_path / "s.toml").write_text(SCENARIO)
+    port = 18900 + int(time.time()) % 90
+    received, stop = [], threading.Event()
+    client = pyigtl.OpenIGTLinkClient(host="127.0.0.1", port=port)
+
+    def listen():
+        while not stop.is_set():
+            m = client.wait_for_message("ir-pnp", timeout=0.2)
+            if m is not None:
+                received.append((m.timestamp, np.array(m.matrix)))
+
+    thread = threading.Thread(target=listen, daemon=True)
+    thread.start()
+    try:
+        argv = ["bench", "--scenario", str(tmp_path / "s.toml"), "--out", str(tmp_path / "run")]
+        assert main([*argv, "--igtl", str(port)]) == 0
+        time.sleep(0.5)
+    finally:
+        stop.set()
+        thread.join()
+        client.stop()
+    assert f"serving each tracker's TRANSFORM (mm) on 127.0.0.1:{port}" in capsys.readouterr().err
+    table = {float(r["t"]): r for r in rows(tmp_path / "run") if r["detected"] == "1"}
+    assert len(received) >= len(table) // 2  # the client keeps each device's latest message
+    for stamp, matrix in received:
+        r = table[min(table, key=lambda t: abs(t - stamp))]
+        assert abs(float(r["t"]) - stamp) < 1e-6
+        T = pose_from_values(np.array([[float(r[c]) for c in POSE]]))[0]
+        np.testing.assert_allclose(matrix[:3, :3], T[:3, :3], atol=1e-6)
+        np.testing.assert_allclose(matrix[:3, 3], T[:3, 3] * 1000.0, atol=1e-4)
+
+
+def test_viewer_options_are_checked_before_the_run(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["bench", "--quick", "--rrd", "x.rrd", "--out", str(out)]) == 2
+    assert "--rrd and --viewer-url are for --viewer rerun" in capsys.readouterr().err
+    assert main(["bench", "--quick", "--igtl", "0", "--out", str(out)]) == 2
+    assert "--igtl 0: expected a TCP port in 1-65535" in capsys.readouterr().err
+    assert not out.exists()
