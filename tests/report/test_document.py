@@ -15,6 +15,20 @@ def test_the_page_shows_no_markdown_syntax(tmp_path):
     text = re.sub(r"<[^>]+>", "", page.split("</style>", 1)[1])
     for syntax in ("**", "`", "](", "|", "# "):
         assert syntax not in text, syntax
-    assert "<a href='rig-001/report.html'>rig-001</a>" in page
+    assert '<a href="rig-001/report.html">rig-001</a>' in page
     assert page.count("<li>") == 2 and "<strong>no</strong>" in page
     assert "img{max-width:100%}" in page
+
+
+def test_figures_are_inlined(tmp_path):
+    import base64
+
+    import cv2
+    import numpy as np
+
+    (tmp_path / "figures").mkdir()
+    cv2.imwrite(str(tmp_path / "figures" / "tre.png"), np.zeros((4, 6, 3), np.uint8))
+    page = html_page("## Figures\n\n![tre](figures/tre.png)\n", tmp_path)
+    data = base64.b64encode((tmp_path / "figures" / "tre.png").read_bytes()).decode()
+    assert f'<img alt="tre" src="data:image/png;base64,{data}">' in page
+    assert "figures/tre.png" not in page

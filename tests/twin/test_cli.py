@@ -218,3 +218,11 @@ def test_progress_is_plain_lines_in_a_log_and_quiet_silences_it(tmp_path, capsys
     )
     captured = capsys.readouterr()
     assert captured.err == "" and "wrote 5 framesets" in captured.out
+
+
+def test_qualify_prints_its_budget_as_json(capsys):
+    import json
+
+    assert main(["gt", "qualify", "--repetitions", "2", "--json"]) == 0
+    budget = json.loads(capsys.readouterr().out)
+    assert len(budget["U"]) == 3 and 0 < budget["U_3d"] < 2e-3  # m, Table 1's order

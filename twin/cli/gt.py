@@ -54,13 +54,16 @@ def cmd_gt_qualify(args: argparse.Namespace) -> int:
         configs, args.repetitions, injected, np.random.default_rng(args.seed), args.u_ref_mm * 1e-3
     )
     b = q.budget
+    if out:
+        out.write_text(json.dumps(json_safe(b.to_dict()), indent=1))
+    if args.json:
+        print(json.dumps(json_safe(b.to_dict()), indent=1))
+        return 0
     print("component   m/mm   m_abs/mm   s/mm   u/mm   U/mm")
     for i, axis in enumerate("xyz"):
         print(f"  d{axis}    {b.bias[i] * 1e3:7.4f} {b.mean_abs[i] * 1e3:8.3f} {b.s[i] * 1e3:7.3f} "
               f"{b.u[i] * 1e3:6.3f} {b.U[i] * 1e3:6.3f}")  # fmt: skip
     print(f"U_3D (95 %, k = 2) = {b.U_3d * 1e3:.3f} mm from {b.n} discrepancy samples")
-    if out:
-        out.write_text(json.dumps(json_safe(b.to_dict()), indent=1))
     return 0
 
 
@@ -84,4 +87,5 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--repetitions", type=int, default=10, help="scans per configuration")
     p.add_argument("--seed", type=int, default=0, help="seed of the simulated scans")
     p.add_argument("--out", help="save the budget (JSON, m)")
+    p.add_argument("--json", action="store_true", help="print the budget as JSON (m)")
     p.set_defaults(func=cmd_gt_qualify)

@@ -68,59 +68,32 @@ def render_markdown(run_dir: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
-_LINK = re.compile(r"\[([^\]]+)\]\(([^)\s]+)\)")
-
-
-def _inline(text: str) -> str:
-    """The Markdown the report uses inside a line (links, **bold**, `code`) as HTML;
-    links to a run's report.md point at its report.html."""
-    out = html.escape(text)
-    out = _LINK.sub(
-        lambda m: f"<a href='{m[2].replace('report.md', 'report.html')}'>{m[1]}</a>", out
-    )
-    out = re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", out)
-    return re.sub(r"`([^`]+)`", r"<code>\1</code>", out)
+STYLE = (
+    "body{font-family:sans-serif;max-width:70em;margin:auto;padding:0 1em}"
+    "table{border-collapse:collapse;margin:0.5em 0}"
+    "td,th{border:1px solid #bbb;padding:2px 6px;text-align:right}img{max-width:100%}"
+)
+_FIGURE = re.compile(r'<img alt="([^"]*)" src="(figures/[^"]+\.png)"\s*/?>')
 
 
 def html_page(md: str, run_dir: Path) -> str:
-    """report.md as one HTML page: its tables, headings, lists and paragraphs; figures
-    inlined and sized to the page."""
-    body, rows, items = [], [], []
-    for line in md.splitlines() + [""]:
-        if line.startswith("|"):
-            if set(line.replace("|", "")) <= {"-"}:
-                continue
-            tag = "th" if not rows else "td"
-            cells = [c.strip() for c in line.strip("|").split("|")]
-            rows.append("<tr>" + "".join(f"<{tag}>{_inline(c)}</{tag}>" for c in cells) + "</tr>")
-            continue
-        if rows:
-            body.append("<table>" + "".join(rows) + "</table>")
-            rows = []
-        if line.startswith("- "):
-            items.append(f"<li>{_inline(line[2:])}</li>")
-            continue
-        if items:
-            body.append("<ul>" + "".join(items) + "</ul>")
-            items = []
-        if line.startswith("#"):
-            level = len(line) - len(line.lstrip("#"))
-            body.append(f"<h{level}>{_inline(line.lstrip('# '))}</h{level}>")
-        elif line.startswith("![") and "](figures/" in line:
-            name = line.split("](")[1].rstrip(")")
-            data = base64.b64encode((run_dir / name).read_bytes()).decode()
-            body.append(
-                f"<p><img alt='{html.escape(name)}' src='data:image/png;base64,{data}'></p>"
-            )
-        elif line:
-            body.append(f"<p>{_inline(line)}</p>")
-    style = (
-        "body{font-family:sans-serif;max-width:70em;margin:auto}table{border-collapse:collapse}"
-        "td,th{border:1px solid #bbb;padding:2px 6px;text-align:right}img{max-width:100%}"
-    )
+    """report.md as one HTML page through Python-Markdown (tables): figures inlined
+    and sized to the page, links to a run's report.md pointed at its report.html."""
+    import markdown
+
+    body = markdown.markdown(md, extensions=["tables"], output_format="html")
+
+    def inline(m: re.Match) -> str:
+        data = base64.b64encode((run_dir / m[2]).read_bytes()).decode()
+        return f'<img alt="{m[1]}" src="data:image/png;base64,{data}">'
+
+    body = _FIGURE.sub(inline, body)
+    body = re.sub(r'href="([^"]*)report\.md"', r'href="\1report.html"', body)
     title = html.escape(run_dir.name)
-    page = f"<!doctype html><meta charset='utf-8'><title>{title}</title><style>{style}</style>"
-    return page + "\n".join(body)
+    return (
+        f"<!doctype html><html><head><meta charset='utf-8'><title>{title}</title>"
+        f"<style>{STYLE}</style></head><body>\n{body}\n</body></html>\n"
+    )
 
 
 def write_report(run_dir: Path) -> tuple[Path, Path]:
