@@ -13,39 +13,12 @@ import time
 
 import numpy as np
 import pytest
+from small_bench import bench_toml
 
 from twin.cli import main
 from twin.run_folder import POSE, pose_from_values
 
-SCENARIO = """
-kind = "bench"
-id = "live-small"
-seed = 3
-phases = ["static", "dynamic"]
-[static]
-frames = 3
-[[static.configurations]]
-name = "C1"
-slide = 0.10
-yaw = 0.0
-pitch = 0.0
-[dynamic]
-duration = 1.0
-[[dynamic.waypoints]]
-slide = 0.10
-yaw = 0.0
-pitch = 0.0
-[[dynamic.waypoints]]
-slide = 0.14
-yaw = 0.35
-pitch = 0.10
-[[dynamic.waypoints]]
-slide = 0.06
-yaw = -0.30
-pitch = 0.35
-[[trackers]]
-name = "ir-pnp"
-"""
+SCENARIO = bench_toml("live-small", seed=3)
 
 
 def rows(run):

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from small_bench import bench_toml
 
 from trackers.pose_formats import MIRROR_Y, read_log
 from twin.cli import main
@@ -16,40 +17,7 @@ from twin.run_folder import GT_POSE, pose_from_values, read_frames
 from twin.transforms import make_T, quat_from_matrix, rotation_from_rpy
 
 SAMPLES = Path(__file__).parents[2] / "docs" / "pose-logs"
-SCENARIO = """
-kind = "bench"
-id = "score-small"
-seed = 11
-phases = ["static", "dynamic"]
-[static]
-frames = 4
-[[static.configurations]]
-name = "C1"
-slide = 0.10
-yaw = 0.0
-pitch = 0.0
-[[static.configurations]]
-name = "C4"
-slide = 0.10
-yaw = 0.1745
-pitch = 0.6109
-[dynamic]
-duration = 2.0
-[[dynamic.waypoints]]
-slide = 0.10
-yaw = 0.0
-pitch = 0.0
-[[dynamic.waypoints]]
-slide = 0.14
-yaw = 0.35
-pitch = 0.10
-[[dynamic.waypoints]]
-slide = 0.06
-yaw = -0.30
-pitch = 0.35
-[[trackers]]
-name = "ir-pnp"
-"""
+SCENARIO = bench_toml("score-small", seed=11, frames=4, configurations=("C1", "C4"), duration=2.0)
 #: A tracking system's own frame: where a world-frame log (MRTK, NDI, Motive) sits.
 WORLD = make_T(rotation_from_rpy(0.3, -1.1, 2.0), [0.4, -1.2, 2.5])
 

@@ -1,49 +1,9 @@
 """A small real run for the cases that damage a run folder."""
 
 import pytest
+from small_bench import bench_toml
 
-TINY = """
-kind = "bench"
-id = "robustness-tiny"
-seed = 7
-phases = ["static", "dynamic"]
-
-[static]
-frames = 3
-
-[[static.configurations]]
-name = "C1"
-slide = 0.10
-yaw = 0.0
-pitch = 0.0
-
-[[static.configurations]]
-name = "C2"
-slide = 0.18
-yaw = 0.3491
-pitch = 0.0
-
-[dynamic]
-duration = 1.0
-
-[[dynamic.waypoints]]
-slide = 0.10
-yaw = 0.0
-pitch = 0.0
-
-[[dynamic.waypoints]]
-slide = 0.13
-yaw = 0.30
-pitch = 0.10
-
-[[dynamic.waypoints]]
-slide = 0.08
-yaw = 0.0
-pitch = 0.35
-
-[[trackers]]
-name = "ir-pnp"
-"""
+TINY = bench_toml("robustness-tiny", seed=7, configurations=("C1", "C2"))
 
 
 @pytest.fixture(scope="session")
