@@ -87,6 +87,13 @@ def test_shipped_scenarios_load(path):
     kind = tomllib.loads(path.read_text()).get("kind")
     if kind == "reference":
         return
+    if kind == "study":
+        from twin.bench.study import prepare
+        from twin.study import read_study
+
+        study, base = read_study(str(path))
+        assert study.id == path.stem and prepare(study, base)[0]  # every unit valid
+        return
     s = load_bench(path) if kind == "bench" else load_scenario(path)
     assert s.id == path.stem
 

@@ -11,13 +11,25 @@ import argparse
 import sys
 
 import twin
-from twin.cli import bench, calibrate, characterise, common, gt, hw, info, render, report, score
+from twin.cli import (
+    bench,
+    calibrate,
+    characterise,
+    common,
+    gt,
+    hw,
+    info,
+    render,
+    report,
+    score,
+    sweep,
+)
 from twin.cli.common import UsageError
 from twin.config import ConfigError
 from twin.results import ResultsError
 from twin.run_folder import RunFolderError
 
-COMMAND_GROUPS = (render, bench, report, score, info, gt, hw, characterise, calibrate)
+COMMAND_GROUPS = (render, bench, report, score, sweep, info, gt, hw, characterise, calibrate)
 
 
 def build_parser() -> argparse.ArgumentParser:

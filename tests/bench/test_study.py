@@ -1,0 +1,68 @@
+"""`twin sweep`: a study's design expanded into units, run on a process pool;
+the tidy table is the same for one worker and two, and after a resume."""
+
+import csv
+import json
+
+import pytest
+
+from twin.bench.study import design_points
+from twin.cli import main
+from twin.config import ConfigError
+from twin.study import Factor, Study
+
+
+def test_designs():
+    f = (Factor("seed", (1, 2, 3)), Factor("static.frames", (3, 5)))
+    assert len(design_points(Study("s", "quick-v1", f))) == 6
+    oat = design_points(Study("s", "quick-v1", f, design="oat"))
+    assert oat == [{"seed": 1, "static.frames": 3}, {"seed": 2, "static.frames": 3},
+                   {"seed": 3, "static.frames": 3}, {"seed": 1, "static.frames": 5}]  # fmt: skip
+    lhs = Study("s", "quick-v1", (Factor("sensor.image.gain", range=(0.5, 2.0)),
+                                  Factor("static.frames", range=(2.0, 9.0), integer=True)),
+                design="lhs", samples=8, seed=4)  # fmt: skip
+    points = design_points(lhs)
+    assert len(points) == 8 and points == design_points(lhs)  # seeded
+    gains = sorted(p["sensor.image.gain"] for p in points)
+    # a Latin hypercube: one sample in each eighth of the range
+    assert [int((g - 0.5) / 1.5 * 8) for g in gains] == list(range(8))
+    assert all(isinstance(p["static.frames"], int) and 2 <= p["static.frames"] <= 9 for p in points)
+    with pytest.raises(ConfigError, match="design = 'grid'"):
+        Study("s", "quick-v1", f, design="grid")
+
+
+def table(folder):
+    with open(folder / "study.csv", newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_the_smoke_study_on_one_and_two_workers_and_resumed(tmp_path, capsys):
+    one, two = tmp_path / "one", tmp_path / "two"
+    assert main(["sweep", "smoke-study", "--out", str(one), "--workers", "1"]) == 0
+    assert main(["sweep", "smoke-study", "--out", str(two), "--workers", "2"]) == 0
+    rows = table(one)
+    assert rows == table(two)
+    assert len({r["unit"] for r in rows}) == 4 and {r["tracker"] for r in rows} == {"ir-pnp"}
+    tre = [r for r in rows if r["metric"] == "tre"]
+    assert {(r["seed"], r["static.frames"]) for r in tre} == {("1", "3"), ("1", "5"),
+                                                              ("2", "3"), ("2", "5")}  # fmt: skip
+    assert all(0 < float(r["value"]) < 2e-3 for r in tre)  # m: ir-pnp on the ideal twin
+    import pyarrow.parquet as pq
+
+    assert pq.read_table(two / "study.parquet").num_rows == len(rows)
+    # a unit stopped half-way runs again; the others are kept
+    (two / "units" / "unit-0002" / "results.json").unlink()
+    kept = json.loads((two / "units" / "unit-0001" / "run.json").read_text())["start"]
+    assert main(["sweep", "smoke-study", "--out", str(two), "--resume"]) == 0
+    assert table(two) == rows
+    assert json.loads((two / "units" / "unit-0001" / "run.json").read_text())["start"] == kept
+
+
+def test_a_bad_study_is_one_line(tmp_path, capsys):
+    bad = tmp_path / "s.toml"
+    bad.write_text('kind = "study"\nid = "x"\nbase = "quick-v1"\n'
+                   '[[factors]]\nkey = "trackers.ir-magic.fps"\nlevels = [15]\n')  # fmt: skip
+    assert main(["sweep", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "factors.key = 'trackers.ir-magic.fps': the base runs" in err
+    assert not (tmp_path / "o").exists()

@@ -1,0 +1,196 @@
+"""A study run: its design expanded into units (each a bench scenario), the units
+run on a local process pool (one task per unit, each into its own run folder,
+so any worker count gives the same results and a stopped study resumes), and
+one tidy table of every unit, tracker and metric with the factor values.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import itertools
+import json
+import multiprocessing
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from twin.bench_scenario import BenchScenario
+from twin.config import ConfigError, from_table
+from twin.study import Study
+
+#: The tidy table's metrics: (name, path into a tracker's results.json, unit).
+METRICS = (
+    ("tre", ("static", "overall", "tre", "norm", "mean"), "m"),
+    ("toe", ("static", "overall", "toe", "angle", "mean"), "rad"),
+    ("tjm", ("static", "overall", "tjm", "norm", "mean"), "m"),
+    ("static_detection", ("static", "overall", "detection_rate"), "1"),
+    ("thd_s", ("dynamic", "thd_s"), "m"),
+    ("thd_h", ("dynamic", "thd_h"), "m"),
+    ("dynamic_detection", ("dynamic", "detection_rate"), "1"),
+)
+
+
+@dataclass(frozen=True)
+class Unit:
+    """One study point: its index and the value of every factor."""
+
+    index: int
+    values: dict
+
+    @property
+    def name(self) -> str:
+        return f"unit-{self.index:04d}"
+
+
+def design_points(study: Study) -> list[dict]:
+    """The factor values of every unit, in a fixed order."""
+    keys = [f.key for f in study.factors]
+    if study.design == "full":
+        return [dict(zip(keys, combo, strict=True))
+                for combo in itertools.product(*(f.levels for f in study.factors))]  # fmt: skip
+    if study.design == "oat":
+        base = {f.key: f.levels[0] for f in study.factors}
+        points = [dict(base)]
+        for f in study.factors:
+            points += [{**base, f.key: v} for v in f.levels[1:]]
+        return points
+    from scipy.stats import qmc
+
+    u = qmc.LatinHypercube(d=len(keys), seed=study.seed).random(study.samples)
+    points = []
+    for row in u:
+        point = {}
+        for f, x in zip(study.factors, row, strict=True):
+            if f.range is not None:
+                v = f.range[0] + x * (f.range[1] - f.range[0])
+                point[f.key] = int(round(v)) if f.integer else float(v)
+            else:
+                point[f.key] = f.levels[min(int(x * len(f.levels)), len(f.levels) - 1)]
+        points.append(point)
+    return points
+
+
+def apply(table: dict, key: str, value: object) -> None:
+    """Set a dotted key in a bench scenario's TOML table; ``trackers.<name>.<key>``
+    addresses the tracker of that name."""
+    parts = key.split(".")
+    if parts[0] == "trackers":
+        if len(parts) < 3:
+            raise ConfigError(f"factors.key = {key!r}: expected trackers.<name>.<key>")
+        runs = [t for t in table.get("trackers", []) if t.get("name") == parts[1]]
+        if not runs:
+            names = ", ".join(t.get("name", "?") for t in table.get("trackers", []))
+            raise ConfigError(f"factors.key = {key!r}: the base runs {names}")
+        target, parts = runs[0], parts[2:]
+    else:
+        target = table
+    for p in parts[:-1]:
+        target = target.setdefault(p, {})
+        if not isinstance(target, dict):
+            raise ConfigError(f"factors.key = {key!r}: {p} is not a table")
+    target[parts[-1]] = value
+
+
+def unit_scenario(base: dict, study: Study, unit: Unit) -> BenchScenario:
+    """The bench scenario of one unit (validated as a file of its own would be)."""
+    table = copy.deepcopy(base)
+    table.pop("kind", None)
+    table["id"] = f"{study.id}-{unit.name}"
+    for key, value in unit.values.items():
+        apply(table, key, value)
+    try:
+        return from_table(BenchScenario, table).select(list(study.trackers) or None)
+    except ConfigError as e:
+        raise ConfigError(f"{unit.name} ({unit.values}): {e}") from None
+
+
+def _complete(folder: Path) -> bool:
+    try:
+        meta = json.loads((folder / "run.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return meta.get("status") == "complete" and (folder / "results.json").is_file()
+
+
+def prepare(study: Study, base: dict) -> tuple[list[Unit], dict[int, BenchScenario]]:
+    """Every unit and its scenario, resolved and checked against the twin's arm before
+    anything runs or is written; ConfigError names the unit."""
+    from twin.bench.plan import resolve_all, validate
+    from twin.sim.rig import joint_limits
+
+    units = [Unit(i, v) for i, v in enumerate(design_points(study))]
+    scenarios = {}
+    for u in units:
+        s = resolve_all(unit_scenario(base, study, u))
+        try:
+            validate(s, joint_limits())
+        except ConfigError as e:
+            raise ConfigError(f"{u.name} ({u.values}): {e}") from None
+        scenarios[u.index] = s
+    return units, scenarios
+
+
+def run_study(
+    units: list[Unit], scenarios: dict[int, BenchScenario], out: Path,
+    run_unit: Callable[[BenchScenario, str], str], workers: int = 2,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict]:  # fmt: skip
+    """Run every unit not yet complete in ``out/units``, one task each on a process
+    pool of ``workers``; returns the tidy rows.  ``run_unit(scenario, folder)``, a
+    module-level function (it is sent to the workers), runs one unit and writes its
+    results.json: the caller's, since the results come from ``twin/report``."""
+    import shutil
+
+    folders = {u.index: out / "units" / u.name for u in units}
+    todo = [u for u in units if not _complete(folders[u.index])]
+    for u in todo:  # a unit stopped half-way runs again from its start
+        shutil.rmtree(folders[u.index], ignore_errors=True)
+    done = len(units) - len(todo)
+    if progress:
+        progress(done, len(units))
+    # spawn, not fork: a forked worker inherits the parent's EGL/llvmpipe state and hangs
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=max(workers, 1), mp_context=context) as pool:
+        futures = [pool.submit(run_unit, scenarios[u.index], str(folders[u.index])) for u in todo]
+        for f in as_completed(futures):
+            f.result()
+            done += 1
+            if progress:
+                progress(done, len(units))
+    return tidy_rows(units, folders)
+
+
+def tidy_rows(units: list[Unit], folders: dict[int, Path]) -> list[dict]:
+    """A row per unit, tracker and metric, with the unit's factor values."""
+    rows = []
+    for u in units:
+        results = json.loads((folders[u.index] / "results.json").read_text())["trackers"]
+        for tracker, r in results.items():
+            for metric, path, unit in METRICS:
+                v = r
+                for p in path:
+                    v = v.get(p) if isinstance(v, dict) else None
+                value = v.get("mean") if isinstance(v, dict) else v
+                rows.append({"unit": u.index, "tracker": tracker, "metric": metric,
+                             "value": float(value) if value is not None else np.nan,
+                             "unit_of_value": unit, **u.values})  # fmt: skip
+    return rows
+
+
+def write_table(rows: list[dict], out: Path) -> tuple[Path, Path]:
+    """``study.csv`` and ``study.parquet`` (pyarrow) of the tidy rows."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    columns = list(dict.fromkeys(k for r in rows for k in r))
+    with open(out / "study.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, columns)
+        w.writeheader()
+        w.writerows(rows)
+    table = pa.Table.from_pylist(rows)
+    pq.write_table(table, out / "study.parquet")
+    return out / "study.csv", out / "study.parquet"

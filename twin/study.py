@@ -1,0 +1,81 @@
+"""Study files (TOML, ``kind = "study"``): a base bench scenario and the factors
+to vary, with a design that turns them into study points (units).
+
+``trackers`` picks some of the base's trackers.  A factor is a key of the bench
+scenario (dotted, as in its TOML: ``static.frames``, ``realism.rig_seed``,
+``sensor.image.gain``; a tracker's key by its name:
+``trackers.ir-pnp.fps``, ``trackers.ir-pnp.settings.threshold``) with ``levels``,
+or with a ``range = [lo, hi]`` for a Latin hypercube.  Designs: ``full`` (every
+combination of levels), ``oat`` (one at a time around the base: each level of
+each factor, the others at the base's values), ``lhs`` (``samples`` points of
+scipy's Latin hypercube, ``seed``d).  Documented in ``scenarios/README.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from twin.config import ConfigError, check_distinct, load_file, read_toml
+from twin.scenario import find_scenario
+
+DESIGNS = ("full", "oat", "lhs")
+
+
+@dataclass(frozen=True)
+class Factor:
+    """One factor: the scenario key it sets and its levels (or an LHS range)."""
+
+    key: str
+    levels: tuple[int | float | str | bool, ...] = ()
+    range: tuple[float, float] | None = None
+    integer: bool = False
+
+    def __post_init__(self) -> None:
+        if not self.key or self.key.startswith(".") or ".." in self.key:
+            raise ConfigError(f"factors.key = {self.key!r}: expected a dotted scenario key")
+        if not self.levels and self.range is None:
+            raise ConfigError(f"factors.{self.key}: give levels or a range")
+        if self.range is not None and not self.range[0] < self.range[1]:
+            raise ConfigError(f"factors.{self.key}.range = {list(self.range)}: expected lo < hi")
+
+
+@dataclass(frozen=True)
+class Study:
+    """One study file."""
+
+    id: str
+    base: str
+    factors: tuple[Factor, ...]
+    design: str = "full"
+    samples: int = 0
+    seed: int = 0
+    description: str = ""
+    trackers: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.design not in DESIGNS:
+            raise ConfigError(f"design = {self.design!r}: expected one of {', '.join(DESIGNS)}")
+        if not self.factors:
+            raise ConfigError("factors: expected at least one [[factors]] table")
+        check_distinct([f.key for f in self.factors], "factors")
+        if self.design == "lhs":
+            if not 1 <= self.samples <= 10_000:
+                raise ConfigError(f"samples = {self.samples}: expected 1..10000 for design lhs")
+            for f in self.factors:
+                if f.range is None and not f.levels:
+                    raise ConfigError(f"factors.{f.key}: lhs needs a range or levels")
+        elif any(not f.levels for f in self.factors):
+            bad = next(f.key for f in self.factors if not f.levels)
+            raise ConfigError(f"factors.{bad}: design {self.design} needs levels")
+        if not 0 <= self.seed < 2**63:
+            raise ConfigError(f"seed = {self.seed}: expected an integer >= 0")
+
+
+def read_study(name_or_path: str) -> tuple[Study, dict]:
+    """A study file and its base scenario's TOML table; ConfigError names file and key."""
+    path = find_scenario(name_or_path)
+    table = read_toml(path)
+    if table.pop("kind", None) != "study":
+        raise ConfigError(f'{path}: not a study (expected kind = "study")')
+    study = load_file(Study, path, table)
+    return study, read_toml(find_scenario(study.base))
