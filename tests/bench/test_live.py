@@ -11,8 +11,8 @@ import sys
 import threading
 import time
 
+import needs
 import numpy as np
-import pytest
 from small_bench import bench_toml
 
 from twin.cli import main
@@ -27,7 +27,7 @@ def rows(run):
 
 
 def test_an_rrd_of_the_run_loads_in_rerun(tmp_path, capsys):
-    pytest.importorskip("rerun")
+    needs.module("rerun")
     (tmp_path / "s.toml").write_text(SCENARIO)
     rrd = tmp_path / "run.rrd"
     argv = ["bench", "--scenario", str(tmp_path / "s.toml"), "--out", str(tmp_path / "run")]
@@ -53,7 +53,7 @@ def test_an_rrd_of_the_run_loads_in_rerun(tmp_path, capsys):
 
 
 def test_poses_reach_an_openigtlink_client_in_mm(tmp_path, capsys):
-    pyigtl = pytest.importorskip("pyigtl")
+    pyigtl = needs.module("pyigtl")
     (tmp_path / "s.toml").write_text(SCENARIO)
     port = 18900 + int(time.time()) % 90
     received, stop = [], threading.Event()

@@ -6,6 +6,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import needs
 import pytest
 
 from hardware.emulator import ArmEmulator
@@ -33,13 +34,12 @@ LINES = [
 
 @pytest.fixture(scope="module")
 def firmware(tmp_path_factory):
-    if shutil.which("g++") is None:
-        pytest.skip("no g++ to build the sketch on the host")
+    gxx = needs.program("g++")
     build = tmp_path_factory.mktemp("firmware")
     shutil.copyfile(SKETCH, build / "sketch.inc")
     exe = build / "harness"
     subprocess.run(
-        ["g++", "-std=c++17", "-Wall", "-Wextra", "-Werror", f"-I{STUBS}", f"-I{build}",
+        [gxx, "-std=c++17", "-Wall", "-Wextra", "-Werror", f"-I{STUBS}", f"-I{build}",
          str(STUBS / "harness.cpp"), "-o", str(exe)],
         check=True, capture_output=True, text=True,
     )  # fmt: skip

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from synthetic import SPEC, frameset, ir_image, pose, rgbd_images
+from synthetic import SPEC, frameset, ir_image, pose, rgbd_images, target_image
 
 from trackers.base import REGISTRY, ToolEstimate, TrackerBase, create, is_rigid
 from twin.interfaces import FrameSet
@@ -129,9 +129,9 @@ def test_track_never_raises_and_detected_means_a_rigid_pose(
 @pytest.mark.parametrize("name", sorted(n for n in REGISTRY if n != "pose-log"))
 def test_a_good_frame_still_tracks(tmp_path, name):
     """The checks do not refuse the frames the methods are made for."""
-    if name == "image-target" or name == "aruco":
-        pytest.skip("the synthetic frames carry no image target")
-    e = _tracker(name, tmp_path).track(frameset(GOOD))
+    target = name in ("image-target", "aruco")  # the printed target, not the spheres
+    frames = frameset({"color": target_image(pose())}) if target else frameset(GOOD)
+    e = _tracker(name, tmp_path).track(frames)
     assert e.detected, e.reason
 
 
