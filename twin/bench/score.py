@@ -124,7 +124,7 @@ def score_log(
 ) -> Scored:
     """Write ``out`` (a run folder): the GT rows of ``tracker`` (default the run's first)
     in ``run_dir`` with the log's poses as the estimate of tracker ``external``."""
-    meta = {**read_meta(run_dir), "_src": str(run_dir)}
+    meta = read_meta(run_dir)
     tracker = tracker or next(iter(meta["trackers"]))
     if tracker not in meta["trackers"]:
         known = ", ".join(meta["trackers"])
@@ -162,15 +162,13 @@ def score_log(
         align_rms = float(
             np.sqrt(np.mean(np.sum((est[both, :3, 3] - gt[both, :3, 3]) ** 2, axis=1)))
         )
-    _write(out, meta, tracker, header, rows, est, dt, tolerance_s, model, source or {})
     scored = Scored(len(t), int(np.isfinite(est[:, 0, 0]).sum()), offset, T_L_log, align_rms)
     info = {"scored_from": str(run_dir), "tracker_gt": tracker, "frames": scored.frames,
             "matched": scored.matched, "clock_offset_s": offset,
             "T_L_log": None if T_L_log is None else T_L_log.tolist(), "align_rms_m": align_rms,
             "tolerance_s": tolerance_s, **(source or {})}  # fmt: skip
-    run_json = json.loads((out / "run.json").read_text())
-    run_json["score"] = info
-    (out / "run.json").write_text(json.dumps(run_json, indent=1))
+    _write(out, Path(run_dir), meta, tracker, header, rows, est, dt, tolerance_s, model,
+           source or {}, info)  # fmt: skip
     return scored
 
 
@@ -178,10 +176,12 @@ def _cells(names: tuple[str, ...], values: np.ndarray) -> dict[str, str]:
     return {c: f"{v:.12g}" if np.isfinite(v) else "" for c, v in zip(names, values, strict=True)}
 
 
-def _write(out, meta, tracker, header, rows, est, dt, tolerance_s, model, source) -> None:
-    """The scored run folder: run.json (the source's, with tracker ``external``) and
-    frames.csv (the source's GT rows, the log's poses as the estimate)."""
-    source_dir = Path(meta.pop("_src"))
+def _write(
+    out, source_dir, meta, tracker, header, rows, est, dt, tolerance_s, model, source, info
+) -> None:
+    """The scored run folder: run.json (the source's, with tracker ``external`` and the
+    scoring's ``info``) and frames.csv (the source's GT rows, the log's poses as the
+    estimate)."""
     blank = {c for c in FRAME_COLUMNS if c.startswith(("p", "uv", "gt_uv")) and c != "phase"}
     blank |= {"fre", "reproj_px", "n_markers", "track_ms"}
     index = {c: header.index(c) for c in FRAME_COLUMNS}
@@ -207,7 +207,7 @@ def _write(out, meta, tracker, header, rows, est, dt, tolerance_s, model, source
                 units.append(unit)
     entry = {**meta["trackers"][tracker], "settings": source}
     new_meta = {**meta, "trackers": {EXTERNAL: entry}, "groups": {EXTERNAL: EXTERNAL},
-                "status": "complete", "completed_units": units}  # fmt: skip
+                "status": "complete", "completed_units": units, "score": info}  # fmt: skip
     (out / "run.json").write_text(json.dumps(new_meta, indent=1))
     programmed = source_dir / "trajectories" / f"{tracker}_dynamic_programmed.csv"
     if programmed.is_file():  # the dynamic phase's GT path, for THD
