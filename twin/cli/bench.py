@@ -10,6 +10,7 @@ from pathlib import Path
 
 from twin.cli.common import (
     UsageError,
+    at_least,
     bench_scenario,
     note,
     out_dir,
@@ -182,8 +183,7 @@ def bench_rigs(args: argparse.Namespace) -> int:
     from twin.report.rigs import write_rigs_report
     from twin.sim.rig import joint_limits
 
-    if args.rigs < 1:
-        raise UsageError(f"--rigs {args.rigs}: expected an integer >= 1")
+    at_least(args.rigs, 1, "--rigs")
     if args.backend != "sim" or args.resume:
         raise UsageError("--rigs draws rig instances of the twin: not with --backend hardware "
                          "or --resume")  # fmt: skip

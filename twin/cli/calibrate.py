@@ -9,7 +9,7 @@ import tempfile
 from dataclasses import replace
 from pathlib import Path
 
-from twin.cli.common import UsageError, note
+from twin.cli.common import UsageError, at_least, note
 
 
 def _reference(name: str):
@@ -53,8 +53,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             f"--fit {args.fit}: only 'static' is offered (the dynamic THD is held out)"
         )
     for flag in ("rigs", "frames", "evaluations"):
-        if getattr(args, flag) < 1:
-            raise UsageError(f"--{flag} {getattr(args, flag)}: expected an integer >= 1")
+        at_least(getattr(args, flag), 1, f"--{flag}")
     out = Path(args.out)
     if out.exists() and not args.force:
         raise UsageError(f"--out {out} exists: choose a new file or pass --force")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from twin.cli.common import UsageError, out_dir, progress_bar
+from twin.cli.common import at_least, out_dir, progress_bar
 
 
 def cmd_render(args: argparse.Namespace) -> int:
@@ -12,8 +12,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     from twin.scenario import find_scenario, load_scenario
     from twin.sim.backend import build_sim
 
-    if args.frames is not None and args.frames < 1:
-        raise UsageError(f"--frames {args.frames}: expected an integer >= 1")
+    at_least(args.frames, 1, "--frames")
     scenario = load_scenario(args.scenario).with_overrides(
         frames=args.frames, noise=None if args.noise is None else args.noise == "on", tool=args.tool
     )
