@@ -1,7 +1,8 @@
 """A study run: its design expanded into units (each a bench scenario), the units
-run on a local process pool (one task per unit, each into its own run folder,
-so any worker count gives the same results and a stopped study resumes), and
-one tidy table of every unit, tracker and metric with the factor values.
+run on an executor (``twin/bench/executors.py``: one task per unit, each into
+its own run folder, so any executor and worker count gives the same results
+and a stopped study resumes), and one tidy table of every unit, tracker and
+metric with the factor values.
 """
 
 from __future__ import annotations
@@ -10,14 +11,13 @@ import copy
 import csv
 import itertools
 import json
-import multiprocessing
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from twin.bench.executors import LocalPool, RayExecutor, Task
 from twin.bench_scenario import BenchScenario
 from twin.config import ConfigError, from_table
 from twin.study import Study
@@ -136,31 +136,27 @@ def prepare(study: Study, base: dict) -> tuple[list[Unit], dict[int, BenchScenar
 
 def run_study(
     units: list[Unit], scenarios: dict[int, BenchScenario], out: Path,
-    run_unit: Callable[[BenchScenario, str], str], workers: int = 2,
+    run_unit: Callable[[BenchScenario, str], str], executor: LocalPool | RayExecutor,
     progress: Callable[[int, int], None] | None = None,
 ) -> list[dict]:  # fmt: skip
-    """Run every unit not yet complete in ``out/units``, one task each on a process
-    pool of ``workers``; returns the tidy rows.  ``run_unit(scenario, folder)``, a
-    module-level function (it is sent to the workers), runs one unit and writes its
+    """Run every unit not yet complete in ``out/units`` on ``executor``, one task each;
+    returns the tidy rows.  ``run_unit(scenario, folder)``, a module-level function
+    (it travels to the workers), clears ``folder``, runs one unit and writes its
     results.json: the caller's, since the results come from ``twin/report``."""
-    import shutil
-
     folders = {u.index: out / "units" / u.name for u in units}
     todo = [u for u in units if not _complete(folders[u.index])]
-    for u in todo:  # a unit stopped half-way runs again from its start
-        shutil.rmtree(folders[u.index], ignore_errors=True)
     done = len(units) - len(todo)
     if progress:
         progress(done, len(units))
-    # spawn, not fork: a forked worker inherits the parent's EGL/llvmpipe state and hangs
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=max(workers, 1), mp_context=context) as pool:
-        futures = [pool.submit(run_unit, scenarios[u.index], str(folders[u.index])) for u in todo]
-        for f in as_completed(futures):
-            f.result()
-            done += 1
-            if progress:
-                progress(done, len(units))
+
+    def finished(key: str) -> None:
+        nonlocal done
+        done += 1
+        if progress:
+            progress(done, len(units))
+
+    tasks = [Task(u.name, run_unit, (scenarios[u.index], str(folders[u.index]))) for u in todo]
+    executor.run(tasks, finished)
     return tidy_rows(units, folders)
 
 

@@ -1,9 +1,11 @@
-"""``twin sweep``: a study's units on a local process pool, one tidy table."""
+"""``twin sweep``: a study's units on a local process pool or on Ray, one tidy table."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import sys
 from pathlib import Path
 
 from twin.cli.common import UsageError, at_least, note, out_dir
@@ -11,10 +13,14 @@ from twin.cli.common import UsageError, at_least, note, out_dir
 
 def run_unit(scenario, folder: str) -> str:
     """One unit in a worker process: the bench and its results.json (no report: the
-    study has its table)."""
+    study has its table).  The folder is cleared first: a unit whose worker died, or
+    that a stopped study left half-way, runs again from its start."""
+    import shutil
+
     from twin.bench.runner import run_bench
     from twin.report.analysis import analyse
 
+    shutil.rmtree(folder, ignore_errors=True)
     run_bench(scenario, Path(folder))
     analyse(Path(folder))
     return folder
@@ -23,6 +29,7 @@ def run_unit(scenario, folder: str) -> str:
 def cmd_sweep(args: argparse.Namespace) -> int:
     import time
 
+    from twin.bench.executors import LocalPool, RayExecutor, UnitFailed
     from twin.bench.study import prepare, run_study, write_table
     from twin.config import plain_values
     from twin.study import read_study
@@ -42,24 +49,60 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         out = out_dir(args.out, args.force)
     n = len(units)
     start = time.perf_counter()
+    first: list[int] = []
 
     def progress(done: int, total: int) -> None:
         elapsed = time.perf_counter() - start
-        note(f"{study.id}: {done}/{total} units, {elapsed:.0f} s")
+        if not first:
+            first.append(done)  # units already complete (a resume) do not count for the ETA
+        ran = done - first[0]
+        eta = f", ETA {elapsed / ran * (total - done):.0f} s" if ran and done < total else ""
+        note(f"{study.id}: {done}/{total} units, {elapsed:.0f} s{eta}")
 
     (out / "study.json").write_text(json.dumps({"study": plain_values(study)}, indent=1))
-    rows = run_study(units, scenarios, out, run_unit, args.workers, progress)
+    try:
+        if args.ray is not None:
+            executor = RayExecutor(args.ray or None, args.workers)
+        else:
+            executor = LocalPool(args.workers)
+        rows = run_study(units, scenarios, out, run_unit, executor, progress)
+    except UnitFailed as e:
+        raise UsageError(f"{e}; the units done so far are in {out / 'units'}") from None
+    except KeyboardInterrupt:
+        print(
+            f"\ntwin sweep: interrupted; the units done so far are in {out / 'units'}: "
+            f"twin sweep {args.study} --out {out} --resume runs the rest",
+            file=sys.stderr,
+        )
+        return 130
+    finally:
+        if args.ray is not None and "executor" in locals():
+            executor.close()
     csv_path, parquet = write_table(rows, out)
-    print(f"{study.id}: {n} units on {args.workers} workers in "
-          f"{time.perf_counter() - start:.0f} s; {csv_path} and {parquet}")  # fmt: skip
+    where = f"Ray ({args.ray or 'local'})" if args.ray is not None else f"{args.workers} workers"
+    print(f"{study.id}: {n} units on {where} in {time.perf_counter() - start:.0f} s; "
+          f"{csv_path} and {parquet}")  # fmt: skip
     return 0
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("sweep", help="run a study's units on a local process pool")
+    p = sub.add_parser("sweep", help="run a study's units on a local process pool or Ray")
     p.add_argument("study", help='a study file (kind = "study") or a shipped study\'s name')
     p.add_argument("--out", required=True, help="the study's folder")
-    p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="worker processes, or a local Ray's CPUs (default: every core)",
+    )
+    p.add_argument(
+        "--ray",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="ADDRESS",
+        help="run on Ray (the cluster extra): a local cluster, or the one at ADDRESS",
+    )
     p.add_argument("--resume", action="store_true", help="run the units --out lacks")
     p.add_argument("--force", action="store_true", help="write into a non-empty --out")
     p.set_defaults(func=cmd_sweep)

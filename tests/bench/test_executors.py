@@ -1,0 +1,96 @@
+"""Where a study's units run (twin/bench/executors.py): a worker that dies takes
+its task with it and the task runs again, once it succeeds nothing is counted
+twice; Ray gives the process pool's table; a study stopped by Ctrl-C resumes to
+the same table."""
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests import needs
+from tests.executor_units import always_die, die_once
+from twin.bench.executors import LocalPool, RayExecutor, Task, UnitFailed
+
+
+def _tasks(tmp_path: Path, n: int = 4) -> list[Task]:
+    tasks = []
+    for i in range(n):
+        marker = tmp_path / f"marker-{i}"
+        if i != 2:  # only unit 2's worker dies
+            marker.write_text("")
+        tasks.append(Task(f"unit-{i}", die_once, (str(marker), str(tmp_path / f"out-{i}"), i)))
+    return tasks
+
+
+def _check(tmp_path: Path, done: list[str]) -> None:
+    assert sorted(done) == [f"unit-{i}" for i in range(4)]  # each once
+    assert [(tmp_path / f"out-{i}").read_text() for i in range(4)] == ["0", "1", "2", "3"]
+    assert (tmp_path / "marker-2").read_text() == "died"
+
+
+def test_the_pool_runs_again_the_tasks_a_dead_worker_took(tmp_path):
+    done: list[str] = []
+    LocalPool(2).run(_tasks(tmp_path), done.append)
+    _check(tmp_path, done)
+    with pytest.raises(UnitFailed, match="unit-x: its worker died 4 times"):
+        LocalPool(1).run([Task("unit-x", always_die, (str(tmp_path / "x"),))], done.append)
+
+
+@pytest.fixture(scope="module")
+def ray_executor():
+    needs.module("ray")
+    executor = RayExecutor(None, 2)
+    yield executor
+    executor.close()
+
+
+def test_ray_runs_again_a_task_whose_worker_died(tmp_path, ray_executor):
+    done: list[str] = []
+    ray_executor.run(_tasks(tmp_path), done.append)
+    _check(tmp_path, done)
+
+
+def _table(folder: Path) -> list[dict]:
+    with open(folder / "study.csv", newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_ray_gives_the_pools_table(tmp_path, ray_executor):
+    from twin.cli import main
+
+    pool, ray = tmp_path / "pool", tmp_path / "ray"
+    assert main(["sweep", "smoke-study", "--out", str(pool), "--workers", "2"]) == 0
+    assert main(["sweep", "smoke-study", "--out", str(ray), "--ray"]) == 0  # the running cluster
+    assert _table(ray) == _table(pool) and len(_table(pool)) == 4 * 7
+
+
+def test_a_study_stopped_by_ctrl_c_resumes_to_the_same_table(tmp_path):
+    """SIGINT once the first unit is done: exit 130 and a line saying how to resume;
+    --resume keeps the finished units and runs the rest."""
+    out = tmp_path / "stopped"
+    cmd = [sys.executable, "-m", "twin.cli", "sweep", "smoke-study", "--out", str(out),
+           "--workers", "1"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 300
+    while not list(out.glob("units/*/results.json")) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    finished = {p.parent.name for p in out.glob("units/*/results.json")}
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the whole process group
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "--resume runs the rest" in err and "Traceback" not in err
+    assert finished and len(finished) < 4
+    kept = {n: (out / "units" / n / "run.json").read_text() for n in finished}
+    from twin.cli import main
+
+    assert main(["sweep", "smoke-study", "--out", str(out), "--resume", "--workers", "1"]) == 0
+    assert {n: (out / "units" / n / "run.json").read_text() for n in finished} == kept
+    fresh = tmp_path / "fresh"
+    assert main(["sweep", "smoke-study", "--out", str(fresh), "--workers", "1"]) == 0
+    assert _table(out) == _table(fresh)

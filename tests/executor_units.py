@@ -1,0 +1,18 @@
+"""Tasks for the executor tests (tests/bench/test_executors.py), in a module the
+workers can import (Ray sends functions by their module's name)."""
+
+import os
+from pathlib import Path
+
+
+def die_once(marker: str, out: str, value: int) -> int:
+    """A unit whose first worker dies (os._exit: no cleanup, as a killed process)."""
+    if not Path(marker).exists():
+        Path(marker).write_text("died")
+        os._exit(1)
+    Path(out).write_text(str(value))
+    return value
+
+
+def always_die(out: str) -> None:
+    os._exit(1)

@@ -1,0 +1,109 @@
+"""Where a study's units run: a local process pool (the default) or Ray (the
+``cluster`` extra: a local ``ray.init()`` or an existing cluster's address).
+One task per unit; each task writes only its unit's folder and starts by
+clearing it, so a task run again after its worker died leaves one copy, and
+any executor or worker count gives the same results.
+
+``run(tasks, done)`` calls ``done(key)`` as each unit finishes, in the order
+they finish.  A worker that dies takes its task with it: the task runs again
+(up to ``RETRIES`` times) on a fresh worker.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+
+#: Runs of one task after its worker died, before the study gives up on it.
+RETRIES = 3
+
+
+@dataclass(frozen=True)
+class Task:
+    """One unit: ``fn(*args)`` runs it (a module-level function: it travels to workers)."""
+
+    key: str
+    fn: Callable[..., object]
+    args: tuple
+
+
+class UnitFailed(RuntimeError):
+    """A unit's task kept failing, or raised an error of its own."""
+
+
+class LocalPool:
+    """A process pool of ``workers`` spawned processes (a forked one inherits the
+    parent's EGL/llvmpipe state and hangs); rebuilt when a worker dies."""
+
+    name = "pool"
+
+    def __init__(self, workers: int) -> None:
+        self.workers = max(1, workers)
+
+    def run(self, tasks: Sequence[Task], done: Callable[[str], None]) -> None:
+        context = multiprocessing.get_context("spawn")
+        left = {t.key: t for t in tasks}
+        deaths = dict.fromkeys(left, 0)
+        while left:
+            with ProcessPoolExecutor(max_workers=self.workers, mp_context=context) as pool:
+                futures = {pool.submit(t.fn, *t.args): k for k, t in left.items()}
+                try:
+                    pending = set(futures)
+                    while pending:
+                        finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                        for f in finished:
+                            f.result()
+                            key = futures[f]
+                            del left[key]
+                            done(key)
+                except BrokenProcessPool:
+                    # a worker died: every unfinished task runs again on a new pool
+                    for key in left:
+                        deaths[key] += 1
+                        if deaths[key] > RETRIES:
+                            raise UnitFailed(
+                                f"{key}: its worker died {deaths[key]} times"
+                            ) from None
+
+
+class RayExecutor:
+    """Ray: a local cluster of ``workers`` CPUs (``address`` None), or the cluster at
+    ``address`` ("auto", "ray://host:10001", ...).  Ray reruns a task whose worker
+    died (``max_retries``)."""
+
+    name = "ray"
+
+    def __init__(self, address: str | None, workers: int) -> None:
+        try:
+            import ray
+        except ImportError:
+            raise UnitFailed("--ray needs Ray: pip install 'tracking-twin[cluster]'") from None
+        self.ray = ray
+        if not ray.is_initialized():
+            if address:
+                ray.init(address=address, include_dashboard=False, log_to_driver=False)
+            else:
+                ray.init(num_cpus=max(1, workers), include_dashboard=False,
+                         log_to_driver=False)  # fmt: skip
+
+    def run(self, tasks: Sequence[Task], done: Callable[[str], None]) -> None:
+        ray = self.ray
+        refs = {}
+        for t in tasks:
+            remote = ray.remote(num_cpus=1, max_retries=RETRIES)(t.fn)
+            refs[remote.remote(*t.args)] = t.key
+        pending = list(refs)
+        while pending:
+            finished, pending = ray.wait(pending, num_returns=1)
+            for ref in finished:
+                try:
+                    ray.get(ref)
+                except ray.exceptions.WorkerCrashedError:
+                    raise UnitFailed(f"{refs[ref]}: its worker died {RETRIES + 1} times") from None
+                done(refs[ref])
+
+    def close(self) -> None:
+        self.ray.shutdown()
