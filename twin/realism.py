@@ -27,7 +27,7 @@ import numpy as np
 from twin.config import check_bounds, plain_values
 
 #: Child index of each source under ``rig_seed`` (fixed: adding a source appends).
-_SOURCES = ("camera", "depth", "leds", "tool", "arm", "gt")
+_SOURCES = ("camera", "depth", "leds", "tool", "arm", "gt", "motion")
 STREAMS = ("color", "ir1", "ir2", "depth")
 
 
@@ -94,6 +94,17 @@ class DepthErrors:
       discrete disparities, improved 3-5x by the A-factor; range 0.02-0.1 px.
     - ``disparity_step_px``: disparity output step (1/32 px on the D4 ASIC,
       the same white paper); 0 = continuous.
+    - ``window_px``: side of the matcher's window (odd, px; 0 = off).  The
+      matcher picks the disparity most of its window agrees on, so an object
+      narrower than about half a window loses to its background (small objects
+      smear into what is behind them; a 9x9 census on the D4, Keselman et al.
+      2017, "Intel RealSense stereoscopic depth cameras").  Range 5-9 px.
+    - ``range_loss_m``: the distance where half of the pixels lose their depth
+      for want of the projector's texture (its dots dim as 1/Z^2 against the
+      scene's own light; 0 = none).  Real D435 units keep >90 % of a wall at
+      2 m and lose most of it beyond 6-10 m indoors (Intel's depth-quality
+      white paper; Ahn et al. 2019, "Analysis and noise modeling of the Intel
+      RealSense D435 for mobile robots").  Range 4-10 m.
     """
 
     enabled: bool = False
@@ -101,11 +112,26 @@ class DepthErrors:
     correlation_px: float = 0.0
     subpixel_linearity_px: float = 0.0
     disparity_step_px: float = 0.0
+    window_px: int = 0
+    range_loss_m: float = 0.0
 
     def __post_init__(self) -> None:
         check_bounds(
             self, ("bias_sd", "correlation_px", "subpixel_linearity_px", "disparity_step_px")
         )
+        check_bounds(self, ("window_px", "range_loss_m"))
+        if self.window_px and (self.window_px % 2 == 0 or self.window_px > 15):
+            raise ValueError(
+                f"DepthErrors.window_px = {self.window_px}: expected 0 or an odd size <= 15"
+            )
+
+    def fill_probability(self, z: np.ndarray) -> np.ndarray:
+        """Share of pixels at distance ``z`` (m) that keep their depth: the dots'
+        contrast falls as 1/Z^2, so the odds of a match fall as (range_loss / Z)^4."""
+        z = np.asarray(z, np.float32)
+        if self.range_loss_m <= 0:
+            return np.ones_like(z)
+        return 1.0 / (1.0 + (z / np.float32(self.range_loss_m)) ** 4)
 
 
 @dataclass(frozen=True)
@@ -114,9 +140,13 @@ class LedErrors:
 
     - ``die_offset_sd``: SD per axis (m) of each LED's emitting die from the
       centre of its spherical diffuser, where its glow is brightest.  No
-      datasheet gives it; range 0.3-1.5 mm, from the paper's method-3 FLE of
-      1.2-2.7 mm (Table 2), systematic (SD 0.01-0.04 mm within a
-      configuration).
+      datasheet gives it: the die's place in its package and the package's
+      seat in the printed shell (the printer's +-0.2 mm) bound it to
+      0.05-1.5 mm.  The paper's method-3 FLE (1.2-2.7 mm, systematic, SD
+      0.01-0.04 mm within a configuration) does not fix it: the camera's
+      calibration errors alone give an FLE of that size, and its method-3
+      TRE of 1.3-1.7 mm at C2, C4 and C5 allows only ~0.1 mm of die offset
+      (each 0.1 mm moves the PnP tip by ~1.5 mm here).
     - ``half_angle_deg``: the LEDs' radiation pattern, the angle off the
       LED's axis (the tool's z) where intensity halves: ``I = cos^m``,
       ``m = ln 0.5 / ln cos(half_angle)``.  5 mm IR LEDs: 10-30 deg
@@ -124,16 +154,28 @@ class LedErrors:
     - ``overexposure``: the on-axis LED's brightness in units of the imager's
       saturation at the run's exposure and gain (the paper thresholds
       saturated blobs): an LED stays saturated out to the angle where
-      ``overexposure * I`` falls to 1.  Range 2-30.
+      ``overexposure * I`` falls to 1.  Range 2-30.  It scales with the
+      IR imager's exposure and gain (``[sensor.image]``), which multiply it.
+    - ``bloom``, ``bloom_px``: blooming of a saturated source.  The lens's
+      point-spread function has wings (stray light, and charge spilling from
+      full wells) holding a share ``bloom`` of the light, a Gaussian of SD
+      ``bloom_px``; an overexposed LED lights its wings past saturation, so
+      its blob grows with exposure and gain, to the radius where
+      ``overexposure * bloom * wing(r)`` falls to 1.  Lens veiling glare
+      (ISO 9358) 1-5 %; a few px for the D435's small lenses.  0 = off.
     """
 
     enabled: bool = False
     die_offset_sd: float = 0.0
     half_angle_deg: float = 0.0
     overexposure: float = 1.0
+    bloom: float = 0.0
+    bloom_px: float = 0.0
 
     def __post_init__(self) -> None:
-        check_bounds(self, ("die_offset_sd", "half_angle_deg"))
+        check_bounds(self, ("die_offset_sd", "half_angle_deg", "bloom", "bloom_px"))
+        if self.bloom >= 1:
+            raise ValueError(f"LedErrors.bloom = {self.bloom}: expected a share in [0, 1)")
         if not self.overexposure >= 1:
             raise ValueError(f"LedErrors.overexposure = {self.overexposure}: expected >= 1")
         if self.half_angle_deg >= 90:
@@ -216,6 +258,60 @@ class GtErrors:
 
 
 @dataclass(frozen=True)
+class MotionErrors:
+    """The streams' exposures in time, which a moving tool feels.
+
+    - ``ir_exposure_s``: the stereo imagers' exposure (global shutter,
+      OV9282): a moving LED or dot smears over it.  The frameset's timestamp
+      is the middle of this exposure (librealsense's sensor timestamp).  The
+      D435's default is 8.5 ms; LED tracking uses 1-10 ms.
+    - ``color_exposure_s``: the colour imager's exposure per row.  Auto
+      exposure indoors: 5-33 ms (at most the frame period).
+    - ``color_readout_s``: the colour imager's rolling shutter (OV2740): row
+      ``r`` of ``H`` starts ``r / H * readout`` after the first.  10-30 ms
+      for a full frame.
+    - ``color_jitter_s``: the colour sensor free-runs beside the stereo pair:
+      each frame starts ``color_delay_s`` (``[realism.camera]``) plus a
+      uniform draw in ``[0, color_jitter_s]`` after the pair (0-16 ms at 30
+      frames/s, framesets pairing by timestamp).
+    - ``blur_step_px``: the renderer's sub-frame spacing, px of image motion
+      (a fidelity setting, not a magnitude: 1 px keeps the smear smooth).
+    """
+
+    enabled: bool = False
+    ir_exposure_s: float = 0.0
+    color_exposure_s: float = 0.0
+    color_readout_s: float = 0.0
+    color_jitter_s: float = 0.0
+    blur_step_px: float = 1.0
+
+    def __post_init__(self) -> None:
+        check_bounds(
+            self, ("ir_exposure_s", "color_exposure_s", "color_readout_s", "color_jitter_s"),
+            ("blur_step_px",),
+        )  # fmt: skip
+
+    def check_period(self, delay: float, fps: int, streams: tuple[str, ...]) -> None:
+        """Every exposure of a frameset must end within its frame period (the
+        colour's ``delay`` after the stereo pair included); ValueError if not."""
+        period = 1.0 / fps
+        if any(s in streams for s in ("ir1", "ir2", "depth")) and self.ir_exposure_s > period:
+            raise ValueError(
+                f"realism.motion.ir_exposure_s = {self.ir_exposure_s}: expected at most the "
+                f"frame period 1/{fps} s"
+            )
+        if "color" in streams:
+            paired = delay + self.color_jitter_s if len(streams) > 1 else 0.0
+            end = paired + self.color_readout_s + self.color_exposure_s
+            if end > period:
+                raise ValueError(
+                    f"the colour exposure ends {end * 1e3:.1f} ms after the frame opens "
+                    f"(color_delay_s + color_jitter_s + color_readout_s + color_exposure_s): "
+                    f"expected at most the frame period 1/{fps} s"
+                )
+
+
+@dataclass(frozen=True)
 class Realism:
     """A scenario's ``[realism]`` table: the rig's seed and every error source."""
 
@@ -226,6 +322,7 @@ class Realism:
     tool: ToolErrors = field(default_factory=ToolErrors)
     arm: ArmErrors = field(default_factory=ArmErrors)
     gt: GtErrors = field(default_factory=GtErrors)
+    motion: MotionErrors = field(default_factory=MotionErrors)
 
     def __post_init__(self) -> None:
         if self.rig_seed < 0:

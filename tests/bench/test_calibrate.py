@@ -3,6 +3,7 @@ magnitude a reference was made with; the command end to end."""
 
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from twin.bench.calibrate import (
@@ -95,8 +96,11 @@ def test_magnitudes_are_physical_and_bounded():
         Magnitude("realism.depth.bias_sd", 0.01, 0.001)
     with pytest.raises(ValueError, match="has no"):
         apply(base, {"realism.depth.per_cell_factor": 2.0})
-    assert log_ratio_objective([(2.0, 1.0), (1.0, 1.0)]) == pytest.approx(0.5 * 0.6931**2, 1e-3)
-    assert log_ratio_objective([(-1.0, 1.0)]) == pytest.approx(1.0)
+    x = np.log(2.0)
+    assert log_ratio_objective([(2.0, 1.0), (1.0, 1.0)]) == pytest.approx(np.sqrt(1 + x * x) - 1)
+    assert log_ratio_objective([(-1.0, 1.0)]) == pytest.approx(2 * (np.sqrt(2) - 1))
+    # far from the reference the loss grows linearly: a cell 100x off weighs ~2 ln 100
+    assert log_ratio_objective([(100.0, 1.0)]) == pytest.approx(2 * np.log(100) - 2, rel=0.05)
 
 
 def test_calibrate_command_writes_a_profile_that_loads(tmp_path, capsys):

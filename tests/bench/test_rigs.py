@@ -89,10 +89,16 @@ def test_characterise_a_realistic_unit_shows_its_depth_bias(capsys):
                  "--frames", "4", "--rig-seed", "3", "--json"])  # fmt: skip
     assert code == 0
     (t,) = json.loads(capsys.readouterr().out)["tests"]
+    from twin.camera_spec import load_camera_spec
+
     realism = load_bench("paper-rig").realism.with_rig_seed(3)
     bias = RigInstance.draw(realism, "passive").depth_scale - 1
-    # the unit's scale error at 1 m, give or take its subpixel non-linearity
-    assert t["z_accuracy_mm"] == pytest.approx(bias * 1000, abs=2.5)
+    spec = load_camera_spec()
+    fb = spec.mode("depth", (848, 480)).intrinsics.fx * spec.baseline
+    # the unit's scale error at 1 m, give or take its subpixel non-linearity (a px
+    # of disparity is 1 m^2 / fB of depth there) and 0.3 mm of noise
+    linearity_mm = realism.depth.subpixel_linearity_px * 1.0**2 / fb * 1000
+    assert t["z_accuracy_mm"] == pytest.approx(bias * 1000, abs=linearity_mm + 0.3)
     assert (
         t["published_plane_fit_rms_mm"] / 2
         < t["plane_fit_rms_mm"]
@@ -104,3 +110,30 @@ def test_characterise_refuses_a_mode_the_d435i_lacks(capsys):
     code = main(["characterise", "camera", "--modes", "640x481"])
     err = capsys.readouterr().err
     assert code == 2 and "640x481" in err and len(err.strip().splitlines()) == 1
+
+
+def test_characterise_compares_the_model_with_a_stereo_matcher_on_the_dot_pair(capsys):
+    """OpenCV's SGBM on the wall's rendered IR pair finds the wall where it is (the
+    pair's geometry: baseline, projector, rays) and fills it, but matches the sparse
+    dots a few times less finely than Intel's 0.08 px that the model uses."""
+    code = main(["characterise", "camera", "--scenario", "paper", "--distances", "0.5,1",
+                 "--modes", "848x480", "--frames", "3", "--depth-from", "model,matcher",
+                 "--json"])  # fmt: skip
+    assert code == 0
+    tests = json.loads(capsys.readouterr().out)["tests"]
+    assert [t["source"] for t in tests] == ["model", "model", "matcher", "matcher"]
+    for t in tests[2:]:
+        assert abs(t["z_accuracy_mm"]) < 0.01 * t["distance_m"] * 1000
+        assert t["fill_rate_percent"] > 99.0
+        assert 0.08 < t["subpixel_rms_px"] < 0.5
+
+
+def test_a_realistic_unit_loses_depth_at_range(capsys):
+    """paper-rig's range loss: a wall at 3 m keeps 1 / (1 + (3 / 6)^4) = 94 % of its
+    pixels, one at 0.5 m all of them."""
+    code = main(["characterise", "camera", "--distances", "0.5,3", "--modes", "848x480",
+                 "--frames", "3", "--json"])  # fmt: skip
+    assert code == 0
+    near, far = json.loads(capsys.readouterr().out)["tests"]
+    assert near["fill_rate_percent"] > 99.9
+    assert far["fill_rate_percent"] == pytest.approx(100 / (1 + 0.5**4), abs=1.0)

@@ -4,8 +4,10 @@ model), each kept inside its documented range, chosen so that the twin's
 cells come closest to the reference's, the paper's or a real run's.  Never a
 per-cell factor: every cell moves only through the physics.
 
-The objective is the mean squared log ratio of the twin's cells (their
-median over a few rig instances) to the reference's.  Every evaluation uses
+The objective is the mean soft-L1 loss of the log ratio of the twin's cells
+(their median over a few rig instances) to the reference's: quadratic near
+a match, linear far from it, so a cell that no magnitude within its range
+reaches (the paper's TOE, see scenarios/README.md) cannot drag the others.  Every evaluation uses
 the same rig seeds and run seed (common random numbers), so two candidates
 differ only by their magnitudes.  The evaluation itself (run the protocol,
 analyse, read the cells) is given by the caller, so this module stays a
@@ -42,7 +44,8 @@ class Magnitude:
 #: The default magnitudes for a fit on the static tables: those the paper's
 #: static cells are most sensitive to (scenarios/README.md gives the ranges).
 STATIC_MAGNITUDES = (
-    Magnitude("realism.leds.die_offset_sd", 0.0003, 0.0015),
+    Magnitude("realism.leds.die_offset_sd", 0.00005, 0.0015),
+    Magnitude("realism.camera.principal_sd_px", 0.5, 3.0),
     Magnitude("realism.camera.lens_rotation_sd", 0.0017, 0.0087),
     Magnitude("realism.depth.bias_sd", 0.003, 0.01),
     Magnitude("realism.gt.common_share", 0.0, 1.0),
@@ -90,15 +93,20 @@ def static_pairs(cells: Sequence) -> list[tuple[float, float]]:
     return [(c.twin, c.paper) for c in cells if c.metric in STATIC_METRICS and c.twin is not None]
 
 
+def soft_l1(x: float) -> float:
+    """``2 (sqrt(1 + x^2) - 1)``: x^2 near 0, 2|x| far out (scipy's least_squares loss)."""
+    return float(2.0 * (np.sqrt(1.0 + x * x) - 1.0))
+
+
 def log_ratio_objective(pairs: Sequence[tuple[float, float]]) -> float:
-    """Mean squared log ratio of (twin, reference) pairs; a sign mismatch counts as a
-    ratio of e (its square, 1) on top of its magnitudes' ratio."""
+    """Mean soft-L1 loss of the log ratio of (twin, reference) pairs; a sign mismatch
+    adds a log ratio of 1 (a factor e) to its magnitudes'."""
     terms = []
     for twin, ref in pairs:
         if ref == 0 or not np.isfinite(twin):
             continue
         r = abs(twin / ref) if twin != 0 else 1e-3
-        terms.append(np.log(r) ** 2 + (1.0 if twin * ref < 0 else 0.0))
+        terms.append(soft_l1(abs(np.log(r)) + (1.0 if twin * ref < 0 else 0.0)))
     return float(np.mean(terms)) if terms else float("inf")
 
 

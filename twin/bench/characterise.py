@@ -11,6 +11,11 @@ central region of interest:
 - Z accuracy: the signed offset of the fitted plane from the true one along
   the optical axis at the region's centre, mm.
 
+The depth comes from the disparity model (``source = "model"``, what the
+benches use) or, to compare against, from OpenCV's semi-global matcher on
+the wall's rendered IR pair under the projector's dots (``"matcher"``,
+``twin/sim/stereo_matcher.py``).
+
 SI units inside, mm and % in the returned rows.
 """
 
@@ -22,10 +27,14 @@ import numpy as np
 
 from twin.camera_spec import CameraSpec, load_camera_spec
 from twin.realism import RigInstance
-from twin.sensor_model import DepthNoise
+from twin.sensor_model import DepthNoise, ImageNoise
 from twin.sim.as_built import true_intrinsics
 from twin.sim.flat_target import flat_target_depth
 from twin.sim.sensor import depth_model
+from twin.sim.stereo_matcher import auto_exposure, matched_depth, wall_ir_pair, wall_normal
+
+#: Where the depth comes from: the disparity model, or a stereo matcher on the IR pair.
+SOURCES = ("model", "matcher")
 
 
 @dataclass(frozen=True)
@@ -33,6 +42,7 @@ class DepthQuality:
     """One test: a mode, a distance and a tilt, and what the twin measured."""
 
     mode: str
+    source: str
     distance_m: float
     tilt_deg: float
     plane_fit_rms_mm: float
@@ -60,9 +70,12 @@ def characterise(
     frames: int = 10,
     roi: float = 0.4,
     spec: CameraSpec | None = None,
+    source: str = "model",
 ) -> DepthQuality:
     """The depth-quality figures of one test (``roi``: the central share of width
     and height, Intel's Depth Quality Tool's default region is similar)."""
+    if source not in SOURCES:
+        raise ValueError(f"source {source!r}: expected one of {SOURCES}")
     spec = spec or load_camera_spec()
     reported = spec.mode("depth", size).intrinsics
     true = true_intrinsics(reported, "depth", instance, spec.mode("depth").size[0])
@@ -71,11 +84,17 @@ def characterise(
     h, w = reported.height, reported.width
     v0, v1 = int(h * (1 - roi) / 2), int(h * (1 + roi) / 2)
     u0, u1 = int(w * (1 - roi) / 2), int(w * (1 + roi) / 2)
-    z = flat_target_depth(true, distance, tilt_deg)
+    z = flat_target_depth(true, distance, tilt_deg) if source == "model" else None
     stack = []
     for _ in range(frames):
-        units = depth_model(z, true, spec.baseline, spec.depth_units, spec.disparity_search,
-                            noise, rng, errors, scale)  # fmt: skip
+        if z is not None:
+            units = depth_model(z, true, spec.baseline, spec.depth_units, spec.disparity_search,
+                                noise, rng, errors, scale)  # fmt: skip
+        else:
+            signal = ImageNoise(exposure=auto_exposure(distance))
+            left, right = wall_ir_pair(true, spec, distance, tilt_deg, signal, rng)
+            metres = matched_depth(left, right, true.fx * spec.baseline) * scale
+            units = np.rint(metres / spec.depth_units)
         stack.append(units[v0:v1, u0:u1].astype(float) * spec.depth_units)
     depth = np.array(stack)
     valid = depth > 0
@@ -93,23 +112,23 @@ def characterise(
             [(w / 2 - reported.cx) / reported.fx, (h / 2 - reported.cy) / reported.fy, 1]
         )
         offsets.append(float(np.dot(c, n) / np.dot(ray, n)))
-    t = np.radians(tilt_deg)
     ray = np.array([(w / 2 - true.cx) / true.fx, (h / 2 - true.cy) / true.fy, 1.0])
-    # the wall's normal in the optical frame: z forward, turned about the vertical (-y)
-    normal = np.array([-np.sin(t), 0.0, np.cos(t)])
+    normal = wall_normal(tilt_deg)
     true_z = distance * normal[2] / np.dot(ray, normal)
     with np.errstate(invalid="ignore"):
         sd = np.where(valid.all(axis=0), depth.std(axis=0, ddof=1), np.nan)
+    always = np.isfinite(sd).any()  # no pixel with a depth in every frame: no temporal noise
     plane_rms = float(np.mean(rms)) if rms else float("nan")
     offset = float(np.mean(offsets)) if offsets else float("nan")
     return DepthQuality(
         mode=f"{w}x{h}",
+        source=source,
         distance_m=distance,
         tilt_deg=tilt_deg,
         plane_fit_rms_mm=plane_rms * 1e3,
         plane_fit_rms_percent=100 * plane_rms / distance,
         subpixel_rms_px=plane_rms * reported.fx * spec.baseline / distance**2,
-        temporal_noise_mm=float(np.nanmedian(sd)) * 1e3,
+        temporal_noise_mm=float(np.nanmedian(sd)) * 1e3 if always else float("nan"),
         fill_rate_percent=100 * float(valid.mean()),
         z_accuracy_mm=(offset - true_z) * 1e3,
     )

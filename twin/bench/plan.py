@@ -106,6 +106,13 @@ def validate(scenario: BenchScenario, limits: JointLimits, spec: CameraSpec | No
         first = group.streams[0]
         if group.fps not in spec.mode(first, group.sizes[first]).fps:
             raise ConfigError(f"trackers ({group.label}).fps = {group.fps}: not offered by {first}")
+        realism = scenario.realism
+        if realism.motion.enabled:
+            delay = realism.camera.color_delay_s if realism.camera.enabled else 0.0
+            try:
+                realism.motion.check_period(delay, group.fps, group.streams)
+            except ValueError as e:
+                raise ConfigError(f"trackers ({group.label}): {e}") from None
     try:
         if scenario.static and "static" in scenario.phases:
             for i, c in enumerate(scenario.static.configurations):

@@ -86,10 +86,10 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         shutil.rmtree(here)
         score = log_ratio_objective(static_pairs(cells))
         note(f"  evaluation {len(history) + 1}: objective {score:.4f}")
-        history.append(score)
+        history.append((score, cells))
         return score
 
-    history: list[float] = []
+    history: list[tuple[float, list]] = []
     note(f"fitting {len(magnitudes)} magnitudes of {base.id} on {args.rigs} rigs x "
          f"{args.frames} frames per configuration")  # fmt: skip
     try:
@@ -100,12 +100,28 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     fitted = replace(fitted, id=out.stem, description=f"{base.description} Fitted by twin "
                      f"calibrate to {args.reference} (static tables).")  # fmt: skip
     out.write_text(tomli_w.dumps(scenario_table(fitted)))
-    print(f"objective (mean squared log ratio of the static cells): {result.start_objective:.4f}"
-          f" -> {result.objective:.4f} in {len(result.history)} evaluations")  # fmt: skip
+    print(f"objective (mean soft-L1 of the static cells' log ratios): "
+          f"{result.start_objective:.4f} -> {result.objective:.4f} in {len(result.history)} "
+          f"evaluations")  # fmt: skip
     for path, value in result.values.items():
         print(f"  {path} = {value:.6g} (was {result.start[path]:.6g})")
+    _print_residuals(min(history, key=lambda h: h[0])[1])
     print(f"wrote {out}")
     return 0
+
+
+def _print_residuals(cells: list) -> None:
+    """Every fitted cell of the best evaluation: reference, twin, their ratio."""
+    from twin.bench.calibrate import STATIC_METRICS
+
+    print("residuals of the best evaluation (cell: reference, twin, twin/reference):")
+    for c in cells:
+        if c.metric in STATIC_METRICS and c.twin is not None:
+            where = "overall" if c.overall else c.config
+            ratio = c.twin / c.paper if c.paper else float("nan")
+            mark = "  outside x2" if not 0.5 <= abs(ratio) <= 2 else ""
+            print(f"  {c.metric.upper():4s} method {c.method} {where:8s} {c.paper:9.3f} "
+                  f"{c.twin:9.3f} {ratio:7.2f}{mark}")  # fmt: skip
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:

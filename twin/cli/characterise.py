@@ -22,7 +22,7 @@ def _floats(text: str, what: str) -> list[float]:
 def cmd_characterise_camera(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from twin.bench.characterise import characterise
+    from twin.bench.characterise import SOURCES, characterise
     from twin.bench.plan import load_bench
     from twin.camera_spec import load_camera_spec
     from twin.config import read_toml
@@ -37,6 +37,12 @@ def cmd_characterise_camera(args: argparse.Namespace) -> int:
         raise UsageError(f"--tilt {args.tilt}: expected angles in [-80, 80] deg")
     if args.frames < 2:
         raise UsageError(f"--frames {args.frames}: expected an integer >= 2 (temporal noise)")
+    sources = [x.strip() for x in args.depth_from.split(",") if x.strip()]
+    unknown = [x for x in sources if x not in SOURCES]
+    if unknown or not sources:
+        raise UsageError(
+            f"--depth-from {args.depth_from!r}: expected a comma list of {', '.join(SOURCES)}"
+        )
     spec = load_camera_spec()
     modes = []
     for m in args.modes.split(","):
@@ -57,27 +63,29 @@ def cmd_characterise_camera(args: argparse.Namespace) -> int:
     reference = read_toml(find_scenario(args.reference))
     rng = np.random.default_rng(args.seed)
     rows = []
-    for size in modes:
-        for d in distances:
-            for t in tilts:
-                q = characterise(size, d, t, instance, scenario.sensor.depth, rng, args.frames)
-                published = reference["plane_fit_rms_mm"].get(q.mode, {}).get(f"{d:.1f}")
-                rows.append({**vars(q), "published_plane_fit_rms_mm": published})
+    for source in sources:
+        for size in modes:
+            for d in distances:
+                for t in tilts:
+                    q = characterise(size, d, t, instance, scenario.sensor.depth, rng, args.frames,
+                                     source=source)  # fmt: skip
+                    published = reference["plane_fit_rms_mm"].get(q.mode, {}).get(f"{d:.1f}")
+                    rows.append({**vars(q), "published_plane_fit_rms_mm": published})
     if args.json:
         print(json.dumps({"scenario": scenario.id, "rig_seed": realism.rig_seed,
                           "reference": reference["id"], "tests": rows}, indent=1))  # fmt: skip
         return 0
     label = f"rig {realism.rig_seed}" if instance else "no [realism]: the ideal sensor"
     print(f"{scenario.id} ({label}); published: {reference['id']} ({reference['source']})")
-    print("mode      Z/m  tilt  plane-fit RMS mm (%)   published  subpixel px  temporal mm"
-          "  fill %  Z offset mm")  # fmt: skip
+    print("depth    mode      Z/m  tilt  plane-fit RMS mm (%)   published  subpixel px  "
+          "temporal mm  fill %  Z offset mm")  # fmt: skip
     for r in rows:
         pub = (
             "n/a"
             if r["published_plane_fit_rms_mm"] is None
             else (f"{r['published_plane_fit_rms_mm']:.2f}")
         )
-        print(f"{r['mode']:<9} {r['distance_m']:4.1f} {r['tilt_deg']:5.0f}  "
+        print(f"{r['source']:<8} {r['mode']:<9} {r['distance_m']:4.1f} {r['tilt_deg']:5.0f}  "
               f"{r['plane_fit_rms_mm']:8.2f} ({r['plane_fit_rms_percent']:.2f} %)  {pub:>9}"
               f"  {r['subpixel_rms_px']:10.3f}  {r['temporal_noise_mm']:11.2f}"
               f"  {r['fill_rate_percent']:6.1f}  {r['z_accuracy_mm']:+11.2f}")  # fmt: skip
@@ -96,5 +104,11 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--frames", type=int, default=10, help="frames per test")
     p.add_argument("--seed", type=int, default=0, help="seed of the frames' noise")
     p.add_argument("--reference", default="d435-depth-reference-v1", help="published figures")
+    p.add_argument(
+        "--depth-from",
+        default="model",
+        help="model (the disparity model the benches use), matcher (OpenCV's SGBM on the "
+        "rendered IR pair with the projector's dots), or both: model,matcher",
+    )
     p.add_argument("--json", action="store_true", help="print the tests as JSON")
     p.set_defaults(func=cmd_characterise_camera)

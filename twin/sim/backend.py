@@ -87,6 +87,7 @@ class SimSession:
         self.model = get_tool(group.tool).model
         self._scan: str | None = None
         self._scanned: dict[str, GroundTruth] = {}
+        self._camera: SimCamera | None = None
 
     def begin_unit(
         self, previous_q: tuple[float, ...], clock: float, phase: str, config: str
@@ -99,11 +100,15 @@ class SimSession:
 
     def camera(self, rng: np.random.Generator) -> SimCamera:
         g = self.group
-        return SimCamera(self.rig, g.streams, g.fps, g.emitter, self.sensor, rng)
+        self._camera = SimCamera(self.rig, g.streams, g.fps, g.emitter, self.sensor, rng)
+        return self._camera
 
     def ground_truth(self, stream: str) -> GroundTruth:
         if self._scan is None:
-            return self.rig.ground_truth(stream)
+            # the last frameset's GT at its timestamp: the rig has moved on since
+            # when its exposures ended later (twin/sim/exposure.py)
+            gt = self._camera.ground_truth(stream) if self._camera is not None else None
+            return gt if gt is not None else self.rig.ground_truth(stream)
         if stream not in self._scanned:  # the configuration is static: scanned once
             self._scanned[stream] = scanned_ground_truth(
                 self.rig, stream, self._scan, self.instance, self.model

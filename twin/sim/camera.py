@@ -20,14 +20,21 @@ import cv2
 import mujoco
 import numpy as np
 
-from twin.interfaces import STREAMS, CameraContext, FrameSet, Intrinsics
+from twin.interfaces import STREAMS, CameraContext, FrameSet, GroundTruth, Intrinsics
 from twin.realism import LedErrors
 from twin.sensor_model import SensorModel
 from twin.sim.as_built import GLOW_GROUP, GLOW_PREFIX
+from twin.sim.exposure import (
+    GlobalExposure,
+    RollingExposure,
+    color_start,
+    subframe_count,
+)
 from twin.sim.lens import lens_for
 from twin.sim.projector import DotProjector
 from twin.sim.rig import CAMERA_PREFIX, TOOL_PREFIX, SimRig
-from twin.sim.sensor import ImageNoiser, depth_model
+from twin.sim.sensor import Bloom, ImageNoiser, depth_model
+from twin.transforms import apply, invert
 
 #: Near-infrared ambient light relative to the visible lighting (no sunlight,
 #: little NIR from the lab's LED lighting).
@@ -67,6 +74,8 @@ class _InfraredLook:
         self.clear = diffusers if glows else np.zeros(0, int)
         self.option = mujoco.MjvOption()
         self.option.geomgroup[GLOW_GROUP] = 1
+        #: The LEDs' light at the last aim, in units of saturation (mean over LEDs).
+        self.brightness = pattern.overexposure if pattern is not None else 1.0
 
     def aim(self, data: mujoco.MjData, T_M_camera: np.ndarray, tool_axis: np.ndarray) -> None:
         """Dim each glow by the LEDs' radiation pattern, at its angle off the LED's
@@ -75,8 +84,12 @@ class _InfraredLook:
             return
         to_camera = T_M_camera[:3, 3] - data.geom_xpos[self.glow_geoms]
         cos = to_camera @ tool_axis / np.linalg.norm(to_camera, axis=1)
-        level = self.pattern.brightness(np.arccos(np.clip(cos, -1.0, 1.0)))
+        off_axis = np.arccos(np.clip(cos, -1.0, 1.0))
+        level = self.pattern.brightness(off_axis)
         self.model.mat_rgba[self.glows, :3] = level[:, None]
+        self.brightness = float(
+            np.mean(self.pattern.overexposure * self.pattern.intensity(off_axis))
+        )
 
     def _arrays(self) -> tuple[np.ndarray, ...]:
         m = self.model
@@ -137,6 +150,16 @@ class SimCamera(CameraContext):
                                        else None)  # fmt: skip
         camera = realism.camera if realism and realism.camera.enabled else None
         self._color_delay = camera.color_delay_s if camera else 0.0
+        motion = realism.motion if realism and realism.motion.enabled else None
+        if motion is not None:
+            motion.check_period(self._color_delay, fps, self.streams)
+        self._motion = motion
+        self._points: tuple[float, np.ndarray] | None = None
+        self._ground_truths: dict[str, GroundTruth] = {}
+        leds = realism.leds if realism and realism.leds.enabled else None
+        self._bloom = None
+        if leds is not None and leds.bloom > 0 and leds.bloom_px > 0:
+            self._bloom = Bloom(leds.bloom, leds.bloom_px)
         self._lens = None
         if camera and camera.color_k1 and "color" in self.streams:
             self._lens = lens_for(rig.render_intrinsics["color"], camera.color_k1)
@@ -182,34 +205,48 @@ class SimCamera(CameraContext):
 
     def render_stream(self, stream: str, dots: np.ndarray | None = None) -> np.ndarray:
         """Render one stream of the current state, sensor model applied."""
-        rig, sensor = self.rig, self.sensor
         if stream == "depth":
-            z = self._render("depth")
-            z = np.where(z < 0.999 * self._zfar, z, 0).astype(np.float32)
-            spec = rig.camera_spec
-            instance = rig.instance
-            return depth_model(
-                z, rig.render_intrinsics["depth"], spec.baseline, self.depth_scale,
-                spec.disparity_search, sensor.depth, self.rng,
-                instance.realism.depth if instance is not None else None,
-                instance.depth_scale if instance is not None else 1.0,
-            )  # fmt: skip
+            return self._depth()
+        return self._noiser.apply(self._clean(stream, dots), self.rng)
+
+    def _depth(self) -> np.ndarray:
+        rig, spec, instance = self.rig, self.rig.camera_spec, self.rig.instance
+        z = self._render("depth")
+        z = np.where(z < 0.999 * self._zfar, z, 0).astype(np.float32)
+        return depth_model(
+            z, rig.render_intrinsics["depth"], spec.baseline, self.depth_scale,
+            spec.disparity_search, self.sensor.depth, self.rng,
+            instance.realism.depth if instance is not None else None,
+            instance.depth_scale if instance is not None else 1.0,
+        )  # fmt: skip
+
+    def _clean(self, stream: str, dots: np.ndarray | None) -> np.ndarray:
+        """The light a colour or IR stream collects, before the imager's noise."""
+        rig = self.rig
         if stream == "color":
             image = self._render("color")
-            if self._lens is not None:
-                image = self._lens.apply(image)
-        else:
-            look = self._infrared
-            with look:
-                look.aim(rig.data, rig.T_M_camera(stream), rig.T_M_T()[:3, 2])
-                image = cv2.cvtColor(self._render(stream, look.option), cv2.COLOR_RGB2GRAY)
-            if self.emitter:
-                if dots is None:
-                    dots = self._projector.hits(rig.data)
-                image = self._projector.draw(
-                    image, rig.data, dots, rig.T_M_camera(stream), rig.render_intrinsics[stream]
-                )
-        return self._noiser.apply(image, self.rng)
+            return self._lens.apply(image) if self._lens is not None else image
+        look = self._infrared
+        with look:
+            look.aim(rig.data, rig.T_M_camera(stream), rig.T_M_T()[:3, 2])
+            image = cv2.cvtColor(self._render(stream, look.option), cv2.COLOR_RGB2GRAY)
+        if self._bloom is not None:
+            ir = self.sensor.image
+            image = self._bloom.apply(image, look.brightness * ir.exposure * ir.gain)
+        if self.emitter:
+            if dots is None:
+                dots = self._projector.hits(rig.data)
+            image = self._projector.draw(
+                image, rig.data, dots, rig.T_M_camera(stream), rig.render_intrinsics[stream]
+            )
+        return image
+
+    def ground_truth(self, stream: str) -> GroundTruth | None:
+        """The GT of the last frameset at its timestamp (None before the first)."""
+        return self._ground_truths.get(stream)
+
+    def _snapshot(self) -> None:
+        self._ground_truths = {s: self.rig.ground_truth(s) for s in self.streams}
 
     def read(self) -> FrameSet:
         """Advance to the next frame time and render every stream."""
@@ -218,22 +255,102 @@ class SimCamera(CameraContext):
         k = max(self._frame + 1, int(np.ceil(self.rig.time * self.fps - 1e-6)))
         self.rig.step_to(k / self.fps)
         self._frame = k
-        dots = None
-        if self.emitter and ("ir1" in self.streams or "ir2" in self.streams):
-            dots = self._projector.hits(self.rig.data)
-        images = {s: self.render_stream(s, dots) for s in self.streams if s != "color"}
-        if "color" in self.streams:
-            if self._color_delay and len(self.streams) > 1:
-                # the colour sensor is exposed later than the stereo pair it is paired with
-                self.rig.step_to(k / self.fps + self._color_delay)
-            images["color"] = self.render_stream("color", dots)
-        images = {s: images[s] for s in self.streams}
+        if self._motion is not None:
+            timestamp, images = self._expose(k / self.fps)
+        else:
+            timestamp, images = k / self.fps, self._instant()
         return FrameSet(
             index=k,
-            timestamp=k / self.fps,
-            images=images,
+            timestamp=timestamp,
+            images={s: images[s] for s in self.streams},
             intrinsics=self.intrinsics,
             T_depth_stream=self._T_depth,
             depth_scale=self.depth_scale,
             emitter_on=self.emitter,
         )
+
+    def _dots(self) -> np.ndarray | None:
+        if self.emitter and ("ir1" in self.streams or "ir2" in self.streams):
+            return self._projector.hits(self.rig.data)
+        return None
+
+    def _instant(self) -> dict[str, np.ndarray]:
+        """Every stream at the frame time (the colour ``color_delay_s`` later)."""
+        self._snapshot()
+        dots = self._dots()
+        images = {s: self.render_stream(s, dots) for s in self.streams if s != "color"}
+        if "color" in self.streams:
+            if self._color_delay and len(self.streams) > 1:
+                # the colour sensor is exposed later than the stereo pair it is paired with
+                self.rig.step_to(self.rig.time + self._color_delay)
+            images["color"] = self.render_stream("color", dots)
+        return images
+
+    def _expose(self, t0: float) -> tuple[float, dict[str, np.ndarray]]:
+        """Every stream over its exposure from ``t0`` (the stereo pair's opening):
+        sub-frames where the tool moves, the frameset stamped at the middle of
+        the stereo exposure, GT snapshot then."""
+        m, rig = self._motion, self.rig
+        stereo = [s for s in self.streams if s in ("ir1", "ir2")]
+        paired = any(s != "color" for s in self.streams)
+        events: list[tuple[float, int, str]] = []
+        if stereo:
+            ir = GlobalExposure(m.ir_exposure_s, subframe_count(
+                self._speed("ir1"), m.ir_exposure_s, m.blur_step_px))  # fmt: skip
+            events += [(t0 + t, 0, "ir") for t in ir.times()]
+        colour = None
+        if "color" in self.streams:
+            start = color_start(m, self._color_delay, self.rng) if paired else 0.0
+            span = m.color_readout_s + m.color_exposure_s
+            colour = RollingExposure(
+                t0 + start, m.color_readout_s, m.color_exposure_s,
+                rig.intrinsics["color"].height,
+                subframe_count(self._speed("color"), span, m.blur_step_px),
+            )  # fmt: skip
+            events += [(t, 2, "color") for t in colour.times()]
+        stamp = t0 + m.ir_exposure_s / 2 if paired else float(colour.times().mean())
+        events.append((stamp, 1, "stamp"))
+        sums: dict[str, np.ndarray] = {}
+        shots: list[np.ndarray] = []
+        images: dict[str, np.ndarray] = {}
+        for t, _, what in sorted(events):
+            rig.step_to(t)
+            if what == "ir":
+                dots = self._dots()
+                for s in stereo:
+                    image = self._clean(s, dots).astype(np.float32)
+                    sums[s] = sums[s] + image if s in sums else image
+            elif what == "color":
+                shots.append(self._clean("color", None))
+            else:
+                self._snapshot()
+                if "depth" in self.streams:
+                    images["depth"] = self._depth()
+        self._remember_points()
+        for s in stereo:
+            mean = np.clip(np.rint(sums[s] / len(ir.times())), 0, 255).astype(np.uint8)
+            images[s] = self._noiser.apply(mean, self.rng)
+        if colour is not None:
+            images["color"] = self._noiser.apply(colour.blend(shots), self.rng)
+        return stamp, images
+
+    def _speed(self, stream: str) -> float:
+        """How fast the tool's points crossed ``stream``'s image over the last frame, px/s."""
+        if self._points is None:
+            return 0.0
+        t, before = self._points
+        dt = self.rig.time - t
+        if dt <= 0:
+            return 0.0
+        now = self._tool_points()
+        T_c_M = invert(self.rig.T_M_camera(stream))
+        intr = self.rig.render_intrinsics[stream]
+        a, b = apply(T_c_M, before), apply(T_c_M, now)
+        uv = lambda p: intr.fx * p[:, :2] / p[:, 2:3]  # noqa: E731
+        return float(np.max(np.linalg.norm(uv(b) - uv(a), axis=1)) / dt)
+
+    def _tool_points(self) -> np.ndarray:
+        return np.vstack([self.rig.markers_M(), self.rig.tip_M()[None]])
+
+    def _remember_points(self) -> None:
+        self._points = (self.rig.time, self._tool_points())

@@ -32,11 +32,8 @@ class DotProjector:
         seed: int,
     ) -> None:
         self.model, self.site, self.exclude_body = model, site, exclude_body
-        rng = np.random.default_rng(seed)
-        tan_h, tan_v = np.tan(np.radians(np.asarray(fov_deg) / 2))
-        d = np.c_[rng.uniform(-tan_h, tan_h, dots), rng.uniform(-tan_v, tan_v, dots), np.ones(dots)]
         #: Dot directions in the projector frame (optical convention, z forward).
-        self.directions = d / np.linalg.norm(d, axis=1, keepdims=True)
+        self.directions = pattern_directions(dots, fov_deg, seed)
         self._geomid = np.zeros(dots, np.int32)
         self._dist = np.zeros(dots)
 
@@ -76,18 +73,35 @@ class DotProjector:
         front = p_L[:, 2] > 0
         uv = intr.project(p_L[front])
         r_proj = np.linalg.norm(hits_M[seen][front] - data.site_xpos[self.site], axis=1)
-        dn = DOT_DN_AT_HALF_METRE * (0.5 / r_proj) ** 2
-        h, w = image.shape
-        u0, v0 = np.floor(uv[:, 0]).astype(int), np.floor(uv[:, 1]).astype(int)
-        fu, fv = uv[:, 0] - u0, uv[:, 1] - v0
-        acc = image.astype(np.float32)
-        for du, dv, wgt in (
-            (0, 0, (1 - fu) * (1 - fv)),
-            (1, 0, fu * (1 - fv)),
-            (0, 1, (1 - fu) * fv),
-            (1, 1, fu * fv),
-        ):
-            uu, vv = u0 + du, v0 + dv
-            inside = (uu >= 0) & (uu < w) & (vv >= 0) & (vv < h)
-            np.add.at(acc, (vv[inside], uu[inside]), (dn * wgt)[inside])
-        return np.clip(acc, 0, 255).astype(np.uint8)
+        return splat(image, uv, dot_brightness(r_proj))
+
+
+def pattern_directions(dots: int, fov_deg: tuple[float, float], seed: int) -> np.ndarray:
+    """(dots, 3) unit ray directions of the device's pattern, projector frame (z forward)."""
+    rng = np.random.default_rng(seed)
+    tan_h, tan_v = np.tan(np.radians(np.asarray(fov_deg) / 2))
+    d = np.c_[rng.uniform(-tan_h, tan_h, dots), rng.uniform(-tan_v, tan_v, dots), np.ones(dots)]
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def dot_brightness(range_m: np.ndarray) -> np.ndarray:
+    """A dot's brightness (DN) on a surface ``range_m`` from the projector: 1/r^2."""
+    return DOT_DN_AT_HALF_METRE * (0.5 / np.asarray(range_m, float)) ** 2
+
+
+def splat(image: np.ndarray, uv: np.ndarray, dn: np.ndarray) -> np.ndarray:
+    """Add dots of ``dn`` DN at sub-pixel ``uv`` (K, 2) to a uint8 image, bilinearly."""
+    h, w = image.shape
+    u0, v0 = np.floor(uv[:, 0]).astype(int), np.floor(uv[:, 1]).astype(int)
+    fu, fv = uv[:, 0] - u0, uv[:, 1] - v0
+    acc = image.astype(np.float32)
+    for du, dv, wgt in (
+        (0, 0, (1 - fu) * (1 - fv)),
+        (1, 0, fu * (1 - fv)),
+        (0, 1, (1 - fu) * fv),
+        (1, 1, fu * fv),
+    ):
+        uu, vv = u0 + du, v0 + dv
+        inside = (uu >= 0) & (uu < w) & (vv >= 0) & (vv < h)
+        np.add.at(acc, (vv[inside], uu[inside]), (dn * wgt)[inside])
+    return np.clip(acc, 0, 255).astype(np.uint8)

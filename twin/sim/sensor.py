@@ -51,6 +51,33 @@ class ImageNoiser:
         return cv2.add(cv2.LUT(image, self._signal), sigma, dtype=cv2.CV_8U)
 
 
+class Bloom:
+    """Blooming of saturated sources in an IR image (``LedErrors.bloom``).
+
+    A saturated pixel's light was ``brightness`` times saturation; the lens
+    spreads a share ``share`` of it into Gaussian wings of SD ``sigma_px``.
+    Where the wings of the saturated pixels add up past saturation, the blob
+    grows: a point source of ``A`` saturated pixels stays saturated out to
+    ``r^2 = 2 sigma^2 ln(share * brightness * A / (2 pi sigma^2))``.
+    """
+
+    #: A pixel this bright (DN) is a saturated source.
+    SATURATED = 254
+
+    def __init__(self, share: float, sigma_px: float) -> None:
+        self.share, self.sigma_px = share, sigma_px
+
+    def apply(self, image: np.ndarray, brightness: float) -> np.ndarray:
+        """The uint8 image with the wings of its saturated sources, ``brightness``
+        times saturation, added."""
+        source = (image >= self.SATURATED).astype(np.float32)
+        if not source.any():
+            return image
+        gain = np.float32(255.0 * self.share * brightness)
+        wings = cv2.GaussianBlur(source, (0, 0), self.sigma_px, borderType=cv2.BORDER_CONSTANT)
+        return cv2.add(image.astype(np.float32), wings * gain, dtype=cv2.CV_8U)
+
+
 def intel_depth_rms(
     z: np.ndarray | float, fx: float, baseline: float, subpixel: float
 ) -> np.ndarray:
@@ -105,6 +132,19 @@ def correlated_normal(
     return smooth / np.float32(np.sum(k * k))  # a separable kernel's gain on variance: (sum k^2)^2
 
 
+def window_vote(disparity: np.ndarray, window_px: int) -> np.ndarray:
+    """The disparity most of a ``window_px`` window agrees on: a median, as
+    iterated 5x5 (and 3x3) medians whose radii add up to the window's (OpenCV's
+    float median stops at 5x5).  An object narrower than about half the window
+    takes its background's disparity; edges stay where they are."""
+    out = disparity.astype(np.float32)
+    radius = (window_px - 1) // 2
+    while radius >= 2:
+        out = cv2.medianBlur(out, 5)
+        radius -= 2
+    return cv2.medianBlur(out, 3) if radius == 1 else out
+
+
 def _stereo_depth(
     z: np.ndarray,
     valid: np.ndarray,
@@ -115,6 +155,12 @@ def _stereo_depth(
 ) -> np.ndarray:
     """Metric depth through the disparity a D4 measures (see ``depth_model``)."""
     d = np.where(valid, fb / np.where(valid, z, 1), 0).astype(np.float32)
+    if errors.window_px > 1:
+        d = window_vote(d, errors.window_px)
+        valid = valid & (d > 0)
+    if errors.range_loss_m > 0:
+        keep = errors.fill_probability(np.where(valid, fb / np.where(d > 0, d, 1), 0))
+        valid = valid & (rng.random(z.shape, dtype=np.float32) < keep)
     if model.noise:
         d += np.float32(model.subpixel) * correlated_normal(z.shape, errors.correlation_px, rng)
     if errors.subpixel_linearity_px > 0:
@@ -140,9 +186,10 @@ def depth_model(
     depth ``z`` (float32 HxW, 0 = nothing).
 
     With ``errors`` enabled (a realistic unit), the error is made where the
-    D4 makes it, in the disparity: Intel's subpixel noise correlated over the
-    matcher's window, the periodic subpixel non-linearity, the output's
-    disparity step; then the unit's absolute depth ``scale``.  Without, the
+    D4 makes it, in the disparity: the window's vote (small objects lost to
+    their background), depth lost at range, Intel's subpixel noise correlated
+    over the matcher's window, the periodic subpixel non-linearity, the
+    output's disparity step; then the unit's absolute depth ``scale``.  Without, the
     noise is Intel's RMS applied to z, independent per pixel."""
     z = np.asarray(z, np.float32)
     valid = z > 0

@@ -1,0 +1,80 @@
+"""Depth as a stereo camera computes it, to compare with the disparity model
+of ``twin/sim/sensor.py``: the IR pair of a flat wall lit by the projector's
+dots (drawn as ``twin/sim/projector.py`` draws them, the wall's intersection
+with each dot's ray found in closed form), the imagers' noise, and OpenCV's
+semi-global block matcher (Hirschmueller 2008) in place of the D4 ASIC's.
+Metres, the depth (= ir1) optical frame; the pair is rectified, ir2 at +B
+along x.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from twin.camera_spec import CameraSpec
+from twin.interfaces import Intrinsics
+from twin.sensor_model import ImageNoise
+from twin.sim.projector import dot_brightness, pattern_directions, splat
+from twin.sim.sensor import ImageNoiser
+
+#: The matte wall's brightness under the lab's dim near-infrared light, DN.
+WALL_AMBIENT_DN = 10.0
+#: Most the auto exposure raises the signal over its 0.5 m setting (4 -> 33 ms).
+MAX_AUTO_EXPOSURE = 8.0
+#: SD of the imagers' point-spread function, px: a dot covers a few pixels.
+DOT_PSF_PX = 0.7
+#: The D435's disparity search (126 px), rounded up to OpenCV's multiple of 16.
+DISPARITIES = 128
+
+
+def wall_normal(tilt_deg: float) -> np.ndarray:
+    """The wall's unit normal in the optical frame, turned ``tilt_deg`` about the vertical."""
+    t = np.radians(tilt_deg)
+    return np.array([-np.sin(t), 0.0, np.cos(t)])
+
+
+def wall_ir_pair(
+    intr: Intrinsics,
+    spec: CameraSpec,
+    distance: float,
+    tilt_deg: float,
+    noise: ImageNoise,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The (ir1, ir2) uint8 images of a wall through (0, 0, distance) under the dots."""
+    n = wall_normal(tilt_deg)
+    T_proj = spec.T_depth_lens["projector"]
+    origin = T_proj[:3, 3]
+    rays = pattern_directions(spec.projector_dots, spec.projector_fov_deg, spec.projector_seed)
+    rays = rays @ T_proj[:3, :3].T
+    reach = (distance * n[2] - n @ origin) / (rays @ n)
+    hits = origin + rays[reach > 0] * reach[reach > 0, None]
+    dn = dot_brightness(np.linalg.norm(hits - origin, axis=1))
+    noiser = ImageNoiser(noise, intr.width * intr.height, rng)
+    images = []
+    for stream in ("ir1", "ir2"):
+        lens = spec.T_depth_lens[stream]
+        p = (hits - lens[:3, 3]) @ lens[:3, :3]
+        base = np.full((intr.height, intr.width), WALL_AMBIENT_DN, np.uint8)
+        image = splat(base, intr.project(p), dn)
+        image = cv2.GaussianBlur(image, (0, 0), DOT_PSF_PX)
+        images.append(noiser.apply(image, rng))
+    return images[0], images[1]
+
+
+def auto_exposure(distance: float) -> float:
+    """The signal's gain that keeps the dots as bright as at 0.5 m (they dim as 1/Z^2)."""
+    return float(min((distance / 0.5) ** 2, MAX_AUTO_EXPOSURE))
+
+
+def matched_depth(left: np.ndarray, right: np.ndarray, fb: float, window_px: int = 9) -> np.ndarray:
+    """Metric depth (float32, m; 0 = no match) of a rectified pair, ``fb`` = f * B in px m.
+    Matches that are not unique, or fall in small speckles, are dropped."""
+    matcher = cv2.StereoSGBM_create(
+        minDisparity=0, numDisparities=DISPARITIES, blockSize=window_px,
+        P1=8 * window_px**2, P2=32 * window_px**2, disp12MaxDiff=1, uniquenessRatio=10,
+        speckleWindowSize=100, speckleRange=2, mode=cv2.STEREO_SGBM_MODE_SGBM,
+    )  # fmt: skip
+    disparity = matcher.compute(left, right).astype(np.float32) / 16.0  # 1/16 px fixed point
+    return np.where(disparity > 0, fb / np.where(disparity > 0, disparity, 1), 0).astype(np.float32)
