@@ -8,6 +8,7 @@ repeatability in metres.  Documented in ``scenarios/README.md``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -64,18 +65,102 @@ class Waypoint:
     pitch: float
 
 
-@dataclass(frozen=True)
-class DynamicPhase:
-    """Dynamic test: a closed joint path through ``waypoints`` (periodic cubic
-    spline), followed once in ``duration`` s with a trapezoidal tangential
-    speed of the tooltip: accelerating over ``accel_fraction`` of the time,
-    cruising, decelerating over the same fraction (paper, Fig. 3b)."""
+#: What the dynamic phase's arm does: the paper's closed loop, seeded freehand
+#: motion, or a trajectory replayed from a file (twin/bench/motion.py builds them).
+MOTIONS = ("loop", "freehand", "imported")
 
-    duration: float
-    waypoints: tuple[Waypoint, ...]
-    accel_fraction: float = 0.2
+
+def _range(obj: object, key: str, lo: float = -np.inf, hi: float = np.inf) -> None:
+    a, b = getattr(obj, key)
+    if not lo <= a <= b <= hi:
+        raise ConfigError(
+            f"dynamic.freehand.{key} = [{a}, {b}]: expected a rising pair within [{lo}, {hi}]"
+        )
+
+
+@dataclass(frozen=True)
+class Freehand:
+    """Seeded naturalistic motion: ``reaches`` minimum-jerk reaches (Flash and Hogan
+    1985) between joint configurations drawn in the box ``slide`` x ``yaw`` x
+    ``pitch`` (m, rad; default: the span of the paper's five configurations),
+    each at a mean tooltip speed drawn from ``speed`` (m/s), with a dwell drawn
+    from ``dwell_s`` after it; plus physiological tremor of the tooltip,
+    Gaussian noise band-limited to ``tremor_band_hz`` with an RMS of
+    ``tremor_rms`` (m) per axis (8-12 Hz and 0.1-0.5 mm for a hand-held tool;
+    Elble and Koller 1990, "Tremor")."""
+
+    seed: int = 0
+    reaches: int = 6
+    speed: tuple[float, float] = (0.02, 0.08)
+    dwell_s: tuple[float, float] = (0.1, 0.5)
+    slide: tuple[float, float] = (0.02, 0.18)
+    yaw: tuple[float, float] = (-0.6, 0.6)
+    pitch: tuple[float, float] = (-0.35, 0.6)
+    tremor_rms: float = 0.0
+    tremor_band_hz: tuple[float, float] = (8.0, 12.0)
 
     def __post_init__(self) -> None:
+        if not 0 <= self.seed < 2**63:
+            raise ConfigError(f"dynamic.freehand.seed = {self.seed}: expected an integer >= 0")
+        if not 1 <= self.reaches <= 1000:
+            raise ConfigError(f"dynamic.freehand.reaches = {self.reaches}: expected 1..1000")
+        _range(self, "speed", 1e-3, 2.0)
+        _range(self, "dwell_s", 0.0, 60.0)
+        for key in ("slide", "yaw", "pitch"):
+            _range(self, key)
+        _range(self, "tremor_band_hz", 0.1, 100.0)
+        if not 0 <= self.tremor_rms <= 0.005:
+            raise ConfigError(
+                f"dynamic.freehand.tremor_rms = {self.tremor_rms}: expected in [0, 0.005] m"
+            )
+
+
+@dataclass(frozen=True)
+class ImportedPath:
+    """A trajectory replayed from a file: ``file`` (a relative path: beside the
+    scenario file, else from the working directory), TUM (``t x y z qx qy qz qw``)
+    or CSV (``t,x,y,z,...`` with a header), positions in metres in the lens frame of
+    ``stream`` (a tracker's log, or a run's exported tooltip); ``kind`` says
+    whether they are the tooltip's (``tip``) or the tool frame's poses
+    (``tool``: the tip follows from the tool's CAD).  The arm follows it through
+    its inverse kinematics, the file's own timing resampled."""
+
+    file: str
+    stream: str = "color"
+    kind: str = "tip"
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("tip", "tool"):
+            raise ConfigError(f"dynamic.imported.kind = {self.kind!r}: expected 'tip' or 'tool'")
+        if self.stream not in ("color", "ir1", "ir2", "depth"):
+            raise ConfigError(
+                f"dynamic.imported.stream = {self.stream!r}: expected color, ir1, ir2 or depth"
+            )
+
+
+@dataclass(frozen=True)
+class DynamicPhase:
+    """Dynamic test.  ``motion = "loop"`` (the paper's): a closed joint path through
+    ``waypoints`` (periodic cubic spline), followed once in ``duration`` s with a
+    trapezoidal tangential speed of the tooltip: accelerating over
+    ``accel_fraction`` of the time, cruising, decelerating over the same fraction
+    (paper, Fig. 3b).  ``"freehand"``: ``freehand``'s reaches and tremor.
+    ``"imported"``: ``imported``'s file.  The last two last as long as they do."""
+
+    duration: float = 0.0
+    waypoints: tuple[Waypoint, ...] = ()
+    accel_fraction: float = 0.2
+    motion: str = "loop"
+    freehand: Freehand = field(default_factory=Freehand)
+    imported: ImportedPath | None = None
+
+    def __post_init__(self) -> None:
+        if self.motion not in MOTIONS:
+            raise ConfigError(f"dynamic.motion = {self.motion!r}: expected one of {list(MOTIONS)}")
+        if self.motion == "imported" and self.imported is None:
+            raise ConfigError('dynamic.motion = "imported" needs a [dynamic.imported] table')
+        if self.motion != "loop":
+            return
         if not 0 < self.duration <= MAX_DURATION_S:
             raise ConfigError(
                 f"dynamic.duration = {self.duration}: expected in (0, {MAX_DURATION_S:g}] s"
@@ -199,4 +284,11 @@ def read_bench(name_or_path: str) -> BenchScenario:
     table = read_toml(path)
     if table.pop("kind", None) != "bench":
         raise ConfigError(f'{path}: not a bench scenario (expected kind = "bench")')
-    return load_file(BenchScenario, path, table)
+    scenario = load_file(BenchScenario, path, table)
+    imported = scenario.dynamic.imported if scenario.dynamic else None
+    if imported is not None and not Path(imported.file).is_absolute():
+        beside = Path(path).parent / imported.file  # a file named beside the scenario
+        if beside.is_file():
+            dyn = replace(scenario.dynamic, imported=replace(imported, file=str(beside)))
+            scenario = replace(scenario, dynamic=dyn)
+    return scenario

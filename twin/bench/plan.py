@@ -12,7 +12,7 @@ from dataclasses import replace
 
 from trackers.base import REGISTRY, Tracker, create
 from twin.backend import CaptureGroup
-from twin.bench_scenario import BenchScenario, TrackerRun, read_bench
+from twin.bench_scenario import MAX_DURATION_S, BenchScenario, TrackerRun, read_bench
 from twin.camera_spec import CameraSpec, load_camera_spec
 from twin.config import ConfigError, from_table
 from twin.interfaces import JointLimits
@@ -117,10 +117,22 @@ def validate(scenario: BenchScenario, limits: JointLimits, spec: CameraSpec | No
         if scenario.static and "static" in scenario.phases:
             for i, c in enumerate(scenario.static.configurations):
                 limits.check(c.q, what=f"static.configurations[{i}] ({c.name})")
-        if scenario.dynamic and "dynamic" in scenario.phases:
-            for i, w in enumerate(scenario.dynamic.waypoints):
+        dyn = scenario.dynamic
+        if dyn and "dynamic" in scenario.phases and dyn.motion == "loop":
+            for i, w in enumerate(dyn.waypoints):
                 limits.check((w.slide, w.yaw, w.pitch), what=f"dynamic.waypoints[{i}]")
-            for i, q in enumerate(scenario.dynamic.joint_path()):
+            for i, q in enumerate(dyn.joint_path()):
                 limits.check(q, what=f"dynamic path sample {i} (from dynamic.waypoints)")
+        elif dyn and "dynamic" in scenario.phases:
+            from twin.bench.motion import dynamic_trajectory
+
+            # freehand and imported motion are built within the limits; building them
+            # here checks the box against the limits and the file, line by line
+            trajectory = dynamic_trajectory(dyn, group_trackers(scenario)[0].tool, limits)
+            if trajectory.duration > MAX_DURATION_S:
+                raise ConfigError(
+                    f"dynamic ({dyn.motion}) lasts {trajectory.duration:.0f} s: expected at "
+                    f"most {MAX_DURATION_S:g} s"
+                )
     except ValueError as e:
         raise ConfigError(str(e)) from None

@@ -23,6 +23,7 @@ import numpy as np
 
 from trackers.base import ToolEstimate, Tracker
 from twin.backend import Backend, CaptureGroup, Session
+from twin.bench.motion import dynamic_trajectory
 from twin.bench.plan import build_tracker, group_trackers, runs_of, tracker_config
 from twin.bench_scenario import BenchScenario
 from twin.camera_spec import load_camera_spec
@@ -121,16 +122,6 @@ def programmed_path(
         rig.set_configuration(q)
         tips.append(rig.ground_truth(stream).tip_L)
     return np.array(tips)
-
-
-def tooltip_arc(tool: str, path_q: np.ndarray) -> np.ndarray:
-    """Cumulative tooltip arc length (m) along a joint path."""
-    rig = SimRig(tool)
-    tips = []
-    for q in path_q:
-        rig.set_configuration(q)
-        tips.append(rig.tip_M())
-    return np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(tips, axis=0), axis=1))]
 
 
 #: Each unit of a run (one configuration, or the dynamic loop) starts from a
@@ -238,8 +229,7 @@ class GroupRun:
         camera = self.begin(key, "dynamic", "loop")
         if camera is None:
             return 0.0
-        path_q = dyn.joint_path()
-        trajectory = dyn.trajectory(tooltip_arc(group.tool, path_q), path_q)
+        trajectory = dynamic_trajectory(dyn, group.tool, self.session.arm.limits)
         for name, tracker in self.trackers.items():
             path = programmed_path(group.tool, tracker.report_stream, trajectory, self.intrinsics)
             self.writer.save_path(name, path)
@@ -247,7 +237,7 @@ class GroupRun:
         with camera:
             arm.follow(trajectory)
             k, start = 0, time.perf_counter()
-            expected = int(dyn.duration * group.fps)
+            expected = int(trajectory.duration * group.fps)
             while arm.state().moving:
                 try:
                     self.capture(camera, "dynamic", "loop", k)
@@ -259,7 +249,7 @@ class GroupRun:
             arm.wait()
             self.tick("dynamic", k, k, start)
         self.writer.unit_done(key)
-        return dyn.duration
+        return trajectory.duration
 
     def run(self) -> float:
         """Both phases, skipping the units in ``done``; the protocol's seconds.

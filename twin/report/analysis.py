@@ -217,6 +217,13 @@ def analyse(run_dir: Path) -> dict:
                 )
             else:
                 dyn["reason"] = "fewer than 3 tracked points"
+            # the twin's GT is exact in motion too: TRE and TOE per frame, as in the static
+            # phase (a hardware run has no GT in motion: THD against the programmed path only)
+            est = pose_from_values(_columns(cols, dynamic, POSE))
+            gt = pose_from_values(_columns(cols, dynamic, GT_POSE))
+            if np.isfinite(gt[:, 0, 0]).all():
+                per_frame = static_result("dynamic", est, gt, model.tip).to_dict()
+                dyn.update(tre=per_frame["tre"], toe=per_frame["toe"])
             _export_tum(run_dir, name, "dynamic", cols, dynamic, model.tip)
             dyn["failures"] = _reasons(cols["reason"][dynamic])
             result["dynamic"] = dyn

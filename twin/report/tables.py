@@ -302,7 +302,18 @@ def dynamic_thd(dynamic: dict) -> Lines:
         for n, d in dynamic.items()
     ]  # fmt: skip
     header = ["tracker", "points", "detection", "THD_S", "THD_T", "THD_H", "modified"]
-    return lines + table(header + ["Frechet", "ICP RMS"], rows)
+    lines += table(header + ["Frechet", "ICP RMS"], rows)
+    moving = {n: d for n, d in dynamic.items() if d.get("tre")}
+    if moving:
+        lines += ["", "Per frame against the twin's exact GT in motion (mean +- SD over the "
+                  "tracked frames; the norm row is the mean of the norms):", ""]  # fmt: skip
+        rows = [
+            [n, *(_ms(d["tre"][a], MM) for a in ("x", "y", "z", "norm")),
+             _ms(d["toe"]["angle"], DEG)]
+            for n, d in moving.items()
+        ]  # fmt: skip
+        lines += table(["tracker", "TRE_x mm", "TRE_y mm", "TRE_z mm", "TRE mm", "TOE deg"], rows)
+    return lines
 
 
 def gt_uncertainty(results: Results) -> Lines:

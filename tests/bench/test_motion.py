@@ -1,0 +1,154 @@
+"""The dynamic phase's other motions (twin/bench/motion.py): seeded freehand
+reaches with tremor, the tremor's amplitude and spectrum, the per-frame TRE and
+TOE of a freehand run, and an exported trajectory imported and replayed."""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.signal import welch
+from scipy.spatial.distance import directed_hausdorff
+
+from twin.bench.motion import RATE, Kinematics, freehand_trajectory, minimum_jerk
+from twin.bench_scenario import Freehand
+from twin.cli import main
+from twin.sim.rig import SimRig, joint_limits
+
+LIMITS = joint_limits()
+
+
+def test_freehand_reaches_are_seeded_minimum_jerk_moves_inside_the_box():
+    fh = Freehand(seed=5, reaches=3, slide=(0.05, 0.15), yaw=(-0.3, 0.3), pitch=(0.0, 0.4))
+    a, b = freehand_trajectory(fh, "active", LIMITS), freehand_trajectory(fh, "active", LIMITS)
+    assert np.array_equal(a.q, b.q)
+    assert not np.array_equal(a.q, freehand_trajectory(replace(fh, seed=6), "active", LIMITS).q)
+    lo, hi = np.array([0.05, -0.3, 0.0]), np.array([0.15, 0.3, 0.4])
+    assert np.all(a.q >= lo - 1e-12) and np.all(a.q <= hi + 1e-12)
+    # minimum jerk: at rest at each end, its peak speed 15/8 of its mean
+    assert minimum_jerk(np.array([0.0, 0.5, 1.0])) == pytest.approx([0.0, 0.5, 1.0])
+    v = np.linalg.norm(np.gradient(a.q, 1 / RATE, axis=0), axis=1)
+    moving = v > 1e-6
+    starts = np.flatnonzero(np.diff(moving.astype(int)) == 1)
+    assert len(starts) >= 2  # reaches separated by dwells
+    assert v[0] == pytest.approx(0.0, abs=1e-3)
+
+
+def test_the_tremor_has_the_configured_band_and_amplitude():
+    """Programmed: the tip's tremor (FK of the trajectory minus the calm one) has the
+    configured RMS per axis where the arm can follow it (damped near singular poses).
+    Executed by the twin's servos: its power lies in 8-12 Hz; the slide's servo
+    raises it a little (its resonance lies near 10 Hz)."""
+    rms = 3e-4
+    fh = Freehand(seed=3, reaches=4, tremor_rms=rms)
+    trembling = freehand_trajectory(fh, "active", LIMITS)
+    calm = freehand_trajectory(replace(fh, tremor_rms=0.0), "active", LIMITS)
+    fk = Kinematics("active")
+    calm_tip = np.array([fk.tip(q) for q in calm.q])
+    programmed = np.array([fk.tip(q) for q in trembling.q]) - calm_tip
+    sd = programmed.std(axis=0)
+    assert sd[:2] == pytest.approx([rms, rms], rel=0.1)
+    assert 0.6 * rms < sd[2] <= 1.05 * rms
+    rig = SimRig("active")
+    rig.set_configuration(trembling.q[0])
+    rig.set_reference(trembling)
+    start, executed = rig.time, []
+    for t in trembling.t:
+        rig.step_to(start + t)
+        executed.append(rig.tip_M())
+    tremor = np.array(executed) - calm_tip
+    f, power = welch(tremor - tremor.mean(axis=0), fs=RATE, nperseg=1024, axis=0)
+    band = (f >= 8) & (f <= 12)
+    assert np.all(power[band].sum(axis=0) / power.sum(axis=0) > 0.8)
+    assert np.all((tremor.std(axis=0) > 0.7 * sd) & (tremor.std(axis=0) < 1.5 * sd))
+
+
+FREEHAND = """kind = "bench"
+id = "freehand-test-v1"
+seed = 2
+phases = ["dynamic"]
+
+[dynamic]
+motion = "freehand"
+
+[dynamic.freehand]
+seed = 4
+reaches = 2
+speed = [0.04, 0.06]
+dwell_s = [0.1, 0.2]
+tremor_rms = {tremor}
+
+[[trackers]]
+name = "ir-pnp"
+"""
+
+IMPORTED = """kind = "bench"
+id = "imported-test-v1"
+seed = 2
+phases = ["dynamic"]
+
+[dynamic]
+motion = "imported"
+
+[dynamic.imported]
+file = "{file}"
+stream = "ir1"
+
+[[trackers]]
+name = "ir-pnp"
+"""
+
+
+def _gt_tips(run) -> np.ndarray:
+    import csv
+
+    with open(run / "frames.csv", newline="") as fh:
+        rows = [r for r in csv.DictReader(fh) if r["phase"] == "dynamic"]
+    return np.array([[float(r[f"gt_tip_{a}"]) for a in "xyz"] for r in rows])
+
+
+def test_a_freehand_run_reports_thd_and_per_frame_tre_and_toe(tmp_path, capsys):
+    path = tmp_path / "freehand-test-v1.toml"
+    path.write_text(FREEHAND.format(tremor=3e-4))
+    assert main(["bench", "--scenario", str(path), "--out", str(tmp_path / "run")]) == 0
+    dyn = json.loads((tmp_path / "run" / "results.json").read_text())["trackers"]["ir-pnp"]
+    dyn = dyn["dynamic"]
+    assert dyn["detection_rate"] == 1.0 and dyn["frames"] >= 50  # 2 reaches, ~2 s at 30 fps
+    assert 0 < dyn["thd_s"] < 0.005
+    # the exact twin: ir-pnp within its noise-free bounds in motion too
+    assert 0 < dyn["tre"]["norm"]["mean"] < 1.5e-3
+    assert 0 < dyn["toe"]["angle"]["mean"] < np.radians(0.5)
+    assert dyn["tre"]["norm"]["n"] == dyn["detected"]
+
+
+def test_an_exported_trajectory_imported_replays_the_same_path(tmp_path, capsys):
+    first = tmp_path / "freehand-test-v1.toml"
+    first.write_text(FREEHAND.format(tremor=0.0))
+    assert main(["bench", "--scenario", str(first), "--out", str(tmp_path / "a")]) == 0
+    exported = tmp_path / "a" / "trajectories" / "ir-pnp_dynamic_tip_gt.tum"
+    second = tmp_path / "imported-test-v1.toml"
+    second.write_text(IMPORTED.format(file=exported))
+    assert main(["bench", "--scenario", str(second), "--out", str(tmp_path / "b")]) == 0
+    a, b = _gt_tips(tmp_path / "a"), _gt_tips(tmp_path / "b")
+    assert abs(len(a) - len(b)) <= 2
+    # the same path, both ways, to the servo's tracking error
+    assert directed_hausdorff(a, b)[0] < 1e-3 and directed_hausdorff(b, a)[0] < 1e-3
+
+
+@pytest.mark.parametrize(
+    "content, error",
+    [
+        ("0 0 0 0.5 0 0 0 1\n1 0 0\n", ":2: 3 values, expected 8"),
+        ("0 0 0 0.5 0 0 0 1\n0 0 0 0.5 0 0 0 1\n", "time does not increase at pose 2"),
+        ("0 0 0 0.5 0 0 0 1\nx 0 0 0.5 0 0 0 1\n", ":2: expected numbers"),
+    ],
+)
+def test_a_bad_imported_file_is_one_line(tmp_path, capsys, content, error):
+    log = tmp_path / "log.tum"
+    log.write_text(content)
+    path = tmp_path / "imported-test-v1.toml"
+    path.write_text(IMPORTED.format(file=log))
+    assert main(["bench", "--scenario", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert error in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()

@@ -1,0 +1,184 @@
+"""The dynamic phase's joint trajectory (``[dynamic]``, twin/bench_scenario.py):
+the paper's loop, seeded freehand reaches with tremor, or a file's trajectory
+through the arm's inverse kinematics.  Joints in m and rad, times in s, the
+tooltip in MuJoCo's world frame M unless a lens frame is named.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from twin.bench_scenario import DynamicPhase, Freehand, ImportedPath
+from twin.config import ConfigError
+from twin.interfaces import JointLimits, JointTrajectory
+from twin.sim.rig import SimRig
+
+#: Samples per second of a generated trajectory (the arm's reference).
+RATE = 500.0
+#: Damping of the tremor's inverse kinematics, m: a direction the arm moves the tip
+#: less than this per radian is followed in part (Wampler 1986, damped least squares).
+DAMPING = 0.01
+#: A file's point the arm's tip cannot reach within this (m) counts as unreachable.
+REACH_TOLERANCE = 1e-3
+
+
+class Kinematics:
+    """The arm's forward kinematics for ``tool``: the tooltip in M of a joint vector."""
+
+    def __init__(self, tool: str) -> None:
+        self.rig = SimRig(tool)
+
+    def tip(self, q: np.ndarray) -> np.ndarray:
+        self.rig.set_configuration(q)
+        return self.rig.tip_M()
+
+    def jacobian(self, q: np.ndarray, h: float = 1e-5) -> np.ndarray:
+        """(3, 3) d tip / d q by central differences."""
+        cols = [(self.tip(q + dq) - self.tip(q - dq)) / (2 * h) for dq in np.eye(3) * h]
+        return np.array(cols).T
+
+
+def tooltip_arc(tool: str, path_q: np.ndarray) -> np.ndarray:
+    """Cumulative tooltip arc length (m) along a joint path."""
+    fk = Kinematics(tool)
+    tips = np.array([fk.tip(q) for q in path_q])
+    return np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(tips, axis=0), axis=1))]
+
+
+def dynamic_trajectory(dyn: DynamicPhase, tool: str, limits: JointLimits) -> JointTrajectory:
+    """The joint trajectory the arm follows in the dynamic phase."""
+    if dyn.motion == "loop":
+        path = dyn.joint_path()
+        return dyn.trajectory(tooltip_arc(tool, path), path)
+    if dyn.motion == "freehand":
+        return freehand_trajectory(dyn.freehand, tool, limits)
+    return imported_trajectory(dyn.imported, tool, limits)[0]
+
+
+def minimum_jerk(tau: np.ndarray) -> np.ndarray:
+    """The minimum-jerk profile s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 on [0, 1]."""
+    tau = np.clip(tau, 0.0, 1.0)
+    return tau**3 * (10 - 15 * tau + 6 * tau**2)
+
+
+def band_limited_noise(
+    n: int, rate: float, band: tuple[float, float], rms: float, rng: np.random.Generator
+) -> np.ndarray:
+    """(n, 3) Gaussian noise with its spectrum inside ``band`` (Hz), ``rms`` per column."""
+    spectrum = np.fft.rfft(rng.standard_normal((n, 3)), axis=0)
+    f = np.fft.rfftfreq(n, 1.0 / rate)
+    spectrum[(f < band[0]) | (f > band[1])] = 0.0
+    x = np.fft.irfft(spectrum, n, axis=0)
+    sd = x.std(axis=0)
+    return x * np.where(sd > 0, rms / np.where(sd > 0, sd, 1.0), 0.0)
+
+
+def freehand_trajectory(fh: Freehand, tool: str, limits: JointLimits) -> JointTrajectory:
+    """Reaches and dwells between seeded targets, then the tremor added at the tip."""
+    rng = np.random.default_rng(fh.seed)
+    lo = np.maximum([fh.slide[0], fh.yaw[0], fh.pitch[0]], limits.lower)
+    hi = np.minimum([fh.slide[1], fh.yaw[1], fh.pitch[1]], limits.upper)
+    if np.any(lo > hi):
+        raise ConfigError(
+            f"dynamic.freehand: the box {list(zip(lo, hi, strict=True))} lies outside the "
+            f"arm's limits {list(zip(limits.lower, limits.upper, strict=True))}"
+        )
+    fk = Kinematics(tool)
+    knots_t, knots_q = [0.0], [(lo + hi) / 2]
+    for _ in range(fh.reaches):
+        q0, q1 = knots_q[-1], rng.uniform(lo, hi)
+        line = q0 + np.linspace(0, 1, 50)[:, None] * (q1 - q0)
+        length = float(np.sum(np.linalg.norm(np.diff([fk.tip(q) for q in line], axis=0), axis=1)))
+        duration = max(length / rng.uniform(*fh.speed), 0.2)
+        knots_t += [knots_t[-1] + duration, knots_t[-1] + duration + rng.uniform(*fh.dwell_s)]
+        knots_q += [q1, q1]
+    t = np.arange(0.0, knots_t[-1] + 0.5 / RATE, 1.0 / RATE)
+    k = np.clip(np.searchsorted(knots_t, t, side="right") - 1, 0, len(knots_t) - 2)
+    span = np.diff(knots_t)[k]
+    tau = np.where(span > 0, (t - np.array(knots_t)[k]) / np.where(span > 0, span, 1.0), 1.0)
+    q0, q1 = np.array(knots_q)[k], np.array(knots_q)[k + 1]
+    q = q0 + minimum_jerk(tau)[:, None] * (q1 - q0)
+    if fh.tremor_rms > 0:
+        tremor = band_limited_noise(len(t), RATE, fh.tremor_band_hz, fh.tremor_rms, rng)
+        # the tip's tremor through the arm, J every 20 ms (it barely changes); damped
+        # least squares, as near a singular pose the arm cannot follow every direction
+        every = max(int(RATE * 0.02), 1)
+        for i in range(0, len(t), every):
+            J = fk.jacobian(q[i])
+            inverse = J.T @ np.linalg.inv(J @ J.T + DAMPING**2 * np.eye(3))
+            j = slice(i, i + every)
+            q[j] += tremor[j] @ inverse.T
+    q = np.clip(q, limits.lower, limits.upper)
+    return JointTrajectory(t, q)
+
+
+def read_positions(path: ImportedPath) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Times (s from the first), positions (N, 3, m) and quaternions (N, 4, xyzw;
+    TUM only) of the file; ConfigError names the line that is wrong."""
+    file = Path(path.file)
+    if not file.is_file():
+        raise ConfigError(f"dynamic.imported.file = {path.file!r}: no such file")
+    rows, quats = [], []
+    csv = file.suffix.lower() == ".csv"
+    for n, line in enumerate(file.read_text(errors="replace").splitlines(), 1):
+        text = line.strip()
+        if not text or text.startswith("#") or (csv and n == 1):
+            continue
+        fields = text.replace(",", " ").split()
+        try:
+            values = [float(v) for v in fields]
+        except ValueError:
+            raise ConfigError(f"{file}:{n}: expected numbers, got {text[:40]!r}") from None
+        if len(values) < 4 or (not csv and len(values) != 8):
+            raise ConfigError(
+                f"{file}:{n}: {len(values)} values, expected "
+                + ("t,x,y,z[,...]" if csv else "8 (t x y z qx qy qz qw)")
+            )
+        if not np.all(np.isfinite(values)):
+            raise ConfigError(f"{file}:{n}: a value is not finite")
+        rows.append(values[:4])
+        quats.append(values[4:8] if not csv else [0, 0, 0, 1])
+    if len(rows) < 2:
+        raise ConfigError(f"{file}: {len(rows)} poses, expected at least 2")
+    data = np.array(rows)
+    t = data[:, 0] - data[0, 0]
+    if np.any(np.diff(t) <= 0):
+        bad = int(np.argmax(np.diff(t) <= 0)) + 2
+        raise ConfigError(f"{file}: time does not increase at pose {bad}")
+    return t, data[:, 1:4], (np.array(quats) if not csv else None)
+
+
+def imported_trajectory(
+    path: ImportedPath, tool: str, limits: JointLimits
+) -> tuple[JointTrajectory, dict]:
+    """The arm's joints that put the tooltip on the file's positions (least squares
+    within the joint limits, each from the last), at the file's times resampled; and
+    how well: the share of positions within ``REACH_TOLERANCE`` and the worst miss."""
+    from scipy.spatial.transform import Rotation
+
+    from twin.tools import get_tool
+    from twin.transforms import apply
+
+    t, p_L, quats = read_positions(path)
+    if path.kind == "tool":
+        if quats is None:
+            raise ConfigError(f"{path.file}: kind = 'tool' needs a TUM file (its rotations)")
+        p_L = Rotation.from_quat(quats).apply(get_tool(tool).model.tip) + p_L
+    fk = Kinematics(tool)
+    p_M = apply(fk.rig.T_M_lens(path.stream), p_L)
+    q, misses = [], []
+    guess = (np.array(limits.lower) + np.array(limits.upper)) / 2
+    for target in p_M:
+        fit = least_squares(lambda x, p=target: fk.tip(x) - p, guess,
+                            bounds=(limits.lower, limits.upper), xtol=1e-10)  # fmt: skip
+        guess = fit.x
+        q.append(fit.x)
+        misses.append(float(np.linalg.norm(fit.fun)))
+    grid = np.arange(0.0, t[-1] + 0.5 / RATE, 1.0 / RATE)
+    q = np.array([np.interp(grid, t, col) for col in np.array(q).T]).T
+    misses = np.array(misses)
+    reach = {"reachable": float(np.mean(misses <= REACH_TOLERANCE)), "worst_m": float(misses.max())}
+    return JointTrajectory(grid, q), reach
