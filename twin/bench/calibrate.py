@@ -88,9 +88,11 @@ def apply(scenario: BenchScenario, values: dict[str, float]) -> BenchScenario:
 STATIC_METRICS = ("tre", "toe", "fle", "fre")
 
 
-def static_pairs(cells: Sequence) -> list[tuple[float, float]]:
-    """(twin, reference) of the static norms among ``twin.report.paper.Cell``s."""
-    return [(c.twin, c.paper) for c in cells if c.metric in STATIC_METRICS and c.twin is not None]
+def static_pairs(
+    cells: Sequence, metrics: Sequence[str] = STATIC_METRICS
+) -> list[tuple[float, float]]:
+    """(twin, reference) of the static norms of ``metrics`` among ``twin.report.paper.Cell``s."""
+    return [(c.twin, c.paper) for c in cells if c.metric in metrics and c.twin is not None]
 
 
 def soft_l1(x: float) -> float:

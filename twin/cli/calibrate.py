@@ -35,6 +35,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
     from twin.bench.calibrate import (
         STATIC_MAGNITUDES,
+        STATIC_METRICS,
         apply,
         fit,
         log_ratio_objective,
@@ -54,6 +55,11 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         )
     for flag in ("rigs", "frames", "evaluations"):
         at_least(getattr(args, flag), 1, f"--{flag}")
+    metrics = tuple(m.strip() for m in args.metrics.split(",") if m.strip())
+    if not metrics or any(m not in STATIC_METRICS for m in metrics):
+        raise UsageError(
+            f"--metrics {args.metrics!r}: expected a comma list of {', '.join(STATIC_METRICS)}"
+        )
     out = Path(args.out)
     if out.exists() and not args.force:
         raise UsageError(f"--out {out} exists: choose a new file or pass --force")
@@ -84,7 +90,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             runs.append(run)
         cells = paper.cells(reference, lookup_of(aggregate(runs)))
         shutil.rmtree(here)
-        score = log_ratio_objective(static_pairs(cells))
+        score = log_ratio_objective(static_pairs(cells, metrics))
         note(f"  evaluation {len(history) + 1}: objective {score:.4f}")
         history.append((score, cells))
         return score
@@ -105,13 +111,14 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
           f"evaluations")  # fmt: skip
     for path, value in result.values.items():
         print(f"  {path} = {value:.6g} (was {result.start[path]:.6g})")
-    _print_residuals(min(history, key=lambda h: h[0])[1])
+    _print_residuals(min(history, key=lambda h: h[0])[1], metrics)
     print(f"wrote {out}")
     return 0
 
 
-def _print_residuals(cells: list) -> None:
-    """Every fitted cell of the best evaluation: reference, twin, their ratio."""
+def _print_residuals(cells: list, metrics: tuple[str, ...]) -> None:
+    """Every static norm of the best evaluation: reference, twin, their ratio; the
+    cells the fit did not score marked so."""
     from twin.bench.calibrate import STATIC_METRICS
 
     print("residuals of the best evaluation (cell: reference, twin, twin/reference):")
@@ -120,6 +127,7 @@ def _print_residuals(cells: list) -> None:
             where = "overall" if c.overall else c.config
             ratio = c.twin / c.paper if c.paper else float("nan")
             mark = "  outside x2" if not 0.5 <= abs(ratio) <= 2 else ""
+            mark += "" if c.metric in metrics else "  (not fitted)"
             print(f"  {c.metric.upper():4s} method {c.method} {where:8s} {c.paper:9.3f} "
                   f"{c.twin:9.3f} {ratio:7.2f}{mark}")  # fmt: skip
 
@@ -134,6 +142,11 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="the fitted profile (a bench scenario, TOML)")
     p.add_argument("--scenario", default="paper-rig", help="the profile to start from")
     p.add_argument("--fit", default="static", help="which tables to fit (static)")
+    p.add_argument(
+        "--metrics",
+        default="tre,toe,fle,fre",
+        help="the static norms the fit scores, per configuration and overall (comma list)",
+    )
     p.add_argument("--rigs", type=int, default=2, help="rig instances per evaluation")
     p.add_argument("--frames", type=int, default=5, help="frames per configuration")
     p.add_argument("--evaluations", type=int, default=20, help="at most this many evaluations")

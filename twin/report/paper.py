@@ -196,6 +196,15 @@ def markdown(found: list[Cell], ranks: list[dict], band: bool) -> list[str]:
         d = s[key]
         if d["judged"]:
             lines.append(f"- {label}: {d['yes']} of {d['judged']}")
+    toe = [c for c in found if c.metric == "toe" and c.ratio is not None]
+    low = [c for c in toe if c.ratio < 0.5]
+    if low:
+        lines.append(
+            f"- TOE below half the reference's in {len(low)} of {len(toe)} cells.  A marker's "
+            "localisation error (every source the twin models) turns the pose about the "
+            "markers and moves the tip with it; a TOE that leaves the tip in place, as the "
+            "paper's does, is a rotation about the tip (scenarios/README.md, twin calibrate)"
+        )
     lines += ["", "| ranking | paper | twin | agrees |", "|---|---|---|---|"]
     for r in ranks:
         agrees = "n/a" if r["agrees"] is None else ("yes" if r["agrees"] else "no")
