@@ -16,6 +16,7 @@ from twin.config import ConfigError, check_distinct, load_file, read_toml
 from twin.interfaces import ImagerSettings, JointTrajectory
 from twin.realism import Realism
 from twin.scenario import MAX_FRAMES, Configuration, find_scenario
+from twin.scene import Scene
 from twin.sensor_model import SensorModel
 
 PHASES = ("static", "dynamic")
@@ -249,6 +250,7 @@ class BenchScenario:
     dynamic: DynamicPhase | None = None
     sensor: SensorModel = field(default_factory=SensorModel)
     realism: Realism = field(default_factory=Realism)
+    scene: Scene = field(default_factory=Scene)
     gt: GtSettings = field(default_factory=GtSettings)
     hardware: HardwareSettings = field(default_factory=HardwareSettings)
     reference: str = ""

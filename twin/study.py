@@ -40,6 +40,21 @@ class Factor:
 
 
 @dataclass(frozen=True)
+class Selection:
+    """The pre-selection's constraints (``[selection]``): a tracker is selected when
+    every unit of the study meets them (SI: m, a share of frames)."""
+
+    tre_max: float = 0.002
+    detection_min: float = 0.99
+
+    def __post_init__(self) -> None:
+        if not 0 < self.tre_max <= 1:
+            raise ConfigError(f"selection.tre_max = {self.tre_max}: expected in (0, 1] m")
+        if not 0 <= self.detection_min <= 1:
+            raise ConfigError(f"selection.detection_min = {self.detection_min}: expected in [0, 1]")
+
+
+@dataclass(frozen=True)
 class Study:
     """One study file."""
 
@@ -51,6 +66,7 @@ class Study:
     seed: int = 0
     description: str = ""
     trackers: tuple[str, ...] = ()
+    selection: Selection = Selection()
 
     def __post_init__(self) -> None:
         if self.design not in DESIGNS:

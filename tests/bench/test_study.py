@@ -66,3 +66,32 @@ def test_a_bad_study_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "factors.key = 'trackers.ir-magic.fps': the base runs" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_the_study_report_and_its_preselection(tmp_path, capsys):
+    """study.html beside the table; the pre-selection ranks the trackers that meet the
+    constraints in every unit first and names where the others fail first."""
+    from twin.bench.study import wilson_interval
+    from twin.report.study import preselection
+    from twin.study import Selection
+
+    out = tmp_path / "smoke"
+    assert main(["sweep", "smoke-study", "--out", str(out), "--workers", "1"]) == 0
+    md = (out / "study.md").read_text()
+    assert "## Pre-selection" in md and "| 1 | ir-pnp | yes |" in md
+    assert (out / "study.html").is_file() and (out / "figures" / "seed.png").is_file()
+    study = Study("s", "quick-v1", (Factor("seed", (1, 2)),), design="oat",
+                  selection=Selection(tre_max=0.002, detection_min=0.99))  # fmt: skip
+    rows = []
+    for unit, (a_tre, a_det, b_tre, b_det) in enumerate([(1e-3, 1.0, 3e-3, 1.0),
+                                                          (1.5e-3, 1.0, 1e-3, 0.9)]):  # fmt: skip
+        for tracker, tre, det in (("a", a_tre, a_det), ("b", b_tre, b_det)):
+            rows += [{"unit": unit, "tracker": tracker, "metric": "tre", "value": tre},
+                     {"unit": unit, "tracker": tracker, "metric": "static_detection",
+                      "value": det}]  # fmt: skip
+    ranked = preselection(rows, study)
+    assert [(d["tracker"], d["selected"], d["first_failure"]) for d in ranked] == [
+        ("a", True, None), ("b", False, 0)]  # fmt: skip
+    assert ranked[0]["worst_tre"] == 1.5e-3 and ranked[1]["worst_detection"] == 0.9
+    # Wilson's interval of 10 in 10: [0.722, 1]
+    assert wilson_interval(10, 10) == pytest.approx((0.7225, 1.0), abs=1e-4)

@@ -27,6 +27,7 @@ from twin.bench.motion import dynamic_trajectory
 from twin.bench.plan import build_tracker, group_trackers, runs_of, tracker_config
 from twin.bench_scenario import BenchScenario
 from twin.camera_spec import load_camera_spec
+from twin.config import plain_values
 from twin.interfaces import Camera, FrameSet, GroundTruth, Intrinsics, StreamEnded
 from twin.run_folder import (
     GT_POSE,
@@ -39,6 +40,7 @@ from twin.run_folder import (
     pose_values,
     versions,
 )
+from twin.scene import Scene
 from twin.sim.arm import HOME
 from twin.sim.backend import SimBackend
 from twin.sim.rig import SimRig
@@ -113,10 +115,12 @@ class FrameRecord:
 
 
 def programmed_path(
-    tool: str, stream: str, trajectory, intrinsics: Mapping[str, Intrinsics]
-) -> np.ndarray:
-    """Tooltip of the programmed trajectory in ``stream``'s lens frame, by forward kinematics."""
-    rig = SimRig(tool, intrinsics)
+    tool: str, stream: str, trajectory, intrinsics: Mapping[str, Intrinsics],
+    scene: Scene | None = None,
+) -> np.ndarray:  # fmt: skip
+    """Tooltip of the programmed trajectory in ``stream``'s lens frame, by forward kinematics
+    (``scene``: where the camera stands)."""
+    rig = SimRig(tool, intrinsics, scene=scene)
     tips = []
     for q in trajectory.q:
         rig.set_configuration(q)
@@ -231,7 +235,8 @@ class GroupRun:
             return 0.0
         trajectory = dynamic_trajectory(dyn, group.tool, self.session.arm.limits)
         for name, tracker in self.trackers.items():
-            path = programmed_path(group.tool, tracker.report_stream, trajectory, self.intrinsics)
+            path = programmed_path(group.tool, tracker.report_stream, trajectory, self.intrinsics,
+                                   self.scenario.scene)  # fmt: skip
             self.writer.save_path(name, path)
         arm = self.session.arm
         with camera:
@@ -289,6 +294,7 @@ def run_metadata(scenario: BenchScenario, backend: Backend, groups: list[Capture
         "phases": list(scenario.phases),
         "reference": scenario.reference,
         "realism": scenario.realism.describe() if scenario.realism.enabled else None,
+        "scene": None if scenario.scene.default else plain_values(scenario.scene),
         "gt": {
             "s": list(scenario.gt.s),
             "u_ref": scenario.gt.u_ref,

@@ -160,19 +160,37 @@ def run_study(
     return tidy_rows(units, folders)
 
 
+def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """The 95 % Wilson score interval of a rate (Wilson 1927)."""
+    if n <= 0:
+        return (np.nan, np.nan)
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (float(centre - half), float(centre + half))
+
+
 def tidy_rows(units: list[Unit], folders: dict[int, Path]) -> list[dict]:
-    """A row per unit, tracker and metric, with the unit's factor values."""
+    """A row per unit, tracker and metric, with its 95 % CI (Student t over the
+    frames for a mean, Wilson for a detection rate) and the unit's factor values."""
     rows = []
     for u in units:
         results = json.loads((folders[u.index] / "results.json").read_text())["trackers"]
         for tracker, r in results.items():
             for metric, path, unit in METRICS:
-                v = r
+                v, parent = r, None
                 for p in path:
-                    v = v.get(p) if isinstance(v, dict) else None
+                    parent, v = v, (v.get(p) if isinstance(v, dict) else None)
                 value = v.get("mean") if isinstance(v, dict) else v
+                lo = hi = np.nan
+                if isinstance(v, dict) and v.get("ci95"):
+                    lo, hi = v["ci95"]
+                elif metric.endswith("detection") and isinstance(parent, dict):
+                    lo, hi = wilson_interval(parent.get("detected", 0), parent.get("frames", 0))
                 rows.append({"unit": u.index, "tracker": tracker, "metric": metric,
                              "value": float(value) if value is not None else np.nan,
+                             "ci_low": float(lo) if lo is not None else np.nan,
+                             "ci_high": float(hi) if hi is not None else np.nan,
                              "unit_of_value": unit, **u.values})  # fmt: skip
     return rows
 

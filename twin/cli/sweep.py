@@ -79,9 +79,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         if args.ray is not None and "executor" in locals():
             executor.close()
     csv_path, parquet = write_table(rows, out)
+    from twin.report.study import write_study_report
+
+    _, page = write_study_report(out, study, rows)
     where = f"Ray ({args.ray or 'local'})" if args.ray is not None else f"{args.workers} workers"
     print(f"{study.id}: {n} units on {where} in {time.perf_counter() - start:.0f} s; "
-          f"{csv_path} and {parquet}")  # fmt: skip
+          f"{csv_path}, {parquet} and {page}")  # fmt: skip
     return 0
 
 

@@ -22,6 +22,7 @@ from twin.config import ConfigError
 from twin.interfaces import GroundTruth, Intrinsics, JointLimits
 from twin.realism import RigInstance
 from twin.scenario import Scenario
+from twin.scene import Scene
 from twin.sensor_model import SensorModel
 from twin.sim.arm import SimArm
 from twin.sim.camera import SimCamera
@@ -80,9 +81,10 @@ class SimSession:
         spec: CameraSpec,
         sensor: SensorModel,
         instance: RigInstance | None = None,
+        scene: Scene | None = None,
     ) -> None:
         self.group, self.sensor, self.instance = group, sensor, instance
-        self.rig = SimRig(group.tool, intrinsics, spec, instance)
+        self.rig = SimRig(group.tool, intrinsics, spec, instance, scene)
         self.arm = SimArm(self.rig)
         self.model = get_tool(group.tool).model
         self._scan: str | None = None
@@ -138,7 +140,7 @@ class SimBackend:
     ) -> SimSession:
         realism = scenario.realism
         instance = RigInstance.draw(realism, group.tool) if realism.enabled else None
-        return SimSession(group, intrinsics, self.spec, scenario.sensor, instance)
+        return SimSession(group, intrinsics, self.spec, scenario.sensor, instance, scenario.scene)
 
     def describe(self) -> dict:
         return {}

@@ -55,8 +55,10 @@ class _InfraredLook:
     on the same model never see the swap.
     """
 
-    def __init__(self, model: mujoco.MjModel, pattern: LedErrors | None = None) -> None:
-        self.model, self.pattern = model, pattern
+    def __init__(
+        self, model: mujoco.MjModel, pattern: LedErrors | None = None, ambient: float = IR_AMBIENT
+    ) -> None:
+        self.model, self.pattern, self.ambient = model, pattern, ambient
         names = [
             mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_MATERIAL, i) or ""
             for i in range(model.nmat)
@@ -101,7 +103,7 @@ class _InfraredLook:
         self._saved_mat = (m.mat_emission[self.leds].copy(), m.mat_rgba[self.leds].copy())
         self._saved_clear = m.mat_rgba[self.clear].copy()
         for a in self._arrays():
-            a *= IR_AMBIENT
+            a *= self.ambient
         m.mat_emission[self.leds] = 1.0
         m.mat_rgba[self.leds] = 1.0  # a lit LED saturates its diffuser
         m.mat_rgba[self.clear, 3] = 0.0
@@ -111,6 +113,27 @@ class _InfraredLook:
             a[:] = saved
         self.model.mat_emission[self.leds], self.model.mat_rgba[self.leds] = self._saved_mat
         self.model.mat_rgba[self.clear] = self._saved_clear
+
+
+class _Lighting:
+    """The scene's lights scaled by ``factor`` for one render (restored on exit)."""
+
+    def __init__(self, model: mujoco.MjModel, factor: float) -> None:
+        self.model, self.factor = model, factor
+
+    def _arrays(self) -> tuple[np.ndarray, ...]:
+        m = self.model
+        return (m.light_diffuse, m.light_ambient, m.light_specular, m.vis.headlight.diffuse,
+                m.vis.headlight.ambient)  # fmt: skip
+
+    def __enter__(self) -> None:
+        self._saved = [a.copy() for a in self._arrays()]
+        for a in self._arrays():
+            a *= self.factor
+
+    def __exit__(self, *exc: object) -> None:
+        for a, saved in zip(self._arrays(), self._saved, strict=True):
+            a[:] = saved
 
 
 class SimCamera(CameraContext):
@@ -146,8 +169,9 @@ class SimCamera(CameraContext):
         largest = max(rig.intrinsics[s].width * rig.intrinsics[s].height * 3 for s in self.streams)
         self._noiser = ImageNoiser(self.sensor.image, largest, self.rng)
         realism = rig.instance.realism if rig.instance is not None else None
-        self._infrared = _InfraredLook(rig.model, realism.leds if realism and realism.leds.enabled
-                                       else None)  # fmt: skip
+        pattern = realism.leds if realism and realism.leds.enabled else None
+        self._infrared = _InfraredLook(rig.model, pattern, IR_AMBIENT * rig.scene.ir_light)
+        self._visible = _Lighting(rig.model, rig.scene.visible_light)
         camera = realism.camera if realism and realism.camera.enabled else None
         self._color_delay = camera.color_delay_s if camera else 0.0
         motion = realism.motion if realism and realism.motion.enabled else None
@@ -224,7 +248,8 @@ class SimCamera(CameraContext):
         """The light a colour or IR stream collects, before the imager's noise."""
         rig = self.rig
         if stream == "color":
-            image = self._render("color")
+            with self._visible:
+                image = self._render("color")
             return self._lens.apply(image) if self._lens is not None else image
         look = self._infrared
         with look:

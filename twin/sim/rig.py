@@ -9,7 +9,7 @@ frame of a stream (OpenCV convention).  All poses in metres.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from xml.etree import ElementTree
 
@@ -26,6 +26,7 @@ from twin.interfaces import (
 )
 from twin.paths import models_dir
 from twin.realism import RigInstance
+from twin.scene import Scene
 from twin.sim.as_built import build_tool_as_built, true_intrinsics, true_lens_poses
 from twin.sim.drive import Drive
 from twin.tools import get_tool
@@ -81,11 +82,17 @@ def build_spec(
     intrinsics: Mapping[str, Intrinsics],
     camera_spec: CameraSpec,
     instance: RigInstance | None = None,
+    scene: Scene | None = None,
 ) -> mujoco.MjSpec:
     """Compose the rig, the D435i (``intrinsics`` per stream, lens poses from the
     spec) and ``tool``; with ``instance``, the lenses where they truly are and the
-    tool as built (twin/sim/as_built.py)."""
+    tool as built (twin/sim/as_built.py); with ``scene``, the camera support moved
+    along the camera's view and the covered markers capped."""
     spec = mujoco.MjSpec.from_file(str(scene_path()))
+    if scene is not None and scene.camera_distance:
+        support, mount = spec.body("camera_support"), spec.site("camera_mount")
+        view = _rotation(support.quat) @ _rotation(mount.quat) @ np.array([0.0, 0.0, 1.0])
+        support.pos = np.asarray(support.pos) - scene.camera_distance * view
     camera = mujoco.MjSpec.from_file(str(d435i_path()))
     tool_spec = mujoco.MjSpec.from_file(str(get_tool(tool).mjcf))
     spec.attach(camera, site=spec.site("camera_mount"), prefix=CAMERA_PREFIX)
@@ -106,7 +113,39 @@ def build_spec(
     proj.pos = T_proj[:3, 3]
     proj.quat = quat_from_matrix(T_proj[:3, :3])
     build_tool_as_built(spec, TOOL_PREFIX, instance, get_tool(tool).model.marker_radius)
+    covered = scene.covered(len(get_tool(tool).model.markers)) if scene is not None else ()
+    if covered:
+        _cover_markers(spec, tool, covered)
     return spec
+
+
+def _rotation(quat) -> np.ndarray:
+    """The rotation matrix of a MuJoCo (w, x, y, z) quaternion."""
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, np.asarray(quat, float))
+    return R.reshape(3, 3)
+
+
+#: A cap over a covered marker: this much larger than the marker, opaque in every stream.
+COVER_SCALE = 1.3
+
+
+def _cover_markers(spec: mujoco.MjSpec, tool: str, covered: Sequence[int]) -> None:
+    model = get_tool(tool).model
+    if not len(model.markers):
+        return  # the image target: no marker to cover
+    if max(covered) >= len(model.markers):
+        raise ValueError(
+            f"scene.covered_markers = {list(covered)}: the {tool} tool has markers "
+            f"0..{len(model.markers) - 1}"
+        )
+    body = spec.body(TOOL_PREFIX + "frame")
+    spec.add_material(name=TOOL_PREFIX + "cover", rgba=[0.05, 0.05, 0.05, 1], specular=0)
+    for i in covered:
+        geom = spec.geom(f"{TOOL_PREFIX}marker{i}")
+        body.add_geom(name=f"{TOOL_PREFIX}cover{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                      size=[COVER_SCALE * model.marker_radius, 0, 0], pos=geom.pos,
+                      material=TOOL_PREFIX + "cover", contype=0, conaffinity=0)  # fmt: skip
 
 
 class SimRig:
@@ -125,8 +164,10 @@ class SimRig:
         intrinsics: Mapping[str, Intrinsics] | None = None,
         camera_spec: CameraSpec | None = None,
         instance: RigInstance | None = None,
+        scene: Scene | None = None,
     ) -> None:
         self.tool, self.instance = tool, instance
+        self.scene = scene or Scene()
         self.camera_spec = camera_spec or load_camera_spec()
         chosen = dict(intrinsics or {})
         self.intrinsics: dict[str, Intrinsics] = {
@@ -144,7 +185,7 @@ class SimRig:
         }
         self.drive = Drive(instance.realism.arm if instance is not None else None)
         self._cad_markers = get_tool(tool).model.markers
-        self.spec = build_spec(tool, self.render_intrinsics, self.camera_spec, instance)
+        self.spec = build_spec(tool, self.render_intrinsics, self.camera_spec, instance, scene)
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         m = self.model

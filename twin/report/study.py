@@ -1,0 +1,185 @@
+"""A study's report (``twin sweep``): each metric and the detection rate against
+each factor with their 95 % CIs, heat maps for pairs of factors (a full
+design), and the pre-selection: the trackers that meet the study's
+constraints in every unit, ranked.  From the tidy table; mm, degrees and %.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from twin.study import Study  # noqa: E402
+
+#: What the report plots per factor: (metric, label, scale to the shown unit).
+PLOTTED = (
+    ("tre", "TRE, mm", 1e3),
+    ("static_detection", "static detection, %", 100.0),
+)
+
+
+def _base(study: Study) -> dict:
+    return {f.key: f.levels[0] for f in study.factors if f.levels}
+
+
+def _slice(rows: Sequence[dict], study: Study, key: str) -> list[dict]:
+    """The rows whose other factors sit at their first level (a one-at-a-time slice;
+    in a full design, the same slice through the grid)."""
+    base = {k: v for k, v in _base(study).items() if k != key}
+    return [r for r in rows if all(r.get(k) == v for k, v in base.items())]
+
+
+def _series(rows: Sequence[dict], key: str, tracker: str, metric: str):
+    picked = [r for r in rows if r["tracker"] == tracker and r["metric"] == metric]
+    picked.sort(key=lambda r: r[key])
+    x = [r[key] for r in picked]
+    y = np.array([r["value"] for r in picked], float)
+    lo = np.array([r.get("ci_low", np.nan) for r in picked], float)
+    hi = np.array([r.get("ci_high", np.nan) for r in picked], float)
+    return x, y, lo, hi
+
+
+def factor_figure(rows: Sequence[dict], study: Study, key: str, path: Path) -> Path:
+    """Each plotted metric against the factor ``key``, a line per tracker, 95 % CIs."""
+    trackers = list(dict.fromkeys(r["tracker"] for r in rows))
+    fig, axes = plt.subplots(1, len(PLOTTED), figsize=(5.2 * len(PLOTTED), 3.4))
+    for ax, (metric, label, scale) in zip(axes, PLOTTED, strict=True):
+        for t in trackers:
+            x, y, lo, hi = _series(rows, key, t, metric)
+            if not len(x):
+                continue
+            err = np.vstack([np.nan_to_num(y - lo), np.nan_to_num(hi - y)]) * scale
+            ax.errorbar(range(len(x)), y * scale, yerr=err, marker="o", capsize=3, label=t)
+            ax.set_xticks(range(len(x)), [_level(v) for v in x])
+        ax.set_xlabel(key)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def heat_map(rows: Sequence[dict], study: Study, a: str, b: str, path: Path) -> Path:
+    """TRE over the grid of factors ``a`` x ``b`` (the others at their first level), a
+    panel per tracker."""
+    others = {k: v for k, v in _base(study).items() if k not in (a, b)}
+    picked = [r for r in rows if r["metric"] == "tre"
+              and all(r.get(k) == v for k, v in others.items())]  # fmt: skip
+    trackers = list(dict.fromkeys(r["tracker"] for r in picked))
+    la = next(f.levels for f in study.factors if f.key == a)
+    lb = next(f.levels for f in study.factors if f.key == b)
+    fig, axes = plt.subplots(1, len(trackers), figsize=(3.6 * len(trackers), 3.2), squeeze=False)
+    for ax, t in zip(axes[0], trackers, strict=True):
+        grid = np.full((len(lb), len(la)), np.nan)
+        for r in picked:
+            if r["tracker"] == t:
+                grid[lb.index(r[b]), la.index(r[a])] = r["value"] * 1e3
+        im = ax.imshow(grid, origin="lower", cmap="viridis")
+        ax.set_xticks(range(len(la)), [_level(v) for v in la])
+        ax.set_yticks(range(len(lb)), [_level(v) for v in lb])
+        ax.set_xlabel(a)
+        ax.set_ylabel(b)
+        ax.set_title(f"{t}: TRE, mm", fontsize=9)
+        fig.colorbar(im, ax=ax, shrink=0.8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _level(v: object) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def _meets(tre: float, detection: float, study: Study) -> bool:
+    sel = study.selection
+    return bool(np.isfinite(tre) and tre <= sel.tre_max and detection >= sel.detection_min)
+
+
+def preselection(rows: Sequence[dict], study: Study) -> list[dict]:
+    """Every tracker's worst TRE and detection over the units, whether it meets the
+    constraints in every unit, and the first unit (by index) where it does not;
+    the selected first, then by worst TRE."""
+    out = []
+    for t in dict.fromkeys(r["tracker"] for r in rows):
+        mine = [r for r in rows if r["tracker"] == t]
+        tre = {r["unit"]: r["value"] for r in mine if r["metric"] == "tre"}
+        det = {r["unit"]: r["value"] for r in mine if r["metric"] == "static_detection"}
+        failing = sorted(u for u in det if not _meets(tre.get(u, np.nan), det[u], study))
+        worst_tre = max((v for v in tre.values() if np.isfinite(v)), default=np.nan)
+        out.append({"tracker": t, "selected": not failing, "worst_tre": worst_tre,
+                    "worst_detection": min(det.values(), default=np.nan),
+                    "first_failure": failing[0] if failing else None})  # fmt: skip
+    return sorted(out, key=lambda d: (not d["selected"], np.nan_to_num(d["worst_tre"], nan=1e9)))
+
+
+def _factor_lines(rows: Sequence[dict], study: Study, key: str) -> list[str]:
+    """Per tracker: TRE and detection at each of the factor's levels."""
+    f = next(f for f in study.factors if f.key == key)
+    if len(f.levels) < 2:
+        return []
+    levels = " / ".join(_level(v) for v in f.levels)
+    lines = [f"At {key} = {levels}:", ""]
+    for t in dict.fromkeys(r["tracker"] for r in rows):
+
+        def at(metric: str, level: object, scale: float, digits: int, t: str = t) -> str:
+            hit = [r["value"] for r in rows
+                   if r["tracker"] == t and r["metric"] == metric and r[key] == level]  # fmt: skip
+            return f"{hit[0] * scale:.{digits}f}" if hit and np.isfinite(hit[0]) else "-"
+
+        tre = " / ".join(at("tre", v, 1e3, 2) for v in f.levels)
+        det = " / ".join(at("static_detection", v, 100.0, 0) for v in f.levels)
+        lines.append(f"- {t}: TRE {tre} mm; detection {det} %")
+    return lines
+
+
+def write_study_report(out: Path, study: Study, rows: Sequence[dict]) -> tuple[Path, Path]:
+    """``study.md``, ``study.html`` and ``figures/`` in the study's folder ``out``."""
+    from twin.report.document import html_page
+
+    figures = out / "figures"
+    figures.mkdir(exist_ok=True)
+    units = len({r["unit"] for r in rows})
+    lines = [f"# Study {study.id}", "", study.description, "",
+             f"{units} units, design `{study.design}`; the tidy table is study.csv "
+             "(and study.parquet): a row per unit, tracker and metric, with its 95 % CI "
+             "(Student t over the frames; Wilson for a detection rate) and the factors.",
+             ""]  # fmt: skip
+    if study.design in ("oat", "full"):
+        lines += ["## Each factor", "",
+                  "One factor at its levels, the others at their first level.", ""]  # fmt: skip
+        for f in study.factors:
+            name = f.key.replace(".", "_")
+            factor_figure(_slice(rows, study, f.key), study, f.key, figures / f"{name}.png")
+            lines += [f"### {f.key}", "", *_factor_lines(_slice(rows, study, f.key), study, f.key),
+                      "", f"![{f.key}](figures/{name}.png)", ""]  # fmt: skip
+    if study.design == "full" and len(study.factors) >= 2:
+        lines += ["## Pairs of factors", ""]
+        for fa, fb in itertools.combinations(study.factors, 2):
+            name = f"{fa.key}__{fb.key}".replace(".", "_")
+            heat_map(rows, study, fa.key, fb.key, figures / f"{name}.png")
+            lines += [f"![{fa.key} x {fb.key}](figures/{name}.png)", ""]
+    sel = study.selection
+    header = "| rank | tracker | selected | worst TRE mm | worst detection % | first failing unit |"
+    lines += ["## Pre-selection", "",
+              f"Constraints: TRE <= {sel.tre_max * 1e3:g} mm and static detection >= "
+              f"{sel.detection_min * 100:g} % in every unit.", "",
+              header, "|---|---|---|---|---|---|"]  # fmt: skip
+    for i, d in enumerate(preselection(rows, study), 1):
+        fail = "" if d["first_failure"] is None else f"unit-{d['first_failure']:04d}"
+        chosen = "yes" if d["selected"] else "no"
+        lines.append(f"| {i} | {d['tracker']} | {chosen} | {d['worst_tre'] * 1e3:.2f} | "
+                     f"{d['worst_detection'] * 100:.1f} | {fail} |")  # fmt: skip
+    md = "\n".join(lines) + "\n"
+    (out / "study.md").write_text(md)
+    (out / "study.html").write_text(html_page(md, out))
+    return out / "study.md", out / "study.html"
