@@ -3,9 +3,12 @@
 Prints, per stream: the twin's renderer settings (8x multisampling on IR,
 none on colour and depth, no shadows) without and with the sensor model
 ("ideal"), the realistic rig (the sensor model and every `[realism]` source
-of paper-rig-v1: the colour lens remap, the LED glows and their radiation
-pattern, the correlated disparity noise) with its cost over ideal, and
-MuJoCo's default quality (4x multisampling, shadows) for comparison.
+of paper-rig-v3: the colour lens remap, the LED glows, their radiation
+pattern and blooming, the correlated disparity noise and the matcher's
+window vote) with its cost over ideal, and MuJoCo's default quality (4x
+multisampling, shadows) for comparison; then whole framesets, still and
+while the arm moves (the realistic rig then draws sub-frames over each
+exposure: motion blur and the colour camera's rolling shutter).
 Run headless: ``MUJOCO_GL=egl python benchmarks/render.py``.
 """
 
@@ -57,7 +60,7 @@ def main() -> None:
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
         f"MUJOCO_GL={os.environ['MUJOCO_GL']}"
     )
-    realism = read_bench("paper-rig-v1").realism
+    realism = read_bench("paper-rig-v3").realism
     print(
         f"{'stream':<22}{'size':>11}{'twin':>9}{'ideal':>9}{'realistic':>11}{'cost':>7}"
         f"{'MuJoCo default':>16}  (frames/s; cost: realistic over ideal, per frame)"
@@ -94,6 +97,34 @@ def main() -> None:
                 rate = (args.frames // 2) / (time.perf_counter() - start)
             label = "sensor model" if sensor.image.enabled else "exact"
             print(f"  {tool:<13} {label:<13} {rate:6.1f} framesets/s")
+    print("\nframesets while the arm turns at 0.6 rad/s (the dynamic phase's motion)")
+    for tool, streams in (("passive", ("color", "depth")), ("active", ("ir1",))):
+        rates = {}
+        for name, instance in (("ideal", None), ("realistic", RigInstance.draw(realism, tool))):
+            rates[name] = moving_rate(tool, streams, instance, args.frames // 2)
+        cost = f"{100 * (rates['ideal'] / rates['realistic'] - 1):+.0f}%"
+        print(f"  {tool:<8} {'+'.join(streams):<12} ideal {rates['ideal']:6.1f}  realistic "
+              f"{rates['realistic']:6.1f} framesets/s  cost {cost}")  # fmt: skip
+
+
+def moving_rate(tool: str, streams: tuple[str, ...], instance, frames: int) -> float:
+    """Framesets per second of ``streams`` while the arm follows a yaw ramp."""
+    import numpy as np
+
+    from twin.interfaces import JointTrajectory
+
+    rig = SimRig(tool, instance=instance)
+    rig.set_configuration([0.1, -0.5, 0.1])
+    ramp = JointTrajectory(np.array([0.0, 2.0]), np.array([[0.1, -0.5, 0.1], [0.1, 0.7, 0.1]]))
+    rig.set_reference(ramp)
+    rig.step_to(rig.time + 0.2)
+    cam = SimCamera(rig, streams=streams, fps=15, emitter=tool == "passive")
+    with cam:
+        cam.read()
+        start = time.perf_counter()
+        for _ in range(frames):
+            cam.read()
+        return frames / (time.perf_counter() - start)
 
 
 if __name__ == "__main__":

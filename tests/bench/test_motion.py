@@ -152,3 +152,14 @@ def test_a_bad_imported_file_is_one_line(tmp_path, capsys, content, error):
     err = capsys.readouterr().err
     assert error in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()
+
+
+def test_positions_out_of_the_arms_reach_are_named_and_the_run_goes_on(tmp_path, capsys):
+    log = tmp_path / "far.tum"
+    log.write_text("".join(f"{t:.2f} 0.0 0.1 1.5 0 0 0 1\n" for t in np.arange(0, 0.5, 0.1)))
+    path = tmp_path / "imported-test-v1.toml"
+    path.write_text(IMPORTED.format(file="far.tum"))  # beside the scenario file
+    assert main(["bench", "--scenario", str(path), "--out", str(tmp_path / "o")]) == 0
+    err = capsys.readouterr().err
+    assert "0 % of" in err and "within 1 mm of the arm's reach" in err
+    assert (tmp_path / "o" / "results.json").is_file()

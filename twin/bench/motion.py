@@ -14,6 +14,7 @@ from scipy.optimize import least_squares
 from twin.bench_scenario import DynamicPhase, Freehand, ImportedPath
 from twin.config import ConfigError
 from twin.interfaces import JointLimits, JointTrajectory
+from twin.scene import Scene
 from twin.sim.rig import SimRig
 
 #: Samples per second of a generated trajectory (the arm's reference).
@@ -26,10 +27,11 @@ REACH_TOLERANCE = 1e-3
 
 
 class Kinematics:
-    """The arm's forward kinematics for ``tool``: the tooltip in M of a joint vector."""
+    """The arm's forward kinematics for ``tool``: the tooltip in M of a joint vector
+    (``scene``: where the camera stands, for the lens frames)."""
 
-    def __init__(self, tool: str) -> None:
-        self.rig = SimRig(tool)
+    def __init__(self, tool: str, scene: Scene | None = None) -> None:
+        self.rig = SimRig(tool, scene=scene)
 
     def tip(self, q: np.ndarray) -> np.ndarray:
         self.rig.set_configuration(q)
@@ -48,14 +50,25 @@ def tooltip_arc(tool: str, path_q: np.ndarray) -> np.ndarray:
     return np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(tips, axis=0), axis=1))]
 
 
-def dynamic_trajectory(dyn: DynamicPhase, tool: str, limits: JointLimits) -> JointTrajectory:
-    """The joint trajectory the arm follows in the dynamic phase."""
+def dynamic_trajectory(
+    dyn: DynamicPhase, tool: str, limits: JointLimits, scene: Scene | None = None
+) -> tuple[JointTrajectory, str | None]:
+    """The joint trajectory the arm follows in the dynamic phase, and a line to tell
+    the user when it cannot do what was asked (an imported file out of reach)."""
     if dyn.motion == "loop":
         path = dyn.joint_path()
-        return dyn.trajectory(tooltip_arc(tool, path), path)
+        return dyn.trajectory(tooltip_arc(tool, path), path), None
     if dyn.motion == "freehand":
-        return freehand_trajectory(dyn.freehand, tool, limits)
-    return imported_trajectory(dyn.imported, tool, limits)[0]
+        return freehand_trajectory(dyn.freehand, tool, limits), None
+    trajectory, reach = imported_trajectory(dyn.imported, tool, limits, scene)
+    warning = None
+    if reach["reachable"] < 1:
+        warning = (
+            f"dynamic.imported: {100 * reach['reachable']:.0f} % of {dyn.imported.file}'s "
+            f"positions lie within {REACH_TOLERANCE * 1e3:g} mm of the arm's reach (worst "
+            f"{reach['worst_m'] * 1e3:.1f} mm); the arm follows the nearest it can reach"
+        )
+    return trajectory, warning
 
 
 def minimum_jerk(tau: np.ndarray) -> np.ndarray:
@@ -152,7 +165,7 @@ def read_positions(path: ImportedPath) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
 
 def imported_trajectory(
-    path: ImportedPath, tool: str, limits: JointLimits
+    path: ImportedPath, tool: str, limits: JointLimits, scene: Scene | None = None
 ) -> tuple[JointTrajectory, dict]:
     """The arm's joints that put the tooltip on the file's positions (least squares
     within the joint limits, each from the last), at the file's times resampled; and
@@ -167,7 +180,7 @@ def imported_trajectory(
         if quats is None:
             raise ConfigError(f"{path.file}: kind = 'tool' needs a TUM file (its rotations)")
         p_L = Rotation.from_quat(quats).apply(get_tool(tool).model.tip) + p_L
-    fk = Kinematics(tool)
+    fk = Kinematics(tool, scene)
     p_M = apply(fk.rig.T_M_lens(path.stream), p_L)
     q, misses = [], []
     guess = (np.array(limits.lower) + np.array(limits.upper)) / 2

@@ -128,7 +128,8 @@ def validate(scenario: BenchScenario, limits: JointLimits, spec: CameraSpec | No
 
             # freehand and imported motion are built within the limits; building them
             # here checks the box against the limits and the file, line by line
-            trajectory = dynamic_trajectory(dyn, group_trackers(scenario)[0].tool, limits)
+            tool = group_trackers(scenario)[0].tool
+            trajectory, _ = dynamic_trajectory(dyn, tool, limits, scenario.scene)
             if trajectory.duration > MAX_DURATION_S:
                 raise ConfigError(
                     f"dynamic ({dyn.motion}) lasts {trajectory.duration:.0f} s: expected at "

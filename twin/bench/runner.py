@@ -233,7 +233,11 @@ class GroupRun:
         camera = self.begin(key, "dynamic", "loop")
         if camera is None:
             return 0.0
-        trajectory = dynamic_trajectory(dyn, group.tool, self.session.arm.limits)
+        trajectory, warning = dynamic_trajectory(
+            dyn, group.tool, self.session.arm.limits, self.scenario.scene
+        )
+        if warning:
+            print(warning, file=sys.stderr)
         for name, tracker in self.trackers.items():
             path = programmed_path(group.tool, tracker.report_stream, trajectory, self.intrinsics,
                                    self.scenario.scene)  # fmt: skip

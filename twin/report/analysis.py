@@ -15,7 +15,7 @@ from metrics.gum import distinguishable, gt_uncertainty
 from metrics.registration import fle_parts, predicted_tre, ray_residuals
 from metrics.results import across_configurations, json_safe, metric_summary, static_result
 from metrics.statistics import kruskal, pairwise
-from metrics.trajectory import thd
+from metrics.trajectory import PATH_SPACING, thd
 from twin.camera_spec import load_camera_spec
 from twin.results import SCHEMA
 from twin.run_folder import (
@@ -201,8 +201,13 @@ def analyse(run_dir: Path) -> dict:
                 "detection_rate": float(detected.mean()),
                 "unit": "m",
             }
-            if detected.sum() >= 3 and path_file.exists():
-                path = np.loadtxt(path_file, delimiter=",", skiprows=1)
+            path = (
+                np.loadtxt(path_file, delimiter=",", skiprows=1, ndmin=2)
+                if path_file.exists()
+                else np.zeros((0, 3))
+            )
+            length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+            if detected.sum() >= 3 and length >= 3 * PATH_SPACING:
                 r = thd(path, tips[detected])
                 dyn.update(
                     thd_s=r.thd_s,
@@ -215,8 +220,10 @@ def analyse(run_dir: Path) -> dict:
                     points=r.n_tracked,
                     path_points=r.n_path,
                 )
-            else:
+            elif detected.sum() < 3:
                 dyn["reason"] = "fewer than 3 tracked points"
+            else:
+                dyn["reason"] = "the programmed path is shorter than 3 samples: no THD"
             # the twin's GT is exact in motion too: TRE and TOE per frame, as in the static
             # phase (a hardware run has no GT in motion: THD against the programmed path only)
             est = pose_from_values(_columns(cols, dynamic, POSE))
