@@ -112,21 +112,35 @@ def write_figures(run_dir: Path) -> list[Path]:
         written.append(_save(fig, figdir / "jitter.png"))
     dyn = cols["phase"] == "dynamic"
     if dyn.any():
+        # the tracked tooltip against the programmed path, and where in the work volume
+        # each tracker lost the tool (its true tip then): facing the camera, and from above
         names = list(dict.fromkeys(cols["tracker"][dyn]))
-        fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 3.2), squeeze=False)
-        for ax, n in zip(axes[0], names, strict=True):
+        fig, axes = plt.subplots(2, len(names), figsize=(3.2 * len(names), 6.0), squeeze=False)
+        for k, n in enumerate(names):
             path_file = run_dir / "trajectories" / f"{n}_dynamic_programmed.csv"
-            if path_file.exists():
-                path = np.loadtxt(path_file, delimiter=",", skiprows=1) * MM
-                ax.plot(path[:, 0], path[:, 1], "k-", lw=0.8, label="programmed")
+            path = (
+                np.loadtxt(path_file, delimiter=",", skiprows=1, ndmin=2) * MM
+                if path_file.exists()
+                else None
+            )
             m = dyn & (cols["tracker"] == n)
-            ax.plot(cols["tip_x"][m] * MM, cols["tip_y"][m] * MM, ".", ms=2, label="tracked")
-            ax.set_title(n, fontsize=9)
-            ax.set_xlabel("x (mm, lens frame)")
-            ax.invert_yaxis()
-            ax.set_aspect("equal", adjustable="datalim")
-        axes[0][0].set_ylabel("y (mm)")
-        axes[0][0].legend(fontsize=7)
+            lost = m & ~np.isfinite(cols["tip_x"])
+            for row, (a, b) in enumerate((("x", "y"), ("x", "z"))):
+                ax = axes[row][k]
+                i, j = "xyz".index(a), "xyz".index(b)
+                if path is not None:
+                    ax.plot(path[:, i], path[:, j], "k-", lw=0.8, label="programmed")
+                ax.plot(cols[f"tip_{a}"][m] * MM, cols[f"tip_{b}"][m] * MM, ".", ms=2,
+                        label="tracked")  # fmt: skip
+                if lost.any():
+                    ax.plot(cols[f"gt_tip_{a}"][lost] * MM, cols[f"gt_tip_{b}"][lost] * MM, "rx",
+                            ms=3, label=f"lost ({int(lost.sum())})")  # fmt: skip
+                ax.set_xlabel(f"{a} (mm, lens frame)", fontsize=8)
+                ax.set_ylabel(f"{b} (mm)", fontsize=8)
+                ax.set_aspect("equal", adjustable="datalim")
+                ax.legend(fontsize=6)
+            axes[0][k].set_title(n, fontsize=9)
+            axes[0][k].invert_yaxis()  # y down in the lens frame: as the camera sees it
         written.append(_save(fig, figdir / "trajectories.png"))
     return written
 
