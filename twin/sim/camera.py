@@ -127,12 +127,12 @@ class _Lighting:
                 m.vis.headlight.ambient)  # fmt: skip
 
     def __enter__(self) -> None:
-        self._saved = [a.copy() for a in self._arrays()]
-        for a in self._arrays():
+        self._saved = [a.copy() for a in self._arrays()] if self.factor != 1 else []
+        for a in self._arrays() if self._saved else ():
             a *= self.factor
 
     def __exit__(self, *exc: object) -> None:
-        for a, saved in zip(self._arrays(), self._saved, strict=True):
+        for a, saved in zip(self._arrays() if self._saved else (), self._saved, strict=True):
             a[:] = saved
 
 
