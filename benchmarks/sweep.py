@@ -9,12 +9,16 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+# benchmarks/trackers.py would shadow the trackers package: this folder off the path, here
+# rather than by `import unshadow`, since a spawned worker re-imports this file without it
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 from twin.bench.executors import LocalPool, RayExecutor  # noqa: E402
 from twin.bench.study import prepare, run_study  # noqa: E402
 from twin.cli.sweep import run_unit  # noqa: E402

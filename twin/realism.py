@@ -128,10 +128,10 @@ class DepthErrors:
     def fill_probability(self, z: np.ndarray) -> np.ndarray:
         """Share of pixels at distance ``z`` (m) that keep their depth: the dots'
         contrast falls as 1/Z^2, so the odds of a match fall as (range_loss / Z)^4."""
-        z = np.asarray(z, np.float32)
-        if self.range_loss_m <= 0:
-            return np.ones_like(z)
-        return 1.0 / (1.0 + (z / np.float32(self.range_loss_m)) ** 4)
+        q = np.asarray(z, np.float32) / np.float32(self.range_loss_m or np.inf)
+        q *= q  # (Z / range_loss)^4 by two squares: a float power costs 5x more here
+        q *= q
+        return np.float32(1.0) / (np.float32(1.0) + q)
 
 
 @dataclass(frozen=True)

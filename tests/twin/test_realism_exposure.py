@@ -162,12 +162,15 @@ def test_depth_is_lost_at_range_as_the_fill_model_says():
 
     spec = load_camera_spec()
     intr = spec.mode("depth").intrinsics
-    errors = DepthErrors(True, range_loss_m=5.0)
+    errors = DepthErrors(True, range_loss_m=5.0, window_px=5)
     for z in (2.0, 5.0, 8.0):
-        out = depth_model(np.full((200, 200), z, np.float32), intr, spec.baseline, 1e-3, 126,
+        out = depth_model(np.full((600, 600), z, np.float32), intr, spec.baseline, 1e-3, 126,
                           DepthNoise.off(), np.random.default_rng(1), errors)  # fmt: skip
         fill = np.count_nonzero(out) / out.size
-        assert fill == pytest.approx(1 / (1 + (z / 5.0) ** 4), abs=0.01)
+        assert fill == pytest.approx(1 / (1 + (z / 5.0) ** 4), abs=0.015)
+    # lost a window at a time: holes come in 5 x 5 patches
+    holes = out[:500, :500] == 0
+    assert np.array_equal(holes, np.kron(holes[::5, ::5], np.ones((5, 5), bool)))
 
 
 def test_a_colour_exposure_beyond_the_frame_period_is_refused():

@@ -145,6 +145,14 @@ def window_vote(disparity: np.ndarray, window_px: int) -> np.ndarray:
     return cv2.medianBlur(out, 3) if radius == 1 else out
 
 
+def _patch_uniform(shape: tuple[int, int], size: int, rng: np.random.Generator) -> np.ndarray:
+    """Uniform draws shared by ``size`` x ``size`` patches: depth is lost a matcher's
+    window at a time, not pixel by pixel."""
+    h, w = shape
+    coarse = rng.random((-(-h // size), -(-w // size)), dtype=np.float32)
+    return np.repeat(np.repeat(coarse, size, axis=0), size, axis=1)[:h, :w]
+
+
 def _stereo_depth(
     z: np.ndarray,
     valid: np.ndarray,
@@ -159,8 +167,9 @@ def _stereo_depth(
         d = window_vote(d, errors.window_px)
         valid = valid & (d > 0)
     if errors.range_loss_m > 0:
-        keep = errors.fill_probability(np.where(valid, fb / np.where(d > 0, d, 1), 0))
-        valid = valid & (rng.random(z.shape, dtype=np.float32) < keep)
+        with np.errstate(divide="ignore"):
+            keep = errors.fill_probability(fb / d)  # d = 0 (no depth): Z = inf, kept never
+        valid = valid & (_patch_uniform(z.shape, max(errors.window_px, 1), rng) < keep)
     if model.noise:
         d += np.float32(model.subpixel) * correlated_normal(z.shape, errors.correlation_px, rng)
     if errors.subpixel_linearity_px > 0:
