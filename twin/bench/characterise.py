@@ -30,7 +30,7 @@ from twin.realism import RigInstance
 from twin.sensor_model import DepthNoise, ImageNoise
 from twin.sim.as_built import true_intrinsics
 from twin.sim.flat_target import flat_target_depth
-from twin.sim.sensor import depth_model
+from twin.sim.sensor import ImageNoiser, depth_model
 from twin.sim.stereo_matcher import auto_exposure, matched_depth, wall_ir_pair, wall_normal
 
 #: Where the depth comes from: the disparity model, or a stereo matcher on the IR pair.
@@ -85,14 +85,15 @@ def characterise(
     v0, v1 = int(h * (1 - roi) / 2), int(h * (1 + roi) / 2)
     u0, u1 = int(w * (1 - roi) / 2), int(w * (1 + roi) / 2)
     z = flat_target_depth(true, distance, tilt_deg) if source == "model" else None
+    noiser = None if z is not None else ImageNoiser(ImageNoise(exposure=auto_exposure(distance)),
+                                                    h * w, rng)  # fmt: skip
     stack = []
     for _ in range(frames):
         if z is not None:
             units = depth_model(z, true, spec.baseline, spec.depth_units, spec.disparity_search,
                                 noise, rng, errors, scale)  # fmt: skip
         else:
-            signal = ImageNoise(exposure=auto_exposure(distance))
-            left, right = wall_ir_pair(true, spec, distance, tilt_deg, signal, rng)
+            left, right = wall_ir_pair(true, spec, distance, tilt_deg, noiser, rng)
             metres = matched_depth(left, right, true.fx * spec.baseline) * scale
             units = np.rint(metres / spec.depth_units)
         stack.append(units[v0:v1, u0:u1].astype(float) * spec.depth_units)

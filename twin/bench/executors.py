@@ -68,6 +68,9 @@ class LocalPool:
                                 f"{key}: its worker died {deaths[key]} times"
                             ) from None
 
+    def close(self) -> None:
+        """Nothing outlives ``run``: each round's pool is shut down with it."""
+
 
 class RayExecutor:
     """Ray: a local cluster of ``workers`` CPUs (``address`` None), or the cluster at
@@ -91,10 +94,11 @@ class RayExecutor:
 
     def run(self, tasks: Sequence[Task], done: Callable[[str], None]) -> None:
         ray = self.ray
-        refs = {}
+        refs, remotes = {}, {}
         for t in tasks:
-            remote = ray.remote(num_cpus=1, max_retries=RETRIES)(t.fn)
-            refs[remote.remote(*t.args)] = t.key
+            if t.fn not in remotes:  # exported to the cluster once
+                remotes[t.fn] = ray.remote(num_cpus=1, max_retries=RETRIES)(t.fn)
+            refs[remotes[t.fn].remote(*t.args)] = t.key
         pending = list(refs)
         while pending:
             finished, pending = ray.wait(pending, num_returns=1)

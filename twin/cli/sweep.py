@@ -61,10 +61,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     (out / "study.json").write_text(json.dumps({"study": plain_values(study)}, indent=1))
     try:
-        if args.ray is not None:
-            executor = RayExecutor(args.ray or None, args.workers)
-        else:
-            executor = LocalPool(args.workers)
+        executor = RayExecutor(args.ray or None, args.workers) if args.ray is not None else (
+            LocalPool(args.workers))  # fmt: skip
+    except UnitFailed as e:  # Ray not installed
+        raise UsageError(str(e)) from None
+    try:
         rows = run_study(units, scenarios, out, run_unit, executor, progress)
     except UnitFailed as e:
         raise UsageError(f"{e}; the units done so far are in {out / 'units'}") from None
@@ -76,8 +77,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         )
         return 130
     finally:
-        if args.ray is not None and "executor" in locals():
-            executor.close()
+        executor.close()
     csv_path, parquet = write_table(rows, out)
     from twin.report.study import write_study_report
 

@@ -127,18 +127,16 @@ def _factor_lines(rows: Sequence[dict], study: Study, key: str) -> list[str]:
     f = next(f for f in study.factors if f.key == key)
     if len(f.levels) < 2:
         return []
-    levels = " / ".join(_level(v) for v in f.levels)
-    lines = [f"At {key} = {levels}:", ""]
+    value = {(r["tracker"], r["metric"], r[key]): r["value"] for r in rows}
+
+    def cells(tracker: str, metric: str, scale: float, digits: int) -> str:
+        got = (value.get((tracker, metric, level), np.nan) for level in f.levels)
+        return " / ".join(f"{v * scale:.{digits}f}" if np.isfinite(v) else "-" for v in got)
+
+    lines = [f"At {key} = {' / '.join(_level(v) for v in f.levels)}:", ""]
     for t in dict.fromkeys(r["tracker"] for r in rows):
-
-        def at(metric: str, level: object, scale: float, digits: int, t: str = t) -> str:
-            hit = [r["value"] for r in rows
-                   if r["tracker"] == t and r["metric"] == metric and r[key] == level]  # fmt: skip
-            return f"{hit[0] * scale:.{digits}f}" if hit and np.isfinite(hit[0]) else "-"
-
-        tre = " / ".join(at("tre", v, 1e3, 2) for v in f.levels)
-        det = " / ".join(at("static_detection", v, 100.0, 0) for v in f.levels)
-        lines.append(f"- {t}: TRE {tre} mm; detection {det} %")
+        lines.append(f"- {t}: TRE {cells(t, 'tre', 1e3, 2)} mm; detection "
+                     f"{cells(t, 'static_detection', 100.0, 0)} %")  # fmt: skip
     return lines
 
 

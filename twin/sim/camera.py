@@ -58,7 +58,8 @@ class _InfraredLook:
     def __init__(
         self, model: mujoco.MjModel, pattern: LedErrors | None = None, ambient: float = IR_AMBIENT
     ) -> None:
-        self.model, self.pattern, self.ambient = model, pattern, ambient
+        self.model, self.pattern = model, pattern
+        self._light = _Lighting(model, ambient, specular=False)
         names = [
             mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_MATERIAL, i) or ""
             for i in range(model.nmat)
@@ -93,38 +94,37 @@ class _InfraredLook:
             np.mean(self.pattern.overexposure * self.pattern.intensity(off_axis))
         )
 
-    def _arrays(self) -> tuple[np.ndarray, ...]:
-        m = self.model
-        return (m.light_diffuse, m.light_ambient, m.vis.headlight.diffuse, m.vis.headlight.ambient)
-
     def __enter__(self) -> None:
         m = self.model
-        self._saved = [a.copy() for a in self._arrays()]
+        self._light.__enter__()
         self._saved_mat = (m.mat_emission[self.leds].copy(), m.mat_rgba[self.leds].copy())
         self._saved_clear = m.mat_rgba[self.clear].copy()
-        for a in self._arrays():
-            a *= self.ambient
         m.mat_emission[self.leds] = 1.0
         m.mat_rgba[self.leds] = 1.0  # a lit LED saturates its diffuser
         m.mat_rgba[self.clear, 3] = 0.0
 
     def __exit__(self, *exc: object) -> None:
-        for a, saved in zip(self._arrays(), self._saved, strict=True):
-            a[:] = saved
+        self._light.__exit__(*exc)
         self.model.mat_emission[self.leds], self.model.mat_rgba[self.leds] = self._saved_mat
         self.model.mat_rgba[self.clear] = self._saved_clear
 
 
 class _Lighting:
-    """The scene's lights scaled by ``factor`` for one render (restored on exit)."""
+    """The scene's lights scaled by ``factor`` for one render (restored on exit); their
+    specular part too unless ``specular`` is False."""
 
-    def __init__(self, model: mujoco.MjModel, factor: float) -> None:
-        self.model, self.factor = model, factor
+    def __init__(self, model: mujoco.MjModel, factor: float, specular: bool = True) -> None:
+        self.model, self.factor, self.specular = model, factor, specular
 
     def _arrays(self) -> tuple[np.ndarray, ...]:
         m = self.model
-        return (m.light_diffuse, m.light_ambient, m.light_specular, m.vis.headlight.diffuse,
-                m.vis.headlight.ambient)  # fmt: skip
+        arrays = (
+            m.light_diffuse,
+            m.light_ambient,
+            m.vis.headlight.diffuse,
+            m.vis.headlight.ambient,
+        )
+        return arrays + ((m.light_specular,) if self.specular else ())
 
     def __enter__(self) -> None:
         self._saved = [a.copy() for a in self._arrays()] if self.factor != 1 else []
@@ -353,7 +353,7 @@ class SimCamera(CameraContext):
                     images["depth"] = self._depth()
         self._remember_points()
         for s in stereo:
-            mean = np.clip(np.rint(sums[s] / len(ir.times())), 0, 255).astype(np.uint8)
+            mean = np.clip(np.rint(sums[s] / ir.n), 0, 255).astype(np.uint8)
             images[s] = self._noiser.apply(mean, self.rng)
         if colour is not None:
             images["color"] = self._noiser.apply(colour.blend(shots), self.rng)

@@ -14,7 +14,6 @@ import numpy as np
 
 from twin.camera_spec import CameraSpec
 from twin.interfaces import Intrinsics
-from twin.sensor_model import ImageNoise
 from twin.sim.projector import dot_brightness, pattern_directions, splat
 from twin.sim.sensor import ImageNoiser
 
@@ -39,10 +38,11 @@ def wall_ir_pair(
     spec: CameraSpec,
     distance: float,
     tilt_deg: float,
-    noise: ImageNoise,
+    noiser: ImageNoiser,
     rng: np.random.Generator,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The (ir1, ir2) uint8 images of a wall through (0, 0, distance) under the dots."""
+    """The (ir1, ir2) uint8 images of a wall through (0, 0, distance) under the dots,
+    through the imagers' ``noiser`` (one per test: its bank of normals is drawn once)."""
     n = wall_normal(tilt_deg)
     T_proj = spec.T_depth_lens["projector"]
     origin = T_proj[:3, 3]
@@ -51,7 +51,6 @@ def wall_ir_pair(
     reach = (distance * n[2] - n @ origin) / (rays @ n)
     hits = origin + rays[reach > 0] * reach[reach > 0, None]
     dn = dot_brightness(np.linalg.norm(hits - origin, axis=1))
-    noiser = ImageNoiser(noise, intr.width * intr.height, rng)
     images = []
     for stream in ("ir1", "ir2"):
         lens = spec.T_depth_lens[stream]
