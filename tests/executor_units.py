@@ -16,3 +16,15 @@ def die_once(marker: str, out: str, value: int) -> int:
 
 def always_die(out: str) -> None:
     os._exit(1)
+
+
+def wait_to_be_killed(pidfile: str, out: str, value: int) -> int:
+    """A unit whose first worker is killed from outside (SIGKILL) while it runs:
+    it writes its pid and waits; run again, it finishes."""
+    import time
+
+    if not Path(pidfile).exists():
+        Path(pidfile).write_text(str(os.getpid()))
+        time.sleep(120)  # the test kills this process long before
+    Path(out).write_text(str(value))
+    return value

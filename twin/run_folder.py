@@ -10,6 +10,7 @@ import csv
 import json
 import os
 import platform
+import shutil
 import subprocess
 import sys
 from datetime import UTC, datetime
@@ -128,6 +129,7 @@ class RunWriter:
         self._csv = csv.writer(self._file)
         if not append:
             self._csv.writerow(FRAME_COLUMNS)
+        shutil.rmtree(self.out / PARTS, ignore_errors=True)  # a stopped run's cut units
 
     @classmethod
     def resume(cls, out: Path, scenario_id: str) -> RunWriter:
@@ -175,26 +177,118 @@ class RunWriter:
         (self.out / "run.json").write_text(json.dumps(self.metadata, indent=1))
 
     def row(self, values: dict) -> None:
-        self._csv.writerow([_fmt(values.get(c, "")) for c in FRAME_COLUMNS])
+        self._csv.writerow(frame_row(values))
 
     def flush(self) -> None:
         self._file.flush()
 
     def save_path(self, name: str, points: np.ndarray) -> None:
-        """The programmed tooltip path of one tracker's dynamic phase (CSV, m)."""
-        np.savetxt(
-            self.out / "trajectories" / f"{name}_dynamic_programmed.csv",
-            points,
-            delimiter=",",
-            header="x,y,z",
-            comments="",
-            fmt="%.9f",
-        )
+        save_programmed_path(self.out, name, points)
+
+    def warn(self, text: str) -> None:
+        print(text, file=sys.stderr)
+
+    def take_part(self, key: str) -> dict:
+        """A worker's finished unit: its rows appended here, the unit recorded as done,
+        its part removed; its ``protocol_s`` and ``warnings``."""
+        csv_path, json_path = part_paths(self.out, key)
+        with open(csv_path, newline="") as f:
+            self._csv.writerows(csv.reader(f))
+        summary = json.loads(json_path.read_text())
+        self.unit_done(key)
+        csv_path.unlink()
+        json_path.unlink()
+        return summary
+
+    def take_partial_parts(self) -> None:
+        """The rows of units cut short (Ctrl-C, a failure), as the in-process run keeps
+        them; not recorded as done, so a resume runs those units again."""
+        folder = self.out / PARTS
+        for path in sorted(folder.glob("*.csv")) if folder.is_dir() else ():
+            with open(path, newline="") as f:
+                self._csv.writerows(r for r in csv.reader(f) if len(r) == len(FRAME_COLUMNS))
+        self._file.flush()
+        shutil.rmtree(folder, ignore_errors=True)
+
+    def order(self, units: list[str]) -> None:
+        """Rewrite frames.csv with its units in ``units``' order (the order of a run in
+        one process), each unit's rows as they were."""
+        self._file.close()
+        header, body = read_rows(self.out)
+        i_tracker, i_phase, i_config = (header.index(c) for c in ("tracker", "phase", "config"))
+        rank = {u: i for i, u in enumerate(units)}
+        body.sort(key=lambda r: rank.get(
+            _unit_of(self.metadata, r[i_tracker], r[i_phase], r[i_config]), len(rank)))  # fmt: skip
+        with open(self.out / "frames.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(header)
+            w.writerows(body)
+        self._file = open(self.out / "frames.csv", "a", newline="")
+        self._csv = csv.writer(self._file)
 
     def close(self, status: str, **extra: object) -> None:
         self._file.close()
         self.metadata.update(status=status, end=now(), **extra)
         self._write_meta()
+
+
+#: A worker's unit in progress: ``parts/<unit>.csv`` (its rows) and ``.json`` (when done).
+PARTS = "parts"
+
+
+def part_paths(out: Path, key: str) -> tuple[Path, Path]:
+    name = key.replace("/", "__")
+    return Path(out) / PARTS / f"{name}.csv", Path(out) / PARTS / f"{name}.json"
+
+
+def frame_row(values: dict) -> list:
+    """A frames.csv row of a record's values."""
+    return [_fmt(values.get(c, "")) for c in FRAME_COLUMNS]
+
+
+def save_programmed_path(out: Path, name: str, points: np.ndarray) -> None:
+    """The programmed tooltip path of one tracker's dynamic phase (CSV, m)."""
+    np.savetxt(
+        Path(out) / "trajectories" / f"{name}_dynamic_programmed.csv",
+        points,
+        delimiter=",",
+        header="x,y,z",
+        comments="",
+        fmt="%.9f",
+    )
+
+
+class PartWriter:
+    """One unit's rows, written by a worker process into ``parts/`` of the run folder
+    (opened anew: a unit run again leaves one copy); the run's RunWriter takes the
+    part in when the unit has finished."""
+
+    def __init__(self, out: Path, key: str) -> None:
+        self.out, self.protocol_s, self.warnings = Path(out), 0.0, []
+        self.csv_path, self.json_path = part_paths(out, key)
+        self.csv_path.parent.mkdir(exist_ok=True)
+        self.json_path.unlink(missing_ok=True)
+        self._file = open(self.csv_path, "w", newline="")
+        self._csv = csv.writer(self._file)
+
+    def row(self, values: dict) -> None:
+        self._csv.writerow(frame_row(values))
+
+    def save_path(self, name: str, points: np.ndarray) -> None:
+        save_programmed_path(self.out, name, points)
+
+    def warn(self, text: str) -> None:
+        """Kept for the run's process to print."""
+        self.warnings.append(text)
+
+    def __enter__(self) -> PartWriter:
+        return self
+
+    def __exit__(self, kind: type | None, *exc: object) -> None:
+        self._file.close()
+        if kind is None:  # the unit finished: its seconds say so
+            summary = {"protocol_s": self.protocol_s, "warnings": self.warnings}
+            self.json_path.write_text(json.dumps(summary))
 
 
 def _unit_of(meta: dict, tracker: str, phase: str, config: str) -> str:

@@ -194,7 +194,7 @@ def test_same_seed_gives_identical_results(small_run, tmp_path, capsys):
         ),
         (
             lambda s: s.replace('name = "ir-pnp"', 'name = "ir-pnp"\ntool = "passive"'),
-            r"trackers.tool = 'passive' for ir-pnp: it tracks the 'active' tool",
+            r"trackers.tool = 'passive' for ir-pnp: it tracks a tool with ir_led markers",
         ),
         (
             lambda s: s.replace('name = "ir-pnp"', 'name = "vuforia"'),
@@ -234,7 +234,7 @@ def test_a_tracker_that_raises_is_recorded_and_the_run_goes_on(tmp_path, capsys,
         return original(self, frames)
 
     monkeypatch.setattr(IrPnpTracker, "track", flaky)
-    code, out, _ = bench(tmp_path, capsys)
+    code, out, _ = bench(tmp_path, capsys, "--workers", "1")  # the patch is in this process
     assert code == 0
     with open(out / "frames.csv") as f:
         rows = list(csv.DictReader(f))
@@ -261,7 +261,7 @@ def test_interrupt_then_resume_gives_the_uninterrupted_results(
         return original(tracker, frames, stream)
 
     monkeypatch.setattr(twin.bench.runner, "safe_track", interrupting)
-    code, out, captured = bench(tmp_path, capsys)
+    code, out, captured = bench(tmp_path, capsys, "--workers", "1")
     assert code == 130 and "interrupted" in captured.err
     meta = json.loads((out / "run.json").read_text())
     assert meta["status"] == "interrupted"

@@ -26,8 +26,10 @@ BOUNDS = {
 
 @pytest.fixture(scope="module")
 def exact_run(tmp_path_factory):
+    from twin.bench.executors import LocalPool
+
     out = tmp_path_factory.mktemp("exact") / "run"
-    run_bench(load_bench("exact-v1"), out)
+    run_bench(load_bench("exact-v1"), out, executor=LocalPool(2))  # as `twin bench` runs it
     analyse(out)
     write_report(out)
     return out

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from tests import needs
-from tests.executor_units import always_die, die_once
+from tests.executor_units import always_die, die_once, wait_to_be_killed
 from twin.bench.executors import LocalPool, RayExecutor, Task, UnitFailed
 
 
@@ -54,6 +54,40 @@ def test_ray_runs_again_a_task_whose_worker_died(tmp_path, ray_executor):
     done: list[str] = []
     ray_executor.run(_tasks(tmp_path), done.append)
     _check(tmp_path, done)
+
+
+def _killed_mid_task(tmp_path: Path, executor) -> list[str]:
+    """Four units; unit 1's worker is killed with SIGKILL from outside while it runs."""
+    import threading
+
+    pidfile = tmp_path / "pid-1"
+    tasks = [Task(f"unit-{i}", wait_to_be_killed if i == 1 else die_once,
+                  (str(pidfile if i == 1 else tmp_path / f"marker-{i}"),
+                   str(tmp_path / f"out-{i}"), i)) for i in range(4)]  # fmt: skip
+    for i in (0, 2, 3):
+        (tmp_path / f"marker-{i}").write_text("")
+
+    def kill() -> None:
+        deadline = time.monotonic() + 120
+        while not pidfile.exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.2)
+        os.kill(int(pidfile.read_text()), signal.SIGKILL)
+
+    killer = threading.Thread(target=kill)
+    killer.start()
+    done: list[str] = []
+    executor.run(tasks, done.append)
+    killer.join()
+    return done
+
+
+@pytest.mark.parametrize("where", ["pool", "ray"])
+def test_a_worker_killed_from_outside_mid_unit_loses_and_doubles_nothing(tmp_path, where, request):
+    executor = LocalPool(2) if where == "pool" else request.getfixturevalue("ray_executor")
+    done = _killed_mid_task(tmp_path, executor)
+    assert sorted(done) == [f"unit-{i}" for i in range(4)]  # each once
+    assert [(tmp_path / f"out-{i}").read_text() for i in range(4)] == ["0", "1", "2", "3"]
 
 
 def _table(folder: Path) -> list[dict]:

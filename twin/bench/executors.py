@@ -12,10 +12,12 @@ they finish.  A worker that dies takes its task with it: the task runs again
 from __future__ import annotations
 
 import multiprocessing
+import signal
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
+from typing import Protocol
 
 #: Runs of one task after its worker died, before the study gives up on it.
 RETRIES = 3
@@ -34,6 +36,23 @@ class UnitFailed(RuntimeError):
     """A unit's task kept failing, or raised an error of its own."""
 
 
+class Executor(Protocol):
+    """Runs tasks, calling ``done(key)`` as each finishes; ``workers`` run at once."""
+
+    name: str
+    workers: int
+
+    def run(self, tasks: Sequence[Task], done: Callable[[str], None]) -> None: ...
+
+    def close(self) -> None: ...
+
+
+def _ignore_sigint() -> None:
+    """A worker leaves Ctrl-C to the parent, which ends the workers itself (a
+    worker that took it would report it as its task's result and take the next)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 class LocalPool:
     """A process pool of ``workers`` spawned processes (a forked one inherits the
     parent's EGL/llvmpipe state and hangs); rebuilt when a worker dies."""
@@ -48,7 +67,9 @@ class LocalPool:
         left = {t.key: t for t in tasks}
         deaths = dict.fromkeys(left, 0)
         while left:
-            with ProcessPoolExecutor(max_workers=self.workers, mp_context=context) as pool:
+            with ProcessPoolExecutor(
+                max_workers=self.workers, mp_context=context, initializer=_ignore_sigint
+            ) as pool:
                 futures = {pool.submit(t.fn, *t.args): k for k, t in left.items()}
                 try:
                     pending = set(futures)
@@ -67,9 +88,21 @@ class LocalPool:
                             raise UnitFailed(
                                 f"{key}: its worker died {deaths[key]} times"
                             ) from None
+                except BaseException:  # Ctrl-C or a unit's error: end the workers now
+                    _end_workers(pool)
+                    raise
 
     def close(self) -> None:
         """Nothing outlives ``run``: each round's pool is shut down with it."""
+
+
+def _end_workers(pool: ProcessPoolExecutor) -> None:
+    """Cancel what is queued and terminate the workers (Python 3.14's
+    ``terminate_workers``; before it, the pool's process table)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.terminate()
 
 
 class RayExecutor:
@@ -84,10 +117,11 @@ class RayExecutor:
             import ray
         except ImportError:
             raise UnitFailed("--ray needs Ray: pip install 'tracking-twin[cluster]'") from None
-        self.ray = ray
+        self.ray, self.workers = ray, max(1, workers)
         if not ray.is_initialized():
             if address:
                 ray.init(address=address, include_dashboard=False, log_to_driver=False)
+                self.workers = int(ray.cluster_resources().get("CPU", 1))
             else:
                 ray.init(num_cpus=max(1, workers), include_dashboard=False,
                          log_to_driver=False)  # fmt: skip

@@ -23,6 +23,7 @@ import numpy as np
 
 from trackers.base import ToolEstimate, Tracker
 from twin.backend import Backend, CaptureGroup, Session
+from twin.bench.executors import Executor, Task
 from twin.bench.motion import dynamic_trajectory
 from twin.bench.plan import build_tracker, group_trackers, runs_of, tracker_config
 from twin.bench_scenario import BenchScenario
@@ -33,6 +34,7 @@ from twin.run_folder import (
     GT_POSE,
     N_MARKERS,
     POSE,
+    PartWriter,
     RunWriter,
     git_revision,
     json_settings,
@@ -119,11 +121,12 @@ def programmed_path(
     scene: Scene | None = None,
 ) -> np.ndarray:  # fmt: skip
     """Tooltip of the programmed trajectory in ``stream``'s lens frame, by forward kinematics
-    (``scene``: where the camera stands)."""
-    rig = SimRig(tool, intrinsics, scene=scene)
+    (``scene``: where the camera stands; a free-floating tool displaced by the ``hand``)."""
+    floats = trajectory.hand is not None
+    rig = SimRig(tool, intrinsics, scene=scene, hand=floats)
     tips = []
-    for q in trajectory.q:
-        rig.set_configuration(q)
+    for i, q in enumerate(trajectory.q):
+        rig.set_configuration(q, hand=trajectory.hand[i] if floats else None)
         tips.append(rig.ground_truth(stream).tip_L)
     return np.array(tips)
 
@@ -132,54 +135,77 @@ def programmed_path(
 #: canonical state: the arm at rest at the previous unit's target and the
 #: clock at a fixed time, this much past the previous unit's frames (s), and
 #: draws from its own generator spawned from the run's seed.  A resumed run
-#: therefore repeats an uninterrupted one frame for frame.
+#: therefore repeats an uninterrupted one frame for frame, and a unit run in
+#: a worker process of its own (``run_unit_task``) repeats it too.
 UNIT_ALLOWANCE_S = 6.0
 
 
-def unit_keys(group: CaptureGroup, scenario: BenchScenario) -> list[str]:
-    keys = []
+@dataclass(frozen=True)
+class UnitPlan:
+    """One unit of a capture group and its canonical start: the arm at rest at
+    ``previous`` (m, rad, rad), the clock at ``clock`` (s), the generator of the
+    group's ``index``-th spawned seed."""
+
+    key: str
+    phase: str
+    config: str
+    previous: tuple[float, ...]
+    clock: float
+    index: int
+    q: tuple[float, ...] | None = None  # a static configuration's joint target
+
+
+def unit_plans(group: CaptureGroup, scenario: BenchScenario) -> list[UnitPlan]:
+    """The group's units in protocol order: each configuration, then the loop."""
+    plans: list[UnitPlan] = []
+    clock, previous = 0.0, HOME
     if "static" in scenario.phases:
-        keys += [f"{group.label}/static/{c.name}" for c in scenario.static.configurations]
+        n = scenario.static.frames
+        for c in scenario.static.configurations:
+            key = f"{group.label}/static/{c.name}"
+            plans.append(UnitPlan(key, "static", c.name, previous, clock, len(plans), c.q))
+            clock += n / group.fps + UNIT_ALLOWANCE_S
+            previous = c.q
     if "dynamic" in scenario.phases:
-        keys.append(f"{group.label}/dynamic")
-    return keys
+        plans.append(UnitPlan(f"{group.label}/dynamic", "dynamic", "loop", previous, clock,
+                              len(plans)))  # fmt: skip
+    return plans
+
+
+def unit_keys(group: CaptureGroup, scenario: BenchScenario) -> list[str]:
+    return [p.key for p in unit_plans(group, scenario)]
+
+
+class RowSink(Protocol):
+    """Where a unit's rows go: the run's ``RunWriter``, or a worker's ``PartWriter``."""
+
+    def row(self, values: dict) -> None: ...
+
+    def save_path(self, name: str, points: np.ndarray) -> None: ...
+
+    def warn(self, text: str) -> None: ...
 
 
 @dataclass
 class GroupRun:
-    """Everything the unit loop of one capture group needs, in one place."""
+    """Everything the units of one capture group need, in one place."""
 
     group: CaptureGroup
     index: int
     scenario: BenchScenario
     session: Session
     intrinsics: Mapping[str, Intrinsics]
-    writer: RunWriter
+    writer: RowSink
     progress: Progress | None = None
-    done: set[str] = field(default_factory=set)
     observers: list[FrameObserver] = field(default_factory=list)
     trackers: dict[str, Tracker] = field(default_factory=dict)
     seeds: list[np.random.SeedSequence] = field(default_factory=list)
-    unit: int = 0
-    clock: float = 0.0
-    previous: tuple[float, ...] = HOME
 
     def __post_init__(self) -> None:
         self.trackers = {r.name: build_tracker(r) for r in runs_of(self.group, self.scenario)}
         self.seeds = np.random.SeedSequence(self.scenario.seed, spawn_key=(self.index,)).spawn(
-            len(unit_keys(self.group, self.scenario))
+            len(unit_plans(self.group, self.scenario))
         )
-
-    def begin(self, key: str, phase: str, config: str) -> Camera | None:
-        """Canonical start of a unit; None when it was recorded before a resume."""
-        rng = np.random.default_rng(self.seeds[self.unit])
-        self.unit += 1
-        if key in self.done:
-            return None
-        self.session.begin_unit(self.previous, self.clock, phase, config)
-        for t in self.trackers.values():
-            t.reset()
-        return self.session.camera(rng)
 
     def capture(self, camera: Camera, phase: str, config: str, k: int) -> None:
         """Read one frameset, track it with every tracker of the group, record the rows."""
@@ -206,38 +232,39 @@ class GroupRun:
             rate = k / max(time.perf_counter() - start, 1e-9)
             self.progress(f"{self.group.label} {label}", k, n, rate)
 
-    def run_static(self) -> float:
-        """Each configuration: move, settle, capture ``static.frames``; protocol seconds."""
-        n, fps, protocol_s = self.scenario.static.frames, self.group.fps, 0.0
-        for c in self.scenario.static.configurations:
-            key = f"{self.group.label}/static/{c.name}"
-            camera = self.begin(key, "static", c.name)
-            if camera is not None:
-                with camera:
-                    self.session.arm.move_to(c.q)
-                    start = time.perf_counter()
-                    for k in range(n):
-                        self.capture(camera, "static", c.name, k)
-                        if k % 10 == 9 or k == n - 1:
-                            self.tick(f"static {c.name}", k + 1, n, start)
-                self.writer.unit_done(key)
-                protocol_s += n / fps
-            self.clock += n / fps + UNIT_ALLOWANCE_S
-            self.previous = c.q
-        return protocol_s
+    def run_unit(self, plan: UnitPlan) -> float:
+        """One unit from its canonical start; the protocol seconds it covered.
 
-    def run_dynamic(self) -> float:
-        """The programmed loop, captured while the arm follows it; protocol seconds."""
-        dyn, group = self.scenario.dynamic, self.group
-        key = f"{group.label}/dynamic"
-        camera = self.begin(key, "dynamic", "loop")
-        if camera is None:
-            return 0.0
+        Only the session's Arm, Camera and ground truth are used, so a
+        hardware session stands in for the twin's."""
+        self.session.begin_unit(plan.previous, plan.clock, plan.phase, plan.config)
+        for t in self.trackers.values():
+            t.reset()
+        camera = self.session.camera(np.random.default_rng(self.seeds[plan.index]))
+        if plan.phase == "static":
+            return self._static(camera, plan)
+        return self._dynamic(camera)
+
+    def _static(self, camera: Camera, plan: UnitPlan) -> float:
+        """Move, settle, capture ``static.frames``."""
+        n = self.scenario.static.frames
+        with camera:
+            self.session.arm.move_to(plan.q)
+            start = time.perf_counter()
+            for k in range(n):
+                self.capture(camera, "static", plan.config, k)
+                if k % 10 == 9 or k == n - 1:
+                    self.tick(f"static {plan.config}", k + 1, n, start)
+        return n / self.group.fps
+
+    def _dynamic(self, camera: Camera) -> float:
+        """The programmed loop, captured while the arm follows it."""
+        group = self.group
         trajectory, warning = dynamic_trajectory(
-            dyn, group.tool, self.session.arm.limits, self.scenario.scene
+            self.scenario.dynamic, group.tool, self.session.arm.limits, self.scenario.scene
         )
         if warning:
-            print(warning, file=sys.stderr)
+            self.writer.warn(warning)
         for name, tracker in self.trackers.items():
             path = programmed_path(group.tool, tracker.report_stream, trajectory, self.intrinsics,
                                    self.scenario.scene)  # fmt: skip
@@ -257,21 +284,7 @@ class GroupRun:
                     self.tick("dynamic", min(k, expected), expected, start)
             arm.wait()
             self.tick("dynamic", k, k, start)
-        self.writer.unit_done(key)
         return trajectory.duration
-
-    def run(self) -> float:
-        """Both phases, skipping the units in ``done``; the protocol's seconds.
-
-        Only the session's Arm, Camera and ground truth are used, so a
-        hardware session stands in for the twin's.
-        """
-        protocol_s = 0.0
-        if "static" in self.scenario.phases:
-            protocol_s += self.run_static()
-        if "dynamic" in self.scenario.phases:
-            protocol_s += self.run_dynamic()
-        return protocol_s
 
 
 def report_intrinsics(scenario: BenchScenario, groups: list[CaptureGroup]) -> dict:
@@ -331,36 +344,37 @@ def run_bench(
     source: dict | None = None,
     backend: Backend | None = None,
     observers: Sequence[FrameObserver] = (),
+    executor: Executor | None = None,
 ) -> dict:
     """Run ``scenario`` on ``backend`` (default the twin) into ``out``; returns the run metadata.
 
     ``resume``: continue the stopped run in ``out``, keeping its completed units;
-    ``observers`` see every recorded frame.
+    ``observers`` see every recorded frame.  ``executor`` (the twin only): run the
+    units as its tasks, each in a worker process (``run_unit_task``), the same
+    frames as in this process; without one they run here, one after another.
     """
     backend = backend or SimBackend()
-    spec = load_camera_spec()
+    if executor is not None and (backend.name != "sim" or observers):
+        raise ValueError("an executor runs the twin's units without observers")
     groups = group_trackers(scenario)
     if resume:
         writer = RunWriter.resume(out, scenario.id)
     else:
         meta = run_metadata(scenario, backend, groups)
         writer = RunWriter(out, {"scenario": meta.pop("scenario"), **(source or {}), **meta})
+    if executor is not None:
+        writer.metadata["executor"] = {"name": executor.name, "workers": executor.workers}
     done = set(writer.metadata.get("completed_units", []))
     # A resumed run adds this session's wall and protocol time to the earlier ones.
     earlier_wall = writer.metadata.get("wall_s", 0.0)
     protocol_s = writer.metadata.get("protocol_s", 0.0)
     wall_start, status = time.perf_counter(), "complete"
-    live = list(observers)  # shared by the groups: one that fails is dropped for the run
     try:
-        for index, group in enumerate(groups):
-            intrinsics = {s: spec.mode(s, group.sizes[s]).intrinsics for s in group.streams}
-            session = backend.session(group, intrinsics, scenario)
-            try:
-                protocol_s += GroupRun(
-                    group, index, scenario, session, intrinsics, writer, progress, done, live,
-                ).run()  # fmt: skip
-            finally:
-                session.close()
+        if executor is None:
+            protocol_s += _run_here(scenario, groups, backend, writer, done, progress, observers)
+        else:
+            protocol_s += _run_on(executor, scenario, groups, writer, done, progress)
+            writer.order([k for g in groups for k in unit_keys(g, scenario)])
     except KeyboardInterrupt:
         status = "interrupted"
         raise
@@ -378,3 +392,111 @@ def run_bench(
             backend_info=backend.describe(),
         )
     return writer.metadata
+
+
+def _group_intrinsics(group: CaptureGroup) -> dict[str, Intrinsics]:
+    spec = load_camera_spec()
+    return {s: spec.mode(s, group.sizes[s]).intrinsics for s in group.streams}
+
+
+def _run_here(
+    scenario: BenchScenario, groups: list[CaptureGroup], backend: Backend, writer: RunWriter,
+    done: set[str], progress: Progress | None, observers: Sequence[FrameObserver],
+) -> float:  # fmt: skip
+    """Every unit not in ``done``, in this process, in protocol order; protocol seconds."""
+    protocol_s = 0.0
+    live = list(observers)  # shared by the groups: one that fails is dropped for the run
+    for index, group in enumerate(groups):
+        plans = [p for p in unit_plans(group, scenario) if p.key not in done]
+        if not plans:
+            continue
+        intrinsics = _group_intrinsics(group)
+        session = backend.session(group, intrinsics, scenario)
+        try:
+            run = GroupRun(group, index, scenario, session, intrinsics, writer, progress,
+                           live)  # fmt: skip
+            for plan in plans:
+                protocol_s += run.run_unit(plan)
+                writer.unit_done(plan.key)
+        finally:
+            session.close()
+    return protocol_s
+
+
+def _run_on(
+    executor: Executor, scenario: BenchScenario, groups: list[CaptureGroup],
+    writer: RunWriter, done: set[str], progress: Progress | None,
+) -> float:  # fmt: skip
+    """Every unit not in ``done`` as a task of ``executor``; each finished unit's rows
+    join frames.csv as it finishes (in any order: ``RunWriter.order`` sorts them)."""
+    frames: dict[str, int] = {}
+    tasks: list[Task] = []
+    for index, group in enumerate(groups):
+        for plan in unit_plans(group, scenario):
+            if plan.key in done:
+                continue
+            frames[plan.key] = _frames_of(plan, group, scenario)
+            args = (scenario, index, plan.key, str(writer.out))
+            tasks.append(Task(plan.key, run_unit_task, args))
+    tasks.sort(key=lambda t: -frames[t.key])  # the longest first: the workers end together
+    total, finished, start = sum(frames.values()), 0, time.perf_counter()
+    protocol_s = 0.0
+    label = f"{scenario.id} on {executor.workers} {executor.name} workers"
+
+    def unit_finished(key: str) -> None:
+        nonlocal finished, protocol_s
+        part = writer.take_part(key)
+        for text in part["warnings"]:  # a worker's stderr may be another machine's
+            print(text, file=sys.stderr)
+        protocol_s += part["protocol_s"]
+        finished += frames[key]
+        if progress:
+            progress(label, finished, total, finished / max(time.perf_counter() - start, 1e-9))
+
+    if progress and total:
+        progress(label, 0, total, 0.0)
+    try:
+        executor.run(tasks, unit_finished)
+    finally:
+        writer.take_partial_parts()  # the frames of units cut short are kept too
+    return protocol_s
+
+
+def _frames_of(plan: UnitPlan, group: CaptureGroup, scenario: BenchScenario) -> int:
+    """The frames a unit records (the loop's from its trajectory's duration)."""
+    if plan.phase == "static":
+        return scenario.static.frames
+    dyn = scenario.dynamic
+    if dyn.motion == "loop":
+        return int(dyn.duration * group.fps)
+    from twin.sim.rig import joint_limits
+
+    trajectory, _ = dynamic_trajectory(dyn, group.tool, joint_limits(), scenario.scene)
+    return int(trajectory.duration * group.fps)
+
+
+#: The capture group a worker process ran last, kept for its next unit of the same
+#: group: its rig is compiled and its trackers built once per worker, not per unit.
+_WORKER_GROUP: tuple[str, GroupRun] | None = None
+
+
+def run_unit_task(scenario: BenchScenario, group_index: int, key: str, out: str) -> None:
+    """One unit of ``scenario`` in a worker process, on the twin: its rows into
+    ``out/parts`` (started anew, so a unit run again after its worker died leaves
+    one copy), its protocol seconds beside them."""
+    global _WORKER_GROUP
+    ident = repr((scenario, group_index))
+    if _WORKER_GROUP is None or _WORKER_GROUP[0] != ident:
+        if _WORKER_GROUP is not None:
+            _WORKER_GROUP[1].session.close()
+            _WORKER_GROUP = None
+        group = group_trackers(scenario)[group_index]
+        intrinsics = _group_intrinsics(group)
+        session = SimBackend().session(group, intrinsics, scenario)
+        run = GroupRun(group, group_index, scenario, session, intrinsics, writer=None)
+        _WORKER_GROUP = (ident, run)
+    run = _WORKER_GROUP[1]
+    plan = next(p for p in unit_plans(run.group, scenario) if p.key == key)
+    with PartWriter(Path(out), key) as part:
+        run.writer = part
+        part.protocol_s = run.run_unit(plan)

@@ -10,8 +10,10 @@ from pathlib import Path
 
 from twin.cli.common import (
     UsageError,
+    add_executor_arguments,
     at_least,
     bench_scenario,
+    executor_of,
     note,
     out_dir,
     out_file,
@@ -35,6 +37,10 @@ def hardware_backend(args: argparse.Namespace, scenario):
     from hardware.serial_arm import ArmError
     from twin.bench.plan import group_trackers, validate
 
+    dyn = scenario.dynamic
+    if "dynamic" in scenario.phases and dyn is not None and dyn.imported and dyn.imported.free:
+        raise UsageError("dynamic.imported.free floats the tool where the arm cannot reach: "
+                         "the twin only, not --backend hardware")  # fmt: skip
     backend = HardwareBackend(args.port, args.camera, args.gt, args.record, args.calibration)
     try:
         validate(scenario, backend.limits)  # the real arm's limits, not the twin's
@@ -70,10 +76,25 @@ def live_observers(args: argparse.Namespace) -> list:
     return observers
 
 
+def bench_executor(args: argparse.Namespace, sim: bool, observers: list):
+    """The executor of --workers and --ray, or None: the units then run in this process
+    (one worker, the real rig, or a live viewer, which must see every frame)."""
+    at_least(args.workers, 1, "--workers")
+    if not sim or observers:
+        if args.ray is not None:
+            raise UsageError("--ray runs the twin's units: not with --backend hardware, "
+                             "--viewer or --igtl")  # fmt: skip
+        return None
+    if args.ray is None and args.workers == 1:
+        return None
+    return executor_of(args)
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     """Run the paper's protocol for every tracker of a scenario, then analyse and report."""
     from dataclasses import replace
 
+    from twin.bench.executors import UnitFailed
     from twin.bench.plan import load_bench, validate
     from twin.bench.runner import run_bench
     from twin.interfaces import StreamEnded
@@ -119,16 +140,20 @@ def cmd_bench(args: argparse.Namespace) -> int:
         backend = None
         validate(scenario, joint_limits())
     observers = live_observers(args)  # a port is taken or a viewer met before --out is made
-    if not args.resume:
-        try:
+    executor = None
+    try:
+        executor = bench_executor(args, backend is None, observers)
+        if not args.resume:
             out = out_dir(args.out or f"runs/{scenario.id}", args.force)
-        except UsageError:
-            if backend is not None:
-                backend.close()  # the arm was connected and homed: release its port
-            for obs in observers:
-                obs.close()
-            raise
-    errors: tuple[type[BaseException], ...] = (StreamEnded,)
+    except UsageError:
+        if backend is not None:
+            backend.close()  # the arm was connected and homed: release its port
+        if executor is not None:
+            executor.close()
+        for obs in observers:
+            obs.close()
+        raise
+    errors: tuple[type[BaseException], ...] = (StreamEnded, UnitFailed)
     if backend is not None:
         from hardware.serial_arm import ArmError
 
@@ -142,6 +167,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
             source=source_info(source),
             backend=backend,
             observers=observers,
+            executor=executor,
         )
     except ResumeError as e:
         raise UsageError(str(e)) from None
@@ -160,6 +186,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     finally:
         if backend is not None:
             backend.close()
+        if executor is not None:
+            executor.close()
         for obs in observers:
             obs.close()
     analyse(out)
@@ -196,17 +224,27 @@ def bench_rigs(args: argparse.Namespace) -> int:
             "rig would be the same; try --scenario paper-rig"
         )
     validate(scenario, joint_limits())
-    out = out_dir(args.out or f"runs/{scenario.id}-rigs", args.force)
+    executor = bench_executor(args, True, [])  # before --out is made: --ray may be refused
+    try:
+        out = out_dir(args.out or f"runs/{scenario.id}-rigs", args.force)
+    except UsageError:
+        if executor is not None:
+            executor.close()
+        raise
     first = scenario.realism.rig_seed
     runs = []
-    for seed in range(first, first + args.rigs):
-        rig = replace(scenario, realism=scenario.realism.with_rig_seed(seed))
-        run = out / f"rig-{seed:03d}"
-        note(f"rig {seed} ({seed - first + 1} of {args.rigs}) -> {run}")
-        run_bench(rig, run, progress_bar, source=source_info(source))
-        analyse(run)
-        write_report(run)
-        runs.append(run)
+    try:
+        for seed in range(first, first + args.rigs):
+            rig = replace(scenario, realism=scenario.realism.with_rig_seed(seed))
+            run = out / f"rig-{seed:03d}"
+            note(f"rig {seed} ({seed - first + 1} of {args.rigs}) -> {run}")
+            run_bench(rig, run, progress_bar, source=source_info(source), executor=executor)
+            analyse(run)
+            write_report(run)
+            runs.append(run)
+    finally:
+        if executor is not None:
+            executor.close()
     report = write_rigs_report(out, runs, scenario.reference or None)
     print(f"\n{scenario.id}: {args.rigs} rigs; report {report}")
     return 0
@@ -230,6 +268,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         metavar="N",
         help="run on N rig instances of a realistic scenario (rig_seed, rig_seed + 1, ...)",
     )
+    add_executor_arguments(p, "the twin's units", one="1 runs them in this process")
     p.add_argument("--port", help="hardware: the arm's serial port (or `twin hw emulate`'s)")
     p.add_argument("--camera", help="hardware: a RealSense serial number, or a .db3 to play back")
     p.add_argument("--gt", help="hardware: the GT file of the static configurations (twin gt fit)")

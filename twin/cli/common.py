@@ -86,6 +86,40 @@ def bench_scenario(args: argparse.Namespace):
 #: ``-q/--quiet``: no progress and no notes on stderr (errors still print).
 QUIET = False
 _bars: dict[str, object] = {}
+_printed: dict[str, int] = {}  # the frame count each label last printed, off a terminal
+
+
+def add_executor_arguments(p: argparse.ArgumentParser, what: str, one: str = "") -> None:
+    """``--workers`` and ``--ray [ADDRESS]``: where ``what`` (the units) run; ``one``
+    says what a single worker means, if it is special."""
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help=f"worker processes running {what}, or a local Ray's CPUs (default: every "
+        f"core{'; ' + one if one else ''})",
+    )
+    p.add_argument(
+        "--ray",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="ADDRESS",
+        help=f"run {what} on Ray (the cluster extra): a local cluster, or the one at ADDRESS",
+    )
+
+
+def executor_of(args: argparse.Namespace):
+    """The executor of ``--workers`` and ``--ray``: Ray, or the local process pool."""
+    from twin.bench.executors import LocalPool, RayExecutor, UnitFailed
+
+    at_least(args.workers, 1, "--workers")
+    if args.ray is None:
+        return LocalPool(args.workers)
+    try:
+        return RayExecutor(args.ray or None, args.workers)
+    except UnitFailed as e:  # Ray not installed
+        raise UsageError(str(e)) from None
 
 
 def note(text: str) -> None:
@@ -118,9 +152,13 @@ def progress_bar(label: str, k: int, n: int, fps: float) -> None:
             del _bars[label]
         return
     quarter = max(n // 4, 1)
-    if k >= n or k % quarter == 0:
+    last = _printed.get(label, 0)
+    if k >= n or k // quarter > last // quarter:  # a quarter crossed, by a frame or a unit
         rate = f", {fps:.1f} frames/s" if fps else ""
         print(f"{label}: {k}/{n} frames{rate}", file=sys.stderr, flush=True)
+        _printed[label] = k
+    if k >= n:
+        _printed.pop(label, None)
 
 
 def sha256(path: Path) -> str:

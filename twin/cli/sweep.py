@@ -4,11 +4,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
-from twin.cli.common import UsageError, at_least, note, out_dir
+from twin.cli.common import (
+    UsageError,
+    add_executor_arguments,
+    at_least,
+    executor_of,
+    note,
+    out_dir,
+)
 
 
 def run_unit(scenario, folder: str) -> str:
@@ -29,7 +35,7 @@ def run_unit(scenario, folder: str) -> str:
 def cmd_sweep(args: argparse.Namespace) -> int:
     import time
 
-    from twin.bench.executors import LocalPool, RayExecutor, UnitFailed
+    from twin.bench.executors import UnitFailed
     from twin.bench.study import prepare, run_study, write_table
     from twin.config import plain_values
     from twin.study import read_study
@@ -60,11 +66,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         note(f"{study.id}: {done}/{total} units, {elapsed:.0f} s{eta}")
 
     (out / "study.json").write_text(json.dumps({"study": plain_values(study)}, indent=1))
-    try:
-        executor = RayExecutor(args.ray or None, args.workers) if args.ray is not None else (
-            LocalPool(args.workers))  # fmt: skip
-    except UnitFailed as e:  # Ray not installed
-        raise UsageError(str(e)) from None
+    executor = executor_of(args)
     try:
         rows = run_study(units, scenarios, out, run_unit, executor, progress)
     except UnitFailed as e:
@@ -81,7 +83,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     csv_path, parquet = write_table(rows, out)
     from twin.report.study import write_study_report
 
-    _, page = write_study_report(out, study, rows)
+    folders = [out / "units" / u.name for u in units]
+    _, page = write_study_report(out, study, rows, folders)
     where = f"Ray ({args.ray or 'local'})" if args.ray is not None else f"{args.workers} workers"
     print(f"{study.id}: {n} units on {where} in {time.perf_counter() - start:.0f} s; "
           f"{csv_path}, {parquet} and {page}")  # fmt: skip
@@ -92,20 +95,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sweep", help="run a study's units on a local process pool or Ray")
     p.add_argument("study", help='a study file (kind = "study") or a shipped study\'s name')
     p.add_argument("--out", required=True, help="the study's folder")
-    p.add_argument(
-        "--workers",
-        type=int,
-        default=os.cpu_count() or 1,
-        help="worker processes, or a local Ray's CPUs (default: every core)",
-    )
-    p.add_argument(
-        "--ray",
-        nargs="?",
-        const="",
-        default=None,
-        metavar="ADDRESS",
-        help="run on Ray (the cluster extra): a local cluster, or the one at ADDRESS",
-    )
+    add_executor_arguments(p, "the study's units")
     p.add_argument("--resume", action="store_true", help="run the units --out lacks")
     p.add_argument("--force", action="store_true", help="write into a non-empty --out")
     p.set_defaults(func=cmd_sweep)

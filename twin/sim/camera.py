@@ -32,13 +32,19 @@ from twin.sim.exposure import (
 )
 from twin.sim.lens import lens_for
 from twin.sim.projector import DotProjector
-from twin.sim.rig import CAMERA_PREFIX, TOOL_PREFIX, SimRig
+from twin.sim.rig import CAMERA_PREFIX, IR_BRIGHT, TOOL_PREFIX, SimRig
 from twin.sim.sensor import Bloom, ImageNoiser, depth_model
 from twin.transforms import apply, invert
 
 #: Near-infrared ambient light relative to the visible lighting (no sunlight,
 #: little NIR from the lab's LED lighting).
 IR_AMBIENT = 0.35
+#: A scene whose every pose moved less than this since a stream was last rendered
+#: (m, and rotation entries: 1 nm, 1 nrad) is not rendered again: the move is
+#: below the renderer's float32 resolution of the rig (~30 nm at 0.5 m), and a
+#: servo at rest decays by such amounts for a few frames after it has settled
+#: (paper-v1's and quick-v1's frames.csv were checked unchanged by it).
+STILL = 1e-9
 #: Depth unit used when the quantisation effect is off (a D435i setting).
 FINE_DEPTH_UNIT = 0.0001
 #: Multisampling per stream.  A pixel integrates light over its area; 8
@@ -72,7 +78,9 @@ class _InfraredLook:
             [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, names[i]) for i in glows], int
         )
         diffusers = np.array([i for i, n in enumerate(names) if n.endswith("led_diffuser")], int)
-        self.leds = self.glows if glows else diffusers
+        # the scene's IR-bright distractors saturate as the LEDs do
+        bright = np.array([i for i, n in enumerate(names) if n == IR_BRIGHT], int)
+        self.leds = np.concatenate([self.glows if glows else diffusers, bright])
         # with glows the diffusers are clear: the glow is what the imager sees
         self.clear = diffusers if glows else np.zeros(0, int)
         self.option = mujoco.MjvOption()
@@ -193,6 +201,7 @@ class SimCamera(CameraContext):
             spec.projector_fov_deg, spec.projector_seed,
         )  # fmt: skip
         self._renderers: dict[str, mujoco.Renderer] = {}
+        self._held: dict[str, tuple[np.ndarray, object]] = {}
         self._frame = -1
         self._T_depth = {s: spec.T_depth_lens[s] for s in self.streams}
         self._zfar = rig.model.vis.map.zfar * rig.model.stat.extent
@@ -233,9 +242,30 @@ class SimCamera(CameraContext):
             return self._depth()
         return self._noiser.apply(self._clean(stream, dots), self.rng)
 
+    def _scene_pose(self) -> np.ndarray:
+        """What the renderer draws from the state: every body, geom, site, camera and
+        light pose (m, and rotation entries)."""
+        d = self.rig.data
+        return np.concatenate([a.ravel() for a in (
+            d.xpos, d.xquat, d.geom_xpos, d.geom_xmat, d.site_xpos, d.site_xmat,
+            d.cam_xpos, d.cam_xmat, d.light_xpos, d.light_xdir,
+        )])  # fmt: skip
+
+    def _unless_still(self, what: str, make):
+        """``make()``, made again only when the scene has moved by more than
+        ``STILL`` since ``what`` was last made.  A settled arm sends the same light
+        every frame, so a static configuration renders once and only the sensor's
+        noise is drawn anew.  A copy: a frame never shares its image with the next."""
+        pose = self._scene_pose()
+        held = self._held.get(what)
+        if held is None or np.max(np.abs(held[0] - pose)) > STILL:
+            held = self._held[what] = (pose, make())
+        value = held[1]
+        return value.copy() if value is not None else None
+
     def _depth(self) -> np.ndarray:
         rig, spec, instance = self.rig, self.rig.camera_spec, self.rig.instance
-        z = self._render("depth")
+        z = self._unless_still("depth", lambda: self._render("depth"))
         z = np.where(z < 0.999 * self._zfar, z, 0).astype(np.float32)
         return depth_model(
             z, rig.render_intrinsics["depth"], spec.baseline, self.depth_scale,
@@ -246,6 +276,9 @@ class SimCamera(CameraContext):
 
     def _clean(self, stream: str, dots: np.ndarray | None) -> np.ndarray:
         """The light a colour or IR stream collects, before the imager's noise."""
+        return self._unless_still(stream, lambda: self._light(stream, dots))
+
+    def _light(self, stream: str, dots: np.ndarray | None) -> np.ndarray:
         rig = self.rig
         if stream == "color":
             with self._visible:
@@ -296,7 +329,7 @@ class SimCamera(CameraContext):
 
     def _dots(self) -> np.ndarray | None:
         if self.emitter and ("ir1" in self.streams or "ir2" in self.streams):
-            return self._projector.hits(self.rig.data)
+            return self._unless_still("dots", lambda: self._projector.hits(self.rig.data))
         return None
 
     def _instant(self) -> dict[str, np.ndarray]:
