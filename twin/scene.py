@@ -1,7 +1,8 @@
 """The rig's surroundings in the twin, a bench scenario's ``[scene]`` table:
 the camera mount moved back from the arm (the work envelope beyond the arm's
 reach), the lab's visible and near-infrared light, markers covered by an
-opaque cap (a finger, a drape).  The twin applies them (``twin/sim/rig.py``,
+opaque cap (a finger, a drape), and background clutter (IR-bright glints,
+yellow objects, a textured wall).  The twin applies them (``twin/sim/rig.py``,
 ``twin/sim/camera.py``); the real rig ignores the table.  SI units.
 """
 
@@ -14,6 +15,8 @@ from twin.config import ConfigError
 #: Bounds of the table's values: the support's rail, and lighting from dark to bright.
 MAX_CAMERA_DISTANCE = 2.0
 MAX_LIGHT = 10.0
+MAX_DISTRACTORS = 50
+WALLS = ("plain", "speckle")
 
 
 @dataclass(frozen=True)
@@ -27,13 +30,26 @@ class Scene:
     - ``covered_markers``: indices of the tool's markers under an opaque cap (the
       image target has none to cover);
     - ``covered_share``: a share of the markers capped as well, the first
-      ``round(share * N)`` of them (a factor a study can vary)."""
+      ``round(share * N)`` of them (a factor a study can vary);
+    - ``ir_distractors``: IR-bright spots behind the tool (a steel instrument's
+      glint of the lab's IR, another device's LED): spheres of 4 mm radius that
+      saturate the IR streams as an LED does, grey in colour;
+    - ``yellow_distractors``: yellow objects behind the tool, spheres of the
+      passive markers' size and paint;
+    - ``clutter_seed``: where the distractors stand, drawn in the camera's view
+      0.7-1.3 m away (behind the work volume, in front of the wall);
+    - ``wall``: the wall behind the rig, ``plain`` or ``speckle`` (a fine
+      random texture: background features for the colour methods)."""
 
     camera_distance: float = 0.0
     visible_light: float = 1.0
     ir_light: float = 1.0
     covered_markers: tuple[int, ...] = ()
     covered_share: float = 0.0
+    ir_distractors: int = 0
+    yellow_distractors: int = 0
+    clutter_seed: int = 0
+    wall: str = "plain"
 
     def __post_init__(self) -> None:
         if not 0 <= self.covered_share <= 1:
@@ -47,6 +63,12 @@ class Scene:
             v = getattr(self, key)
             if not 0 <= v <= MAX_LIGHT:
                 raise ConfigError(f"scene.{key} = {v}: expected in [0, {MAX_LIGHT:g}]")
+        for key in ("ir_distractors", "yellow_distractors"):
+            v = getattr(self, key)
+            if not 0 <= v <= MAX_DISTRACTORS:
+                raise ConfigError(f"scene.{key} = {v}: expected in [0, {MAX_DISTRACTORS}]")
+        if self.wall not in WALLS:
+            raise ConfigError(f"scene.wall = {self.wall!r}: expected one of {list(WALLS)}")
         bad = [i for i in self.covered_markers if not 0 <= i < 8]
         if bad or len(set(self.covered_markers)) != len(self.covered_markers):
             raise ConfigError(

@@ -80,6 +80,8 @@ def test_the_study_report_and_its_preselection(tmp_path, capsys):
     md = (out / "study.md").read_text()
     assert "## Pre-selection" in md and "| 1 | ir-pnp | yes |" in md
     assert (out / "study.html").is_file() and (out / "figures" / "seed.png").is_file()
+    assert "## Where each tracker loses the tool" in md and "- ir-pnp: lost " in md
+    assert (out / "figures" / "work_volume.png").is_file()
     study = Study("s", "quick-v1", (Factor("seed", (1, 2)),), design="oat",
                   selection=Selection(tre_max=0.002, detection_min=0.99))  # fmt: skip
     rows = []
@@ -95,3 +97,32 @@ def test_the_study_report_and_its_preselection(tmp_path, capsys):
     assert ranked[0]["worst_tre"] == 1.5e-3 and ranked[1]["worst_detection"] == 0.9
     # Wilson's interval of 10 in 10: [0.722, 1]
     assert wilson_interval(10, 10) == pytest.approx((0.7225, 1.0), abs=1e-4)
+
+
+def test_the_work_volume_map_finds_where_a_tracker_loses_the_tool(tmp_path):
+    """Two units' frames: found near the camera, lost far from it; the map's lines
+    name the far band, and the counts are the frames'."""
+    import csv
+
+    from twin.report.study import _loss_lines, loss_map, tip_detections
+    from twin.run_folder import FRAME_COLUMNS
+
+    folders = []
+    for unit, (z, found) in enumerate([(0.30, "1"), (0.60, "0")]):
+        folder = tmp_path / f"unit-{unit}"
+        folder.mkdir()
+        with open(folder / "frames.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, FRAME_COLUMNS, restval="")
+            w.writeheader()
+            for k in range(3):
+                w.writerow({"tracker": "ir-pnp", "detected": found, "gt_tip_x": 0.01 * k,
+                            "gt_tip_y": 0.0, "gt_tip_z": z + 0.001 * k})  # fmt: skip
+            cut = {"tracker": "ir-pnp", "detected": "0", "gt_tip_x": "", "gt_tip_y": ""}
+            w.writerow({**cut, "gt_tip_z": ""})  # a frame without GT: skipped
+        folders.append(folder)
+    tips = tip_detections(folders)
+    p, found = tips["ir-pnp"]
+    assert p.shape == (6, 3) and found.tolist() == [True] * 3 + [False] * 3
+    (line,) = _loss_lines(tips)
+    assert line == "- ir-pnp: lost 3 of 6 frames; worst at z = 542-602 mm (0 % detected)"
+    assert loss_map(tips, tmp_path / "map.png").stat().st_size > 10_000

@@ -1,5 +1,6 @@
 """The twin's surroundings (a bench scenario's [scene], twin/scene.py): the camera
-support moved back, markers capped, the lab's visible and near-infrared light."""
+support moved back, markers capped, the lab's visible and near-infrared light,
+background clutter."""
 
 import numpy as np
 import pytest
@@ -69,6 +70,36 @@ def test_visible_light_reaches_the_colour_stream_only_and_ir_light_the_ir_stream
     assert lamp["ir1"][background].mean() > 2.0 * base["ir1"][background].mean()
 
 
+def _saturated_areas(image: np.ndarray) -> list[int]:
+    import cv2
+
+    n, _, stats, _ = cv2.connectedComponentsWithStats((image >= 250).astype(np.uint8))
+    return sorted(int(a) for a in stats[1:, cv2.CC_STAT_AREA])
+
+
+def test_ir_distractors_saturate_the_ir_stream_behind_the_tool_and_keep_its_leds():
+    """Six IR-bright spots 0.7-1.3 m away: six more saturated blobs in ir1, each
+    smaller than an LED 0.4 m away (4 mm at >= 0.7 m against 2.5 mm at ~0.4 m), the
+    LEDs' blobs as they were; the same seed puts them in the same place."""
+    clutter = Scene(ir_distractors=6, clutter_seed=3)
+    leds, both = _saturated_areas(_ir1(None)), _saturated_areas(_ir1(clutter))
+    assert len(leds) == 4 and len(both) == 10
+    assert both[-4:] == leds and max(both[:6]) < min(leds) / 4
+    assert np.array_equal(_ir1(clutter), _ir1(Scene(ir_distractors=6, clutter_seed=3)))
+    assert not np.array_equal(_ir1(clutter), _ir1(Scene(ir_distractors=6, clutter_seed=4)))
+
+
+def test_yellow_distractors_and_the_speckled_wall_reach_the_colour_stream():
+    base = _frames(Scene())["color"]
+    yellow = _frames(Scene(yellow_distractors=6, clutter_seed=3))["color"]
+    # fluorescent yellow: red and green high, blue low, where the wall was grey
+    new = (np.abs(yellow - base).sum(axis=2) > 60) & (yellow[..., 2] < 80) & (yellow[..., 1] > 180)
+    assert new.sum() > 50
+    speckle = _frames(Scene(wall="speckle"))["color"]
+    wall = base[:200].std(axis=(0, 1)).mean(), speckle[:200].std(axis=(0, 1)).mean()
+    assert wall[1] > 5 * wall[0] + 5  # the wall's texture: spatial contrast where it was flat
+
+
 def test_a_bad_scene_is_a_config_error():
     with pytest.raises(ConfigError, match="scene.camera_distance = 3.0"):
         Scene(camera_distance=3.0)
@@ -78,3 +109,30 @@ def test_a_bad_scene_is_a_config_error():
         Scene(covered_markers=(1, 1))
     with pytest.raises(ConfigError, match="covered_share = 2"):
         Scene(covered_share=2)
+    with pytest.raises(ConfigError, match="scene.ir_distractors = 51"):
+        Scene(ir_distractors=51)
+    with pytest.raises(ConfigError, match="scene.wall = 'brick'"):
+        Scene(wall="brick")
+
+
+def test_ir_pnp_loses_the_tool_among_ir_distractors_and_ir_stereo_keeps_it():
+    """Ten bright blobs where four LEDs are expected: ir-pnp cannot label them and
+    reports why; ir-stereo matches across the pair and keeps its noise-free tip."""
+    from twin.bench.plan import build_tracker, load_bench
+    from twin.sensor_model import SensorModel
+
+    runs = {r.name: r for r in load_bench("quick-v1").trackers}
+    found = {}
+    for scene in (Scene(), Scene(ir_distractors=6, clutter_seed=3)):
+        rig = _rig(scene)
+        with SimCamera(rig, ("ir1", "ir2"), sensor=SensorModel.exact()) as cam:
+            frames = cam.read()
+        for name in ("ir-pnp", "ir-stereo"):
+            tracker = build_tracker(runs[name])
+            e = tracker.track(frames)
+            tip = rig.ground_truth(tracker.report_stream).tip_L
+            err = np.linalg.norm(e.tip_L(tracker.model) - tip) if e.detected else None
+            found[name, scene.ir_distractors] = (e.detected, e.reason, err)
+    assert found["ir-pnp", 0][0] and found["ir-pnp", 0][2] < 1e-3
+    assert found["ir-pnp", 6][:2] == (False, "10 blobs: too many to label")
+    assert found["ir-stereo", 6][0] and found["ir-stereo", 6][2] == found["ir-stereo", 0][2]

@@ -1,6 +1,7 @@
 """A study's report (``twin sweep``): each metric and the detection rate against
 each factor with their 95 % CIs, heat maps for pairs of factors (a full
-design), and the pre-selection: the trackers that meet the study's
+design), a map of where in the work volume each tracker loses the tool (from
+the units' frames), and the pre-selection: the trackers that meet the study's
 constraints in every unit, ranked.  From the tidy table; mm, degrees and %.
 """
 
@@ -96,6 +97,89 @@ def heat_map(rows: Sequence[dict], study: Study, a: str, b: str, path: Path) -> 
     return path
 
 
+def tip_detections(unit_folders: Sequence[Path]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Every frame of every unit with a GT, per tracker: the true tooltip (N, 3) in its
+    stream's lens frame (m) and whether the tracker found the tool (N,)."""
+    from twin.run_folder import read_frames
+
+    tips: dict[str, list] = {}
+    for folder in unit_folders:
+        cols = read_frames(Path(folder))
+        tip = np.column_stack([cols[f"gt_tip_{a}"] for a in "xyz"])
+        has_gt = np.isfinite(tip).all(axis=1)
+        for t in dict.fromkeys(cols["tracker"]):
+            mine = has_gt & (cols["tracker"] == t)
+            tips.setdefault(t, []).append((tip[mine], cols["detected"][mine] == 1))
+    return {t: (np.vstack([p for p, _ in v]), np.concatenate([d for _, d in v]))
+            for t, v in tips.items()}  # fmt: skip
+
+
+#: The loss map's cells (m): 10 mm, or a twentieth of a longer span (the distances
+#: of a study that moves the camera back).
+CELL = 0.01
+CELLS = 20
+
+
+def _edges(v: np.ndarray) -> np.ndarray:
+    """Cell edges (mm) along one axis of positions ``v`` (m), a cell beyond each end."""
+    cell = max(CELL, (v.max() - v.min()) / CELLS)
+    return np.arange(np.floor(v.min() / cell) - 1, np.ceil(v.max() / cell) + 2) * cell * 1e3
+
+
+def _rate_grid(a: np.ndarray, b: np.ndarray, found: np.ndarray):
+    """Cell edges along ``a`` and ``b`` (mm) and the detection rate per cell (NaN: no frame)."""
+    edges = [_edges(a), _edges(b)]
+    count, *_ = np.histogram2d(a * 1e3, b * 1e3, bins=edges)
+    hits, *_ = np.histogram2d(a * 1e3, b * 1e3, bins=edges, weights=found.astype(float))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return edges, np.where(count > 0, hits / count, np.nan)
+
+
+def loss_map(tips: dict[str, tuple[np.ndarray, np.ndarray]], path: Path) -> Path:
+    """Where in the work volume each tracker loses the tool: its detection rate in
+    cells (``CELL``, ``CELLS``) of the true tooltip's position over every frame of
+    the study, facing the camera (x, y) and from above (x, z), mm in its stream's
+    lens frame."""
+    trackers = list(tips)
+    fig, axes = plt.subplots(len(trackers), 2, figsize=(9, 3.1 * len(trackers)), squeeze=False)
+    for row, t in zip(axes, trackers, strict=True):
+        p, found = tips[t]
+        for ax, j in zip(row, (1, 2), strict=True):
+            (ex, ey), rate = _rate_grid(p[:, 0], p[:, j], found)
+            mesh = ax.pcolormesh(ex, ey, rate.T, cmap="RdYlGn", vmin=0, vmax=1)
+            ax.set_xlabel("x, mm")
+            ax.set_ylabel(f"{'xyz'[j]}, mm")
+            if j == 1:
+                ax.invert_yaxis()  # y down: as the camera sees it
+                ax.set_aspect("equal")  # z spans the distances: from above, not to scale
+        lost = int((~found).sum())
+        row[0].set_title(f"{t}: lost {lost} of {len(found)} frames (facing the camera)",
+                         fontsize=9)  # fmt: skip
+        row[1].set_title("from above (z: away from the camera)", fontsize=9)
+        fig.colorbar(mesh, ax=row[1], shrink=0.8, label="detection rate")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _loss_lines(tips: dict[str, tuple[np.ndarray, np.ndarray]]) -> list[str]:
+    """Per tracker: its frames lost, and the distance band (z) where it lost most."""
+    lines = []
+    for t, (p, found) in tips.items():
+        z = p[:, 2] * 1e3
+        text = f"- {t}: lost {int((~found).sum())} of {len(found)} frames"
+        if (~found).any():
+            edges = np.linspace(z.min(), z.max() + 1e-9, 6)
+            band = np.digitize(z, edges) - 1
+            rates = [found[band == b].mean() if (band == b).any() else np.nan for b in range(5)]
+            worst = int(np.nanargmin(rates))
+            text += (f"; worst at z = {edges[worst]:.0f}-{edges[worst + 1]:.0f} mm "
+                     f"({rates[worst] * 100:.0f} % detected)")  # fmt: skip
+        lines.append(text)
+    return lines
+
+
 def _level(v: object) -> str:
     return f"{v:g}" if isinstance(v, float) else str(v)
 
@@ -140,8 +224,11 @@ def _factor_lines(rows: Sequence[dict], study: Study, key: str) -> list[str]:
     return lines
 
 
-def write_study_report(out: Path, study: Study, rows: Sequence[dict]) -> tuple[Path, Path]:
-    """``study.md``, ``study.html`` and ``figures/`` in the study's folder ``out``."""
+def write_study_report(
+    out: Path, study: Study, rows: Sequence[dict], unit_folders: Sequence[Path] = ()
+) -> tuple[Path, Path]:
+    """``study.md``, ``study.html`` and ``figures/`` in the study's folder ``out``;
+    ``unit_folders``' frames give the map of where each tracker lost the tool."""
     from twin.report.document import html_page
 
     figures = out / "figures"
@@ -166,6 +253,14 @@ def write_study_report(out: Path, study: Study, rows: Sequence[dict]) -> tuple[P
             name = f"{fa.key}__{fb.key}".replace(".", "_")
             heat_map(rows, study, fa.key, fb.key, figures / f"{name}.png")
             lines += [f"![{fa.key} x {fb.key}](figures/{name}.png)", ""]
+    tips = tip_detections(unit_folders) if unit_folders else {}
+    if tips:
+        loss_map(tips, figures / "work_volume.png")
+        lines += ["## Where each tracker loses the tool", "",
+                  "Every frame of every unit (static and dynamic), by where the true "
+                  "tooltip was: the detection rate per cell, in each tracker's stream lens "
+                  "frame (z is the distance from the camera).", "", *_loss_lines(tips), "",
+                  "![work volume](figures/work_volume.png)", ""]  # fmt: skip
     sel = study.selection
     header = "| rank | tracker | selected | worst TRE mm | worst detection % | first failing unit |"
     lines += ["## Pre-selection", "",
