@@ -72,3 +72,31 @@ def test_validation_uses_the_backends_arm(tmp_path):
     validate(scenario, joint_limits())
     with pytest.raises(ConfigError, match=r"'yaw' = 1.0472 rad is outside its limits"):
         validate(scenario, LIMITS)
+
+
+def test_a_tracker_runs_on_another_layout_of_its_markers():
+    """ir-pnp on the compact LED layout (half the default spread): the run's tool is
+    what the twin mounts and what the tracker models; the error of its mean tip over
+    10 noisy frames at C1 grows with the smaller array (Fitzpatrick: TRE ~ 1 /
+    spread), 0.05 -> 0.19 mm measured; a tool of other markers is refused."""
+    from dataclasses import replace
+
+    from twin.bench.plan import build_tracker, resolve
+    from twin.bench_scenario import TrackerRun
+    from twin.sensor_model import SensorModel
+    from twin.sim.camera import SimCamera
+
+    run = resolve(TrackerRun("ir-pnp", fps=30, tool="active-compact"))
+    assert run.tool == "active-compact" and run.emitter is False
+    assert np.allclose(build_tracker(run).model.markers[0], [0.0276, 0.0211, 0.025])
+    error = {}
+    for tool in ("active", "active-compact"):
+        rig = SimRig(tool)
+        rig.set_configuration((0.10, 0.0, 0.0))
+        tracker = build_tracker(replace(run, tool=tool))
+        with SimCamera(rig, ("ir1",), sensor=SensorModel(), rng=np.random.default_rng(1)) as cam:
+            tips = [tracker.track(cam.read()).tip_L(tracker.model) for _ in range(10)]
+        error[tool] = np.linalg.norm(np.mean(tips, axis=0) - rig.ground_truth("ir1").tip_L)
+    assert error["active-compact"] > 1.5 * error["active"]
+    with pytest.raises(ConfigError, match="ir_led markers \\(active, active-compact, active-co"):
+        resolve(TrackerRun("ir-pnp", fps=30, tool="passive"))

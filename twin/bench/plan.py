@@ -16,7 +16,7 @@ from twin.bench_scenario import MAX_DURATION_S, BenchScenario, TrackerRun, read_
 from twin.camera_spec import CameraSpec, load_camera_spec
 from twin.config import ConfigError, from_table
 from twin.interfaces import JointLimits
-from twin.tools import get_tool
+from twin.tools import get_tool, tool_names
 
 
 def tracker_config(run: TrackerRun) -> object:
@@ -25,8 +25,8 @@ def tracker_config(run: TrackerRun) -> object:
 
 
 def build_tracker(run: TrackerRun) -> Tracker:
-    """The tracker of ``run``, configured by its settings."""
-    return create(run.name, tracker_config(run))
+    """The tracker of ``run``, configured by its settings, on its tool's model."""
+    return create(run.name, tracker_config(run), get_tool(run.tool).model if run.tool else None)
 
 
 def resolve(run: TrackerRun) -> TrackerRun:
@@ -42,12 +42,17 @@ def resolve(run: TrackerRun) -> TrackerRun:
             "external tracker's log against a run's GT with `twin score LOG --run RUN_DIR`"
         )
     if run.tool is not None and run.tool != entry.tool:
-        raise ConfigError(
-            f"trackers.tool = {run.tool!r} for {run.name}: it tracks the {entry.tool!r} tool"
-        )
+        # another layout of the same markers (models/tools: active-compact, ...)
+        kind = get_tool(entry.tool).marker_kind
+        alike = [t for t in tool_names() if get_tool(t).marker_kind == kind]
+        if run.tool not in alike:
+            raise ConfigError(
+                f"trackers.tool = {run.tool!r} for {run.name}: it tracks a tool with "
+                f"{kind} markers ({', '.join(alike)})"
+            )
     # the tool decides the projector unless the scenario does (tool.toml: emitter)
-    emitter = get_tool(entry.tool).emitter if run.emitter is None else run.emitter
-    resolved = replace(run, tool=entry.tool, emitter=emitter)
+    emitter = get_tool(run.tool or entry.tool).emitter if run.emitter is None else run.emitter
+    resolved = replace(run, tool=run.tool or entry.tool, emitter=emitter)
     tracker_config(resolved)  # settings are checked now, not mid-run
     return resolved
 
