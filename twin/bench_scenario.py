@@ -124,11 +124,15 @@ class ImportedPath:
     ``stream`` (a tracker's log, or a run's exported tooltip); ``kind`` says
     whether they are the tooltip's (``tip``) or the tool frame's poses
     (``tool``: the tip follows from the tool's CAD).  The arm follows it through
-    its inverse kinematics, the file's own timing resampled."""
+    its inverse kinematics, the file's own timing resampled.  Where a position is
+    out of the arm's reach, the arm goes as near as it can; with ``free`` (the
+    twin only) the tool then floats the rest of the way, displaced from the
+    flange, so the tip follows the file everywhere."""
 
     file: str
     stream: str = "color"
     kind: str = "tip"
+    free: bool = False
 
     def __post_init__(self) -> None:
         if self.kind not in ("tip", "tool"):

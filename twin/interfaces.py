@@ -190,10 +190,15 @@ class JointLimits:
 
 @dataclass(frozen=True)
 class JointTrajectory:
-    """A time-parameterised joint path: ``t`` (N,) seconds from start, ``q`` (N, n)."""
+    """A time-parameterised joint path: ``t`` (N,) seconds from start, ``q`` (N, n).
+
+    ``hand`` (N, 3), the twin only: the tool's displacement from the flange (m, in
+    the flange's frame) where the path leaves the arm's reach, so a free-floating
+    tool goes where the arm cannot carry it."""
 
     t: np.ndarray
     q: np.ndarray
+    hand: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         t, q = np.asarray(self.t, float), np.asarray(self.q, float)
@@ -207,10 +212,24 @@ class JointTrajectory:
             raise ValueError("JointTrajectory t must be strictly increasing")
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "q", q)
+        if self.hand is not None:
+            hand = np.asarray(self.hand, float)
+            if hand.shape != (t.size, 3):
+                raise ValueError(
+                    f"JointTrajectory hand has shape {hand.shape}: expected ({t.size}, 3)"
+                )
+            object.__setattr__(self, "hand", hand)
 
     @property
     def duration(self) -> float:
         return float(self.t[-1] - self.t[0])
+
+    def hand_at(self, time: float) -> np.ndarray:
+        """The tool's displacement from the flange at ``time`` s from start (m; zero
+        without a ``hand``)."""
+        if self.hand is None:
+            return np.zeros(3)
+        return np.array([np.interp(time, self.t - self.t[0], col) for col in self.hand.T])
 
     def at(self, time: float) -> np.ndarray:
         """Joint positions at ``time`` seconds from start (linear, held at the ends)."""

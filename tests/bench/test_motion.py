@@ -163,3 +163,56 @@ def test_positions_out_of_the_arms_reach_are_named_and_the_run_goes_on(tmp_path,
     err = capsys.readouterr().err
     assert "0 % of" in err and "within 1 mm of the arm's reach" in err
     assert (tmp_path / "o" / "results.json").is_file()
+
+
+def test_a_free_floating_tool_follows_an_imported_path_beyond_the_arms_reach(tmp_path, capsys):
+    """A 1 s path from the tip at home 200 mm to the side, the last ~110 mm out of the
+    arm's reach: with `free`, the tool floats the rest of the way and the true tip
+    keeps to the file's path; without it, the arm stops short of it."""
+    from twin.sim.arm import HOME
+    from twin.sim.rig import SimRig
+
+    rig = SimRig("active")
+    rig.set_configuration(HOME)
+    start = rig.ground_truth("ir1").tip_L
+    t = np.arange(0, 1.001, 0.05)
+    path = start + np.outer(t, [0.2, 0.0, 0.0])
+    rows = (
+        f"{ti:.2f} {p[0]:.6f} {p[1]:.6f} {p[2]:.6f} 0 0 0 1\n"
+        for ti, p in zip(t, path, strict=True)
+    )
+    (tmp_path / "side.tum").write_text("".join(rows))
+    dense = start + np.outer(np.linspace(0, 1, 2001), [0.2, 0.0, 0.0])
+    far = {}
+    for free in (True, False):
+        scenario = tmp_path / f"imported-{free}-v1.toml"
+        flag = f'stream = "ir1"\nfree = {str(free).lower()}'
+        text = IMPORTED.format(file="side.tum").replace('stream = "ir1"', flag)
+        scenario.write_text(text)
+        out = tmp_path / f"run-{free}"
+        assert main(["bench", "--scenario", str(scenario), "--out", str(out)]) == 0
+        err = capsys.readouterr().err
+        assert ("floats the rest of the way" in err) == free
+        tips = _gt_tips(out)
+        assert len(tips) >= 29  # 1 s at 30 frames/s
+        off = directed_hausdorff(tips, dense)[0]  # each true tip from the file's path
+        far[free] = (off, float(np.max(tips[:, 0] - start[0])))  # and how far along it
+    # 2.3 mm measured: the servo's lag at 0.2 m/s and the joint-space interpolation
+    # between the file's 20 Hz samples
+    assert far[True][0] < 3e-3 and far[True][1] > 0.19
+    assert far[False][0] > 0.03 and far[False][1] < 0.15
+
+
+def test_a_floating_tool_needs_a_rig_built_for_it_and_a_hand_per_sample():
+    from twin.interfaces import JointTrajectory
+    from twin.sim.arm import HOME
+    from twin.sim.rig import SimRig
+
+    t, q = np.array([0.0, 1.0]), np.array([HOME, HOME])
+    with pytest.raises(ValueError, match="hand=True"):
+        SimRig("active").set_reference(JointTrajectory(t, q, np.zeros((2, 3))))
+    with pytest.raises(ValueError, match="hand has shape \\(3, 3\\): expected \\(2, 3\\)"):
+        JointTrajectory(t, q, np.zeros((3, 3)))
+    assert JointTrajectory(t, q, [[0, 0, 0], [0.2, 0, 0]]).hand_at(0.25) == pytest.approx(
+        [0.05, 0, 0]
+    )

@@ -63,10 +63,12 @@ def dynamic_trajectory(
     trajectory, reach = imported_trajectory(dyn.imported, tool, limits, scene)
     warning = None
     if reach["reachable"] < 1:
+        rest = ("the tool floats the rest of the way (free)" if dyn.imported.free
+                else "the arm follows the nearest it can reach")  # fmt: skip
         warning = (
             f"dynamic.imported: {100 * reach['reachable']:.0f} % of {dyn.imported.file}'s "
             f"positions lie within {REACH_TOLERANCE * 1e3:g} mm of the arm's reach (worst "
-            f"{reach['worst_m'] * 1e3:.1f} mm); the arm follows the nearest it can reach"
+            f"{reach['worst_m'] * 1e3:.1f} mm); {rest}"
         )
     return trajectory, warning
 
@@ -169,7 +171,9 @@ def imported_trajectory(
 ) -> tuple[JointTrajectory, dict]:
     """The arm's joints that put the tooltip on the file's positions (least squares
     within the joint limits, each from the last), at the file's times resampled; and
-    how well: the share of positions within ``REACH_TOLERANCE`` and the worst miss."""
+    how well: the share of positions within ``REACH_TOLERANCE`` and the worst miss.
+    With ``path.free``, the tool's displacement from the flange that makes up each
+    miss too (the trajectory's ``hand``, in the flange's frame)."""
     from scipy.spatial.transform import Rotation
 
     from twin.tools import get_tool
@@ -182,7 +186,7 @@ def imported_trajectory(
         p_L = Rotation.from_quat(quats).apply(get_tool(tool).model.tip) + p_L
     fk = Kinematics(tool, scene)
     p_M = apply(fk.rig.T_M_lens(path.stream), p_L)
-    q, misses = [], []
+    q, misses, hand = [], [], []
     guess = (np.array(limits.lower) + np.array(limits.upper)) / 2
     for target in p_M:
         fit = least_squares(lambda x, p=target: fk.tip(x) - p, guess,
@@ -190,8 +194,10 @@ def imported_trajectory(
         guess = fit.x
         q.append(fit.x)
         misses.append(float(np.linalg.norm(fit.fun)))
+        fk.tip(fit.x)  # the flange where the arm got to: the miss in its frame
+        hand.append(fk.rig.flange_rotation().T @ -fit.fun)
     grid = np.arange(0.0, t[-1] + 0.5 / RATE, 1.0 / RATE)
-    q = np.array([np.interp(grid, t, col) for col in np.array(q).T]).T
+    resample = lambda v: np.array([np.interp(grid, t, c) for c in np.array(v).T]).T  # noqa: E731
     misses = np.array(misses)
     reach = {"reachable": float(np.mean(misses <= REACH_TOLERANCE)), "worst_m": float(misses.max())}
-    return JointTrajectory(grid, q), reach
+    return JointTrajectory(grid, resample(q), resample(hand) if path.free else None), reach

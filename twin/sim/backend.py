@@ -82,9 +82,10 @@ class SimSession:
         sensor: SensorModel,
         instance: RigInstance | None = None,
         scene: Scene | None = None,
+        hand: bool = False,
     ) -> None:
         self.group, self.sensor, self.instance = group, sensor, instance
-        self.rig = SimRig(group.tool, intrinsics, spec, instance, scene)
+        self.rig = SimRig(group.tool, intrinsics, spec, instance, scene, hand)
         self.arm = SimArm(self.rig)
         self.model = get_tool(group.tool).model
         self._scan: str | None = None
@@ -140,7 +141,10 @@ class SimBackend:
     ) -> SimSession:
         realism = scenario.realism
         instance = RigInstance.draw(realism, group.tool) if realism.enabled else None
-        return SimSession(group, intrinsics, self.spec, scenario.sensor, instance, scenario.scene)
+        dyn = scenario.dynamic
+        floats = dyn is not None and dyn.imported is not None and dyn.imported.free
+        return SimSession(group, intrinsics, self.spec, scenario.sensor, instance, scenario.scene,
+                          hand=floats)  # fmt: skip
 
     def describe(self) -> dict:
         return {}

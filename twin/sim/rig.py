@@ -83,20 +83,27 @@ def build_spec(
     camera_spec: CameraSpec,
     instance: RigInstance | None = None,
     scene: Scene | None = None,
+    hand: bool = False,
 ) -> mujoco.MjSpec:
     """Compose the rig, the D435i (``intrinsics`` per stream, lens poses from the
     spec) and ``tool``; with ``instance``, the lenses where they truly are and the
     tool as built (twin/sim/as_built.py); with ``scene``, the camera support moved
-    along the camera's view and the covered markers capped."""
+    along the camera's view and the covered markers capped; with ``hand``, the tool
+    on a body ``HAND`` at the flange that the twin can displace (a free-floating
+    tool where the arm cannot reach)."""
     spec = mujoco.MjSpec.from_file(str(scene_path()))
     if scene is not None and scene.camera_distance:
-        support, mount = spec.body("camera_support"), spec.site("camera_mount")
-        view = _rotation(support.quat) @ _rotation(mount.quat) @ np.array([0.0, 0.0, 1.0])
-        support.pos = np.asarray(support.pos) - scene.camera_distance * view
+        support = spec.body("camera_support")
+        _, R = _camera_mount(spec)
+        support.pos = np.asarray(support.pos) - scene.camera_distance * R[:, 2]  # its view
     camera = mujoco.MjSpec.from_file(str(d435i_path()))
     tool_spec = mujoco.MjSpec.from_file(str(get_tool(tool).mjcf))
     spec.attach(camera, site=spec.site("camera_mount"), prefix=CAMERA_PREFIX)
-    spec.attach(tool_spec, site=spec.site("flange"), prefix=TOOL_PREFIX)
+    flange = spec.site("flange")
+    if hand:
+        body = flange.parent.add_body(name=HAND, pos=flange.pos, quat=flange.quat)
+        flange = body.add_site(name=HAND + "_mount", group=5)
+    spec.attach(tool_spec, site=flange, prefix=TOOL_PREFIX)
     poses = true_lens_poses(camera_spec.T_depth_lens, instance)
     for stream in STREAMS:
         cam = spec.camera(CAMERA_PREFIX + stream)
@@ -116,7 +123,18 @@ def build_spec(
     covered = scene.covered(len(get_tool(tool).model.markers)) if scene is not None else ()
     if covered:
         _cover_markers(spec, tool, covered)
+    if scene is not None:
+        _add_clutter(spec, scene, camera_spec.mode("ir1", None).intrinsics)
     return spec
+
+
+def _camera_mount(spec: mujoco.MjSpec) -> tuple[np.ndarray, np.ndarray]:
+    """The camera mount's position in the world (m) and its axes (columns; z the
+    camera's view), from the support's pose and the mount's on it."""
+    support, mount = spec.body("camera_support"), spec.site("camera_mount")
+    R_support = _rotation(support.quat)
+    origin = np.asarray(support.pos) + R_support @ np.asarray(mount.pos)
+    return origin, R_support @ _rotation(mount.quat)
 
 
 def _rotation(quat) -> np.ndarray:
@@ -148,6 +166,50 @@ def _cover_markers(spec: mujoco.MjSpec, tool: str, covered: Sequence[int]) -> No
                       material=TOOL_PREFIX + "cover", contype=0, conaffinity=0)  # fmt: skip
 
 
+#: The body between the flange and the tool of a rig built with ``hand``.
+HAND = "hand"
+#: Background distractors: their distance from the camera (m) and radii (m).
+CLUTTER_RANGE = (0.7, 1.3)
+IR_DISTRACTOR_RADIUS = 0.004
+#: Material name prefix of the IR-bright distractors (lit in the IR look).
+IR_BRIGHT = "clutter_ir"
+
+
+def _add_clutter(spec: mujoco.MjSpec, scene: Scene, ir1: Intrinsics) -> None:
+    """The scene's distractors, drawn from ``clutter_seed`` inside the central 80 %
+    of ir1's view, and its wall's texture."""
+    if scene.wall == "speckle":
+        spec.add_texture(
+            name="wall_speckle", type=mujoco.mjtTexture.mjTEXTURE_2D,
+            builtin=mujoco.mjtBuiltin.mjBUILTIN_FLAT, mark=mujoco.mjtMark.mjMARK_RANDOM,
+            random=0.3, width=512, height=512, rgb1=[0.62, 0.60, 0.56],
+            markrgb=[0.15, 0.14, 0.12],
+        )  # fmt: skip
+        wall = spec.material("wall")
+        wall.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "wall_speckle"
+        wall.texrepeat = [6, 3]
+        wall.rgba = [1, 1, 1, 1]
+    n = scene.ir_distractors + scene.yellow_distractors
+    if not n:
+        return
+    origin, R = _camera_mount(spec)
+    rng = np.random.default_rng(scene.clutter_seed)
+    half = 0.8 * np.array([ir1.width / 2 / ir1.fx, ir1.height / 2 / ir1.fy])
+    spec.add_material(name=IR_BRIGHT, rgba=[0.45, 0.45, 0.47, 1], specular=0.6)
+    spec.add_material(name="clutter_yellow", rgba=[0.93, 1.0, 0.08, 1], specular=0.1)
+    passive = get_tool("passive").model.marker_radius
+    world = spec.worldbody
+    for i in range(n):
+        xy = rng.uniform(-half, half)
+        depth = rng.uniform(*CLUTTER_RANGE)
+        pos = origin + R @ (depth * np.array([xy[0], xy[1], 1.0]))
+        bright = i < scene.ir_distractors
+        world.add_geom(name=f"clutter{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                       size=[IR_DISTRACTOR_RADIUS if bright else passive, 0, 0], pos=pos,
+                       material=IR_BRIGHT if bright else "clutter_yellow", group=1,
+                       contype=0, conaffinity=0)  # fmt: skip
+
+
 class SimRig:
     """The rig in MuJoCo with one tool mounted.
 
@@ -165,6 +227,7 @@ class SimRig:
         camera_spec: CameraSpec | None = None,
         instance: RigInstance | None = None,
         scene: Scene | None = None,
+        hand: bool = False,
     ) -> None:
         self.tool, self.instance = tool, instance
         self.scene = scene or Scene()
@@ -185,11 +248,19 @@ class SimRig:
         }
         self.drive = Drive(instance.realism.arm if instance is not None else None)
         self._cad_markers = get_tool(tool).model.markers
-        self.spec = build_spec(tool, self.render_intrinsics, self.camera_spec, instance, scene)
+        self.spec = build_spec(
+            tool, self.render_intrinsics, self.camera_spec, instance, scene, hand
+        )
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         m = self.model
         name2id = mujoco.mj_name2id
+        self._hand = name2id(m, mujoco.mjtObj.mjOBJ_BODY, HAND) if hand else -1
+        if hand:
+            self._hand_pos = m.body_pos[self._hand].copy()
+            R = np.zeros(9)
+            mujoco.mju_quat2Mat(R, m.body_quat[self._hand])
+            self._hand_R = R.reshape(3, 3)  # the flange's frame in its link's
         self._joint_qpos = np.array(
             [m.jnt_qposadr[name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in JOINT_NAMES]
         )
@@ -206,6 +277,7 @@ class SimRig:
             mujoco.mjtObj.mjOBJ_GEOM, m.ngeom, TOOL_PREFIX + "marker"
         )
         self._tip_site = name2id(m, mujoco.mjtObj.mjOBJ_SITE, TOOL_PREFIX + "tooltip")
+        self._flange_site = name2id(m, mujoco.mjtObj.mjOBJ_SITE, "flange")
         self._tool_body = name2id(m, mujoco.mjtObj.mjOBJ_BODY, TOOL_PREFIX + "frame")
         self._triplets = {
             k: np.array([name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{p}_{x}") for x in "abc"])
@@ -248,8 +320,20 @@ class SimRig:
     def qd(self) -> np.ndarray:
         return self.data.qvel[self._joint_dof].copy()
 
-    def set_configuration(self, q: np.ndarray) -> None:
-        """Place the joints at ``q`` at rest (kinematic, no dynamics); limits checked."""
+    def set_hand(self, offset: np.ndarray) -> None:
+        """Displace the tool from the flange by ``offset`` (m, the flange's frame); a
+        rig built with ``hand`` only (the twin's free-floating tool)."""
+        if self._hand < 0:
+            raise ValueError("a free-floating tool needs a rig built with hand=True")
+        self.model.body_pos[self._hand] = self._hand_pos + self._hand_R @ np.asarray(offset)
+
+    def set_configuration(self, q: np.ndarray, hand: np.ndarray | None = None) -> None:
+        """Place the joints at ``q`` at rest (kinematic, no dynamics), the tool on the
+        flange or ``hand`` away from it; limits checked."""
+        if self._hand >= 0:
+            self.set_hand(np.zeros(3) if hand is None else hand)
+        elif hand is not None:
+            self.set_hand(hand)
         executed = self._clip(self.drive.reset(self.limits.check(q)))
         self.data.qpos[self._joint_qpos] = executed
         self.data.qvel[self._joint_dof] = 0.0
@@ -272,6 +356,9 @@ class SimRig:
         """Track ``trajectory`` from now on; every sample is checked first."""
         for i, q in enumerate(trajectory.q):
             self.limits.check(q, what=f"trajectory sample {i}")
+        if trajectory.hand is not None and self._hand < 0:
+            raise ValueError("a trajectory with a free-floating tool needs a rig built "
+                             "with hand=True")  # fmt: skip
         self._reference = trajectory
         self._reference_start = self.time
         self._final = trajectory.q[-1].copy()
@@ -299,6 +386,8 @@ class SimRig:
                 executed = self.drive.command(self._reference.at(s))
                 c = executed + self._kv_over_kp * self._reference.velocity_at(s)
                 d.ctrl[self._actuators] = np.clip(c, self._ctrl_lo, self._ctrl_hi)
+                if self._reference.hand is not None:
+                    self.set_hand(self._reference.hand_at(s))
             mujoco.mj_step(m, d)
         if self._reference is not None and d.time >= self.reference_end - 0.5 * m.opt.timestep:
             self.set_target(self._final)  # hold the last sample
@@ -344,6 +433,10 @@ class SimRig:
     def triplet_centres(self, frame: str) -> np.ndarray:
         """(3, 3) centres of the a, b, c spheres of ``frame`` (world, tool, camera) in M."""
         return self.data.geom_xpos[self._triplets[frame]].copy()
+
+    def flange_rotation(self) -> np.ndarray:
+        """(3, 3) the flange's axes in M at the current state."""
+        return self.data.site_xmat[self._flange_site].reshape(3, 3).copy()
 
     def tip_M(self) -> np.ndarray:
         return self.data.site_xpos[self._tip_site].copy()
