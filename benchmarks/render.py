@@ -8,7 +8,10 @@ pattern and blooming, the correlated disparity noise and the matcher's
 window vote) with its cost over ideal, and MuJoCo's default quality (4x
 multisampling, shadows) for comparison; then whole framesets, still and
 while the arm moves (the realistic rig then draws sub-frames over each
-exposure: motion blur and the colour camera's rolling shutter).
+exposure: motion blur and the colour camera's rolling shutter), and depth
+from the stereo matcher (``[sensor.depth] source = "matcher"``) beside the
+disparity model.  Every frame is rendered: the camera's reuse of a still
+scene's picture is off here, as it is not in a static configuration.
 Run headless: ``MUJOCO_GL=egl python benchmarks/render.py``.
 """
 
@@ -23,7 +26,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from twin.bench_scenario import read_bench  # noqa: E402
 from twin.realism import RigInstance  # noqa: E402
-from twin.sensor_model import SensorModel  # noqa: E402
+from twin.sensor_model import DepthNoise, SensorModel  # noqa: E402
 from twin.sim.camera import SimCamera  # noqa: E402
 from twin.sim.rig import SimRig  # noqa: E402
 
@@ -42,8 +45,9 @@ def fps(
 ) -> float:
     multisamples = None if samples is None else {stream: samples}
     cam = SimCamera(
-        rig, streams=(stream,), emitter=emitter, sensor=sensor, multisamples=multisamples
-    )
+        rig, streams=(stream,), emitter=emitter, sensor=sensor, multisamples=multisamples,
+        reuse_still=False,
+    )  # fmt: skip
     with cam:
         cam.render_stream(stream)  # warm-up: context, textures
         start = time.perf_counter()
@@ -83,12 +87,20 @@ def main() -> None:
                 f"{label:<22}{intr.width:>6}x{intr.height:<4}{exact:>9.1f}{noisy:>9.1f}"
                 f"{real:>11.1f}{cost:>7}{default:>16.1f}"
             )
+    rig = SimRig("passive")
+    rig.set_configuration(CONFIGURATION)
+    model = fps(rig, "depth", SensorModel(), True, args.frames)
+    matched = SensorModel(depth=DepthNoise(source="matcher"))
+    matcher = fps(rig, "depth", matched, True, args.frames // 3)
+    cost = f"{100 * (model / matcher - 1):+.0f}%"
+    print(f"depth (passive, emitter) from the disparity model {model:.1f}, from the stereo "
+          f"matcher on the IR pair {matcher:.1f} frames/s: cost {cost}")  # fmt: skip
     print("\nwhole FrameSets (camera.read(): all four streams, physics step included)")
     for tool in ("image-target", "passive", "active"):
         rig = SimRig(tool)
         rig.set_configuration(CONFIGURATION)
         for sensor in (SensorModel.exact(), SensorModel()):
-            cam = SimCamera(rig, emitter=tool == "passive", sensor=sensor)
+            cam = SimCamera(rig, emitter=tool == "passive", sensor=sensor, reuse_still=False)
             with cam:
                 cam.read()
                 start = time.perf_counter()

@@ -32,6 +32,10 @@ class ImageNoise:
         check_bounds(self, ("read_noise", "shot_noise"), ("exposure", "gain"))
 
 
+#: Where the twin's depth comes from (``DepthNoise.source``).
+DEPTH_SOURCES = ("model", "matcher")
+
+
 @dataclass(frozen=True)
 class DepthNoise:
     """The D435i depth error (D435I.md, "Depth error"), each effect switchable.
@@ -45,7 +49,13 @@ class DepthNoise:
     - ``occlusion``: no depth where the right imager is blocked by a nearer
       object (the band left of each near silhouette);
     - ``edges``: silhouettes fattened by ``edge_width`` px (the matcher's
-      window) and a fraction ``edge_holes`` of edge pixels lost.
+      window) and a fraction ``edge_holes`` of edge pixels lost;
+    - ``source``: where the twin's depth comes from: ``"model"``, the rendered
+      depth through the effects above (and a realistic unit's ``[realism.depth]``),
+      or ``"matcher"``, a stereo matcher (OpenCV's SGBM with a
+      ``matcher_window`` px block) on the rendered IR pair under the projector's
+      dots, brought to the depth mode's pixels as the D4 does; the matcher makes
+      its own noise, holes and edges, so the effects above do not apply to it.
     """
 
     noise: bool = True
@@ -58,9 +68,20 @@ class DepthNoise:
     edge_width: int = 2
     edge_holes: float = 0.3
     edge_jump: float = 0.02
+    source: str = "model"
+    matcher_window: int = 9
 
     def __post_init__(self) -> None:
         check_bounds(self, ("edge_width", "edge_jump"), ("subpixel",))
+        if self.source not in DEPTH_SOURCES:
+            raise ValueError(
+                f"DepthNoise.source = {self.source!r}: expected one of {list(DEPTH_SOURCES)}"
+            )
+        if self.matcher_window not in range(3, 13, 2):
+            raise ValueError(
+                f"DepthNoise.matcher_window = {self.matcher_window!r}: expected an odd "
+                "number of px from 3 to 11 (SGBM's block)"
+            )
         if not 0 <= self.edge_holes <= 1:
             raise ValueError(f"DepthNoise.edge_holes = {self.edge_holes!r}: must be in [0, 1]")
 

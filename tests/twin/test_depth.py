@@ -8,7 +8,7 @@ import pytest
 from twin.camera_spec import load_camera_spec
 from twin.sensor_model import DepthNoise, SensorModel
 from twin.sim.camera import SimCamera
-from twin.sim.rig import SimRig
+from twin.sim.rig import TOOL_PREFIX, SimRig
 from twin.sim.sensor import depth_model, intel_depth_rms
 
 CAMERA_HEIGHT = 0.27  # ir1 above the table, m (models/frame/README.md)
@@ -148,3 +148,28 @@ def test_edges_fatten_silhouettes_and_drop_pixels():
     lost = (ring == 0).mean()
     assert 0.15 < lost < 0.45
     assert np.all(out[150, :] == 1500)
+
+
+def test_depth_matched_from_the_ir_pair_is_the_plates_depth_where_the_dots_fall():
+    """``source = "matcher"``: SGBM on the rendered IR pair, brought to the depth
+    mode's pixels.  On the passive tool's front plate (0.6 m, eroded clear of its
+    edges) it finds depth on most of the plate, its disparity within a fifth of a
+    px of the rendered depth's (median; half a px at the 95th percentile).  A wrong
+    f * B (the IR mode's focal in place of the depth mode's) would put it 17 px
+    off, a wrong map to the depth mode would put the plate's pixels on the wall."""
+    rig = SimRig("passive")
+    rig.set_configuration([0.1, 0.0, 0.0])
+    z_true, labels, _ = depth_and_labels(rig, SensorModel.exact())
+    plate = (labels == geom(rig, TOOL_PREFIX + "plate")).astype(np.uint8)
+    plate = cv2.erode(plate, np.ones((9, 9))).astype(bool)
+    assert plate.sum() > 2000
+    sensor = SensorModel(depth=DepthNoise(source="matcher"))
+    cam = SimCamera(rig, streams=("depth",), emitter=True, sensor=sensor)
+    with cam:
+        z = cam.read().images["depth"].astype(float) * cam.depth_scale
+    found = plate & (z > 0)
+    fb = rig.intrinsics["depth"].fx * load_camera_spec().baseline
+    disparity_error = fb / z[found] - fb / z_true[found]  # px
+    assert found.sum() > 0.6 * plate.sum()
+    assert abs(np.median(disparity_error)) < 0.2  # SGBM's subpixel bias: about 1/8 px
+    assert np.percentile(np.abs(disparity_error), 95) < 0.5

@@ -34,6 +34,7 @@ from twin.sim.lens import lens_for
 from twin.sim.projector import DotProjector
 from twin.sim.rig import CAMERA_PREFIX, IR_BRIGHT, TOOL_PREFIX, SimRig
 from twin.sim.sensor import Bloom, ImageNoiser, depth_model
+from twin.sim.stereo_matcher import matched_depth, to_mode
 from twin.transforms import apply, invert
 
 #: Near-infrared ambient light relative to the visible lighting (no sunlight,
@@ -156,6 +157,7 @@ class SimCamera(CameraContext):
         sensor: SensorModel | None = None,
         rng: np.random.Generator | None = None,
         multisamples: dict[str, int] | None = None,
+        reuse_still: bool = True,
     ) -> None:
         unknown = [s for s in streams if s not in STREAMS]
         if unknown or not streams:
@@ -169,11 +171,14 @@ class SimCamera(CameraContext):
                 )
         self.rig, self.streams, self.fps, self.emitter = rig, tuple(streams), fps, emitter
         self.multisamples = {**MULTISAMPLES, **(multisamples or {})}
+        self.reuse_still = reuse_still  # False: every frame rendered (what a benchmark times)
         self.sensor = sensor or SensorModel()
         self.rng = rng if rng is not None else np.random.default_rng(0)
         spec = rig.camera_spec
         quantised = self.sensor.depth.quantisation
         self.depth_scale = spec.depth_units if quantised else FINE_DEPTH_UNIT
+        # depth from a stereo matcher needs the pair rendered, streamed or not
+        self._matched = self.sensor.depth.source == "matcher" and "depth" in self.streams
         largest = max(rig.intrinsics[s].width * rig.intrinsics[s].height * 3 for s in self.streams)
         self._noiser = ImageNoiser(self.sensor.image, largest, self.rng)
         realism = rig.instance.realism if rig.instance is not None else None
@@ -216,7 +221,7 @@ class SimCamera(CameraContext):
         quality = self.rig.model.vis.quality
         samples = quality.offsamples
         try:
-            for s in self.streams:
+            for s in self._rendered():
                 intr = self.rig.intrinsics[s]
                 quality.offsamples = self.multisamples[s]  # read when the context is made
                 r = mujoco.Renderer(self.rig.model, height=intr.height, width=intr.width)
@@ -225,6 +230,12 @@ class SimCamera(CameraContext):
                 self._renderers[s] = r
         finally:
             quality.offsamples = samples
+
+    def _rendered(self) -> tuple[str, ...]:
+        """The streams this camera renders: its own, and the IR pair its depth is
+        matched from."""
+        pair = ("ir1", "ir2") if self._matched else ()
+        return tuple(dict.fromkeys(self.streams + pair))
 
     def stop(self) -> None:
         for r in self._renderers.values():
@@ -258,13 +269,15 @@ class SimCamera(CameraContext):
         noise is drawn anew.  A copy: a frame never shares its image with the next."""
         pose = self._scene_pose()
         held = self._held.get(what)
-        if held is None or np.max(np.abs(held[0] - pose)) > STILL:
+        if held is None or not self.reuse_still or np.max(np.abs(held[0] - pose)) > STILL:
             held = self._held[what] = (pose, make())
         value = held[1]
         return value.copy() if value is not None else None
 
     def _depth(self) -> np.ndarray:
         rig, spec, instance = self.rig, self.rig.camera_spec, self.rig.instance
+        if self._matched:
+            return self._matched_depth()
         z = self._unless_still("depth", lambda: self._render("depth"))
         z = np.where(z < 0.999 * self._zfar, z, 0).astype(np.float32)
         return depth_model(
@@ -273,6 +286,25 @@ class SimCamera(CameraContext):
             instance.realism.depth if instance is not None else None,
             instance.depth_scale if instance is not None else 1.0,
         )  # fmt: skip
+
+    def _matched_depth(self) -> np.ndarray:
+        """Z16 depth matched from the IR pair at this instant, each image with its
+        imager's noise, brought from its true camera to the depth mode's true
+        camera, matched with the unit's own f * B (its factory calibration) and
+        scaled by the unit's absolute depth error."""
+        rig = self.rig
+        target = rig.render_intrinsics["depth"]
+        dots = self._dots()
+        left, right = (
+            to_mode(self._noiser.apply(self._clean(s, dots), self.rng), rig.render_intrinsics[s],
+                    target)
+            for s in ("ir1", "ir2")
+        )  # fmt: skip
+        fb = rig.intrinsics["depth"].fx * rig.camera_spec.baseline
+        z = matched_depth(left, right, fb, self.sensor.depth.matcher_window)
+        if rig.instance is not None:
+            z = z * np.float32(rig.instance.depth_scale)
+        return np.clip(np.rint(z / self.depth_scale), 0, np.iinfo(np.uint16).max).astype(np.uint16)
 
     def _clean(self, stream: str, dots: np.ndarray | None) -> np.ndarray:
         """The light a colour or IR stream collects, before the imager's noise."""
@@ -328,7 +360,7 @@ class SimCamera(CameraContext):
         )
 
     def _dots(self) -> np.ndarray | None:
-        if self.emitter and ("ir1" in self.streams or "ir2" in self.streams):
+        if self.emitter and ("ir1" in self._rendered() or "ir2" in self._rendered()):
             return self._unless_still("dots", lambda: self._projector.hits(self.rig.data))
         return None
 

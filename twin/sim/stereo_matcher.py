@@ -1,10 +1,11 @@
 """Depth as a stereo camera computes it, to compare with the disparity model
-of ``twin/sim/sensor.py``: the IR pair of a flat wall lit by the projector's
-dots (drawn as ``twin/sim/projector.py`` draws them, the wall's intersection
-with each dot's ray found in closed form), the imagers' noise, and OpenCV's
-semi-global block matcher (Hirschmueller 2008) in place of the D4 ASIC's.
-Metres, the depth (= ir1) optical frame; the pair is rectified, ir2 at +B
-along x.
+of ``twin/sim/sensor.py``: OpenCV's semi-global block matcher (Hirschmueller
+2008) in place of the D4 ASIC's, on the IR pair of a flat wall lit by the
+projector's dots (drawn as ``twin/sim/projector.py`` draws them, the wall's
+intersection with each dot's ray found in closed form) or, in the rig
+(``[sensor.depth] source = "matcher"``), on the rendered pair brought to the
+depth mode's pixels.  Metres, the depth (= ir1) optical frame; the pair is
+rectified, ir2 at +B along x.
 """
 
 from __future__ import annotations
@@ -62,6 +63,19 @@ def wall_ir_pair(
     return images[0], images[1]
 
 
+def to_mode(image: np.ndarray, source: Intrinsics, target: Intrinsics) -> np.ndarray:
+    """``image`` taken with pinhole ``source`` as a camera at the same place with
+    ``target`` sees it: scaled by the focal ratio about the principal points (the
+    D435i's 848x480 depth is its 1280x800 IR cropped to 1280x720 and scaled by
+    0.6625).  Bilinear, after a blur that keeps a downscale from aliasing."""
+    sx, sy = target.fx / source.fx, target.fy / source.fy
+    if min(sx, sy) < 1:
+        # a box of 1/s source px is averaged into one target px; its SD is ~0.3/s
+        image = cv2.GaussianBlur(image, (0, 0), 0.3 / sx, sigmaY=0.3 / sy)
+    warp = np.array([[sx, 0.0, target.cx - sx * source.cx], [0.0, sy, target.cy - sy * source.cy]])
+    return cv2.warpAffine(image, warp, (target.width, target.height), flags=cv2.INTER_LINEAR)
+
+
 def auto_exposure(distance: float) -> float:
     """The signal's gain that keeps the dots as bright as at 0.5 m (they dim as 1/Z^2)."""
     return float(min((distance / 0.5) ** 2, MAX_AUTO_EXPOSURE))
@@ -69,11 +83,13 @@ def auto_exposure(distance: float) -> float:
 
 def matched_depth(left: np.ndarray, right: np.ndarray, fb: float, window_px: int = 9) -> np.ndarray:
     """Metric depth (float32, m; 0 = no match) of a rectified pair, ``fb`` = f * B in px m.
-    Matches that are not unique, or fall in small speckles, are dropped."""
+    Matches that are not unique, or fall in small speckles, are dropped.  SGBM's
+    3-way variant: its costs aggregated along fewer paths, at about half the time
+    of the full 5-path SGBM (~60 ms at 848x480 here), much alike in its matches."""
     matcher = cv2.StereoSGBM_create(
         minDisparity=0, numDisparities=DISPARITIES, blockSize=window_px,
         P1=8 * window_px**2, P2=32 * window_px**2, disp12MaxDiff=1, uniquenessRatio=10,
-        speckleWindowSize=100, speckleRange=2, mode=cv2.STEREO_SGBM_MODE_SGBM,
+        speckleWindowSize=100, speckleRange=2, mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY,
     )  # fmt: skip
     disparity = matcher.compute(left, right).astype(np.float32) / 16.0  # 1/16 px fixed point
     return np.where(disparity > 0, fb / np.where(disparity > 0, disparity, 1), 0).astype(np.float32)
