@@ -34,6 +34,8 @@ class ImageNoise:
 
 #: Where the twin's depth comes from (``DepthNoise.source``).
 DEPTH_SOURCES = ("model", "matcher")
+#: Whose frame-to-frame noise a matched depth carries (``DepthNoise.matcher_noise``).
+MATCHER_NOISES = ("imagers", "d4")
 
 
 @dataclass(frozen=True)
@@ -55,7 +57,14 @@ class DepthNoise:
       or ``"matcher"``, a stereo matcher (OpenCV's SGBM with a
       ``matcher_window`` px block) on the rendered IR pair under the projector's
       dots, brought to the depth mode's pixels as the D4 does; the matcher makes
-      its own noise, holes and edges, so the effects above do not apply to it.
+      its own holes and edges, so the effects above do not apply to it;
+    - ``matcher_noise``: the matcher's frame-to-frame noise: ``"imagers"``, SGBM's
+      on the pair with its imagers' noise (SGBM's subpixel is a few times coarser
+      than the D4's 0.08 px, ``twin characterise camera --depth-from matcher``),
+      or ``"d4"``, SGBM on the noise-free pair (its response to the scene: where
+      the window puts small objects, its holes) with the D4's measured noise on
+      the disparity (``subpixel``, and a realistic unit's correlation,
+      non-linearity and 1/32 px step).
     """
 
     noise: bool = True
@@ -70,12 +79,18 @@ class DepthNoise:
     edge_jump: float = 0.02
     source: str = "model"
     matcher_window: int = 9
+    matcher_noise: str = "imagers"
 
     def __post_init__(self) -> None:
         check_bounds(self, ("edge_width", "edge_jump"), ("subpixel",))
         if self.source not in DEPTH_SOURCES:
             raise ValueError(
                 f"DepthNoise.source = {self.source!r}: expected one of {list(DEPTH_SOURCES)}"
+            )
+        if self.matcher_noise not in MATCHER_NOISES:
+            raise ValueError(
+                f"DepthNoise.matcher_noise = {self.matcher_noise!r}: expected one of "
+                f"{list(MATCHER_NOISES)}"
             )
         if self.matcher_window not in range(3, 13, 2):
             raise ValueError(

@@ -430,15 +430,20 @@ def _run_on(
     """Every unit not in ``done`` as a task of ``executor``; each finished unit's rows
     join frames.csv as it finishes (in any order: ``RunWriter.order`` sorts them)."""
     frames: dict[str, int] = {}
+    moving: set[str] = set()
     tasks: list[Task] = []
     for index, group in enumerate(groups):
         for plan in unit_plans(group, scenario):
             if plan.key in done:
                 continue
             frames[plan.key] = _frames_of(plan, group, scenario)
+            if plan.phase == "dynamic":
+                moving.add(plan.key)
             args = (scenario, index, plan.key, str(writer.out))
             tasks.append(Task(plan.key, run_unit_task, args))
-    tasks.sort(key=lambda t: -frames[t.key])  # the longest first: the workers end together
+    # the longest first, so the workers end together: a moving frame renders every
+    # stream anew (and its sub-frames), a still one mostly reuses its picture
+    tasks.sort(key=lambda t: (t.key not in moving, -frames[t.key]))
     total, finished, start = sum(frames.values()), 0, time.perf_counter()
     protocol_s = 0.0
     label = f"{scenario.id} on {executor.workers} {executor.name} workers"

@@ -33,7 +33,7 @@ from twin.sim.exposure import (
 from twin.sim.lens import lens_for
 from twin.sim.projector import DotProjector
 from twin.sim.rig import CAMERA_PREFIX, IR_BRIGHT, TOOL_PREFIX, SimRig
-from twin.sim.sensor import Bloom, ImageNoiser, depth_model
+from twin.sim.sensor import Bloom, ImageNoiser, d4_noise, depth_model
 from twin.sim.stereo_matcher import matched_depth, to_mode
 from twin.transforms import apply, invert
 
@@ -288,20 +288,32 @@ class SimCamera(CameraContext):
         )  # fmt: skip
 
     def _matched_depth(self) -> np.ndarray:
-        """Z16 depth matched from the IR pair at this instant, each image with its
-        imager's noise, brought from its true camera to the depth mode's true
-        camera, matched with the unit's own f * B (its factory calibration) and
+        """Z16 depth matched from the IR pair at this instant, brought from each
+        imager's true camera to the depth mode's true camera and matched with the
+        unit's own f * B (its factory calibration): the pair with its imagers'
+        noise, or (``matcher_noise = "d4"``) the noise-free pair, matched once while
+        the scene stands still, with the D4's disparity noise drawn on it; then
         scaled by the unit's absolute depth error."""
-        rig = self.rig
+        rig, depth = self.rig, self.sensor.depth
         target = rig.render_intrinsics["depth"]
-        dots = self._dots()
-        left, right = (
-            to_mode(self._noiser.apply(self._clean(s, dots), self.rng), rig.render_intrinsics[s],
-                    target)
-            for s in ("ir1", "ir2")
-        )  # fmt: skip
         fb = rig.intrinsics["depth"].fx * rig.camera_spec.baseline
-        z = matched_depth(left, right, fb, self.sensor.depth.matcher_window)
+        dots = self._dots()
+
+        def match(noisy: bool) -> np.ndarray:
+            left, right = (
+                to_mode(self._noiser.apply(self._clean(s, dots), self.rng) if noisy
+                        else self._clean(s, dots), rig.render_intrinsics[s], target)
+                for s in ("ir1", "ir2")
+            )  # fmt: skip
+            return matched_depth(left, right, fb, depth.matcher_window)
+
+        if depth.matcher_noise == "imagers":
+            z = match(noisy=True)
+        else:
+            errors = rig.instance.realism.depth if rig.instance is not None else None
+            errors = errors if errors is not None and errors.enabled else None
+            z = d4_noise(self._unless_still("matched", lambda: match(noisy=False)), fb, depth,
+                         errors, self.rng)  # fmt: skip
         if rig.instance is not None:
             z = z * np.float32(rig.instance.depth_scale)
         return np.clip(np.rint(z / self.depth_scale), 0, np.iinfo(np.uint16).max).astype(np.uint16)

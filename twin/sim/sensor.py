@@ -170,13 +170,40 @@ def _stereo_depth(
         with np.errstate(divide="ignore"):
             keep = errors.fill_probability(fb / d)  # d = 0 (no depth): Z = inf, kept never
         valid = valid & (_patch_uniform(z.shape, max(errors.window_px, 1), rng) < keep)
+    d = _measured(d, model, errors, rng)
+    return np.where(valid & (d > 0), fb / np.where(d > 0, d, 1), 0).astype(np.float32)
+
+
+def _measured(
+    d: np.ndarray, model: DepthNoise, errors: DepthErrors | None, rng: np.random.Generator
+) -> np.ndarray:
+    """Disparity ``d`` (px) as the D4 outputs it: Intel's subpixel noise (correlated
+    over the matcher's window on a realistic unit), its periodic non-linearity and
+    the output's 1/32 px step."""
+    d = d.astype(np.float32, copy=True)
     if model.noise:
-        d += np.float32(model.subpixel) * correlated_normal(z.shape, errors.correlation_px, rng)
-    if errors.subpixel_linearity_px > 0:
+        length = errors.correlation_px if errors is not None else 0.0
+        d += np.float32(model.subpixel) * correlated_normal(d.shape, length, rng)
+    if errors is not None and errors.subpixel_linearity_px > 0:
         d += np.float32(errors.subpixel_linearity_px) * np.sin(np.float32(2 * np.pi) * d)
-    if errors.disparity_step_px > 0:
+    if errors is not None and errors.disparity_step_px > 0:
         step = np.float32(errors.disparity_step_px)
         d = np.rint(d / step) * step
+    return d
+
+
+def d4_noise(
+    z: np.ndarray,
+    fb: float,
+    model: DepthNoise,
+    errors: DepthErrors | None,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """Metric depth ``z`` (m, 0 = none) with the D4's measured disparity noise on it
+    (``_measured``): what a matcher's noise-free response to the scene becomes."""
+    valid = z > 0
+    fb = np.float32(fb)
+    d = _measured(np.where(valid, fb / np.where(valid, z, 1), 0), model, errors, rng)
     return np.where(valid & (d > 0), fb / np.where(d > 0, d, 1), 0).astype(np.float32)
 
 
