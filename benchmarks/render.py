@@ -42,11 +42,12 @@ def fps(
     emitter: bool,
     frames: int,
     samples: int | None = None,
+    reuse_still: bool = False,
 ) -> float:
     multisamples = None if samples is None else {stream: samples}
     cam = SimCamera(
         rig, streams=(stream,), emitter=emitter, sensor=sensor, multisamples=multisamples,
-        reuse_still=False,
+        reuse_still=reuse_still,
     )  # fmt: skip
     with cam:
         cam.render_stream(stream)  # warm-up: context, textures
@@ -92,9 +93,12 @@ def main() -> None:
     model = fps(rig, "depth", SensorModel(), True, args.frames)
     matched = SensorModel(depth=DepthNoise(source="matcher"))
     matcher = fps(rig, "depth", matched, True, args.frames // 3)
-    cost = f"{100 * (model / matcher - 1):+.0f}%"
-    print(f"depth (passive, emitter) from the disparity model {model:.1f}, from the stereo "
-          f"matcher on the IR pair {matcher:.1f} frames/s: cost {cost}")  # fmt: skip
+    d4 = SensorModel(depth=DepthNoise(source="matcher", matcher_noise="d4"))
+    still = fps(rig, "depth", d4, True, args.frames, reuse_still=True)
+    print(f"depth (passive, emitter), frames/s: the disparity model {model:.1f}; the stereo "
+          f"matcher on the IR pair, every frame rendered and matched {matcher:.1f} "
+          f"({100 * (model / matcher - 1):+.0f}%), its \"d4\" noise on a still scene "
+          f"matched once {still:.1f} ({100 * (model / still - 1):+.0f}%)")  # fmt: skip
     print("\nwhole FrameSets (camera.read(): all four streams, physics step included)")
     for tool in ("image-target", "passive", "active"):
         rig = SimRig(tool)

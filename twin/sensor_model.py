@@ -59,8 +59,8 @@ class DepthNoise:
       dots, brought to the depth mode's pixels as the D4 does; the matcher makes
       its own holes and edges, so the effects above do not apply to it;
     - ``matcher_noise``: the matcher's frame-to-frame noise: ``"imagers"``, SGBM's
-      on the pair with its imagers' noise (SGBM's subpixel is a few times coarser
-      than the D4's 0.08 px, ``twin characterise camera --depth-from matcher``),
+      on the pair with its imagers' noise (SGBM's subpixel is coarser than the
+      D4's 0.08 px: 0.11 px on a plate at 0.4 m, more on small curved markers),
       or ``"d4"``, SGBM on the noise-free pair (its response to the scene: where
       the window puts small objects, its holes) with the D4's measured noise on
       the disparity (``subpixel``, and a realistic unit's correlation,

@@ -34,7 +34,7 @@ def short(name: str, trackers: list[str]):
     )
 
 
-@pytest.mark.parametrize("name", ["quick-v1", "paper-rig-v3"])
+@pytest.mark.parametrize("name", ["quick-v1", "paper-rig-matcher-v1"])
 def test_two_workers_record_the_frames_of_one_process(tmp_path, name):
     """Units run out of order on two workers, each from its canonical start (the arm's
     play, the clock, its generator), give frames.csv row for row; with the realistic

@@ -173,3 +173,33 @@ def test_depth_matched_from_the_ir_pair_is_the_plates_depth_where_the_dots_fall(
     assert found.sum() > 0.6 * plate.sum()
     assert abs(np.median(disparity_error)) < 0.2  # SGBM's subpixel bias: about 1/8 px
     assert np.percentile(np.abs(disparity_error), 95) < 0.5
+
+
+def test_matched_depth_carries_the_d4s_noise_or_the_matchers_own():
+    """``matcher_noise = "d4"``: the still pair is matched once and the D4's disparity
+    noise drawn on it each frame, so a plate pixel's disparity varies from frame to
+    frame by Intel's 0.08 px with Z16's 1 mm unit on top (0.12 px of disparity at
+    0.41 m, a uniform error of step / sqrt(12)); ``"imagers"``: SGBM on the pair with
+    the imagers' noise varies more (0.11 px on this plate), its subpixel being
+    coarser than the D4's."""
+    rig = SimRig("passive")
+    rig.set_configuration([0.1, 0.0, 0.0])
+    _, labels, _ = depth_and_labels(rig, SensorModel.exact())
+    plate = (labels == geom(rig, TOOL_PREFIX + "plate")).astype(np.uint8)
+    plate = cv2.erode(plate, np.ones((9, 9))).astype(bool)
+    fb = rig.intrinsics["depth"].fx * load_camera_spec().baseline
+    spread = {}
+    for noise in ("d4", "imagers"):
+        sensor = SensorModel(depth=DepthNoise(source="matcher", matcher_noise=noise))
+        cam = SimCamera(rig, streams=("depth",), emitter=True, sensor=sensor)
+        with cam:
+            z = np.stack([cam.read().images["depth"] for _ in range(12)]).astype(float)
+        z *= cam.depth_scale
+        always = plate & np.all(z > 0, axis=0)
+        d = fb / z[:, always]
+        spread[noise] = float(np.median(d.std(axis=0, ddof=1)))
+    z_plate = fb / np.median(d)
+    unit = fb / z_plate - fb / (z_plate + 1e-3)  # 1 mm of depth in disparity, px
+    expected = np.hypot(0.08, unit / np.sqrt(12))
+    assert spread["d4"] == pytest.approx(expected, rel=0.15), (spread, expected)
+    assert spread["imagers"] > 1.2 * spread["d4"], spread
