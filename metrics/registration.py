@@ -157,6 +157,9 @@ def fle_parts(
     markers (NaN) stay NaN."""
     gt = checks.poses(T_L_T_gt, "T_L_T_gt", allow_nan=False)
     e = _marker_residuals(gt, measured_L, markers_T)
-    with np.errstate(invalid="ignore"):
-        systematic = np.nanmean(np.where(np.isfinite(e), e, np.nan), axis=0)
+    seen = np.isfinite(e)
+    count = seen.sum(axis=0)
+    total = np.where(seen, e, 0.0).sum(axis=0)
+    # a marker never measured has no systematic part: NaN, without numpy's warning
+    systematic = np.where(count > 0, total / np.maximum(count, 1), np.nan)
     return systematic, e - systematic[None]

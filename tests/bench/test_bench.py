@@ -6,6 +6,7 @@ import csv
 import json
 import re
 import shutil
+import warnings
 
 import numpy as np
 import pytest
@@ -395,3 +396,26 @@ def test_compare_any_number_of_runs_as_json_and_a_figure(small_run, capsys, tmp_
     assert fig.stat().st_size > 5000
     assert main(["compare", str(runs[0])]) == 2
     assert "compare needs two runs or more: 1 given" in capsys.readouterr().err
+
+
+def test_a_tracker_that_never_detects_still_gets_its_report(tmp_path, capsys):
+    """One LED of four covered: ir-pnp, which needs all four, detects nothing, while
+    ir-stereo goes on.  The run's report is written, with no comparison of a mean
+    TRE that does not exist (once a traceback), and nothing warns of an empty mean."""
+    from small_bench import bench_toml
+
+    toml = bench_toml("never-detects", seed=5, frames=3, trackers=("ir-pnp", "ir-stereo"))
+    (tmp_path / "s.toml").write_text(toml + "\n[scene]\ncovered_share = 0.25\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        code = main(["-q", "bench", "--scenario", str(tmp_path / "s.toml"), "--out",
+                     str(tmp_path / "run"), "--workers", "1"])  # fmt: skip
+    assert code == 0, capsys.readouterr().err
+    results = json.loads((tmp_path / "run" / "results.json").read_text())
+    static = results["trackers"]
+    assert static["ir-pnp"]["static"]["configurations"]["C1"]["detection_rate"] == 0.0
+    assert static["ir-stereo"]["static"]["configurations"]["C1"]["detection_rate"] == 1.0
+    (flag,) = results["comparisons"]["distinguishable_given_U3d"]
+    assert flag == {"trackers": ["ir-pnp", "ir-stereo"], "difference": None,
+                    "distinguishable": None}  # fmt: skip
+    assert "| ir-pnp vs ir-stereo | - | - |" in (tmp_path / "run" / "report.md").read_text()

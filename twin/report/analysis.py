@@ -254,18 +254,26 @@ def analyse(run_dir: Path) -> dict:
     flags = []
     for i, a in enumerate(names):
         for b in names[i + 1 :]:
-            ma, mb = np.nanmean(static_norms[a]), np.nanmean(static_norms[b])
+            ma, mb = _finite_mean(static_norms[a]), _finite_mean(static_norms[b])
+            both = ma is not None and mb is not None  # a tracker that never detected: None
             flags.append(
                 {
                     "trackers": [a, b],
-                    "difference": float(abs(ma - mb)),
-                    "distinguishable": distinguishable(ma, mb, u.U_3d),
+                    "difference": float(abs(ma - mb)) if both else None,
+                    "distinguishable": distinguishable(ma, mb, u.U_3d) if both else None,
                 }
             )
     out["comparisons"] = {"tre_norm": comparisons, "distinguishable_given_U3d": flags}
     out = json_safe(out)
     (run_dir / "results.json").write_text(json.dumps(out, indent=1, allow_nan=False))
     return out
+
+
+def _finite_mean(values) -> float | None:
+    """The mean of the finite values (m), None when there are none."""
+    x = np.asarray(values, float)
+    x = x[np.isfinite(x)]
+    return float(x.mean()) if x.size else None
 
 
 def _export_tum(

@@ -103,12 +103,17 @@ def write_figures(run_dir: Path) -> list[Path]:
                 for k, a in enumerate("xyz"):
                     if np.isfinite(tips[:, k]).any():
                         ax.plot(tips[:, k] - np.nanmean(tips[:, k]), label=a, lw=0.8)
+                if not ax.lines:
+                    ax.text(0.5, 0.5, "no detection", ha="center", va="center",
+                            transform=ax.transAxes, fontsize=8, color="0.4")  # fmt: skip
                 ax.set_title(f"{n}, {config}", fontsize=8)
                 ax.tick_params(labelsize=7)
             axes[i][0].set_ylabel("tip - mean, mm", fontsize=7)
         for ax in axes[-1]:
             ax.set_xlabel("frame", fontsize=7)
-        axes[0][0].legend(fontsize=6)
+        drawn = [ax for ax in axes.flat if ax.lines]
+        if drawn:  # one legend, on the first panel with lines
+            drawn[0].legend(fontsize=6)
         written.append(_save(fig, figdir / "jitter.png"))
     dyn = cols["phase"] == "dynamic"
     if dyn.any():

@@ -331,8 +331,8 @@ def gt_uncertainty(results: Results) -> Lines:
     rows = [
         [
             " vs ".join(x["trackers"]),
-            f"{x['difference'] * MM:.3f}",
-            "yes" if x["distinguishable"] else "**no**",
+            "-" if x["difference"] is None else f"{x['difference'] * MM:.3f}",
+            "-" if x["distinguishable"] is None else "yes" if x["distinguishable"] else "**no**",
         ]
         for x in results.comparisons["distinguishable_given_U3d"]
     ]
