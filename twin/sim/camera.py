@@ -33,7 +33,7 @@ from twin.sim.exposure import (
 from twin.sim.lens import lens_for
 from twin.sim.projector import DotProjector
 from twin.sim.rig import CAMERA_PREFIX, IR_BRIGHT, TOOL_PREFIX, SimRig
-from twin.sim.sensor import Bloom, ImageNoiser, d4_noise, depth_model
+from twin.sim.sensor import Bloom, ImageNoiser, d4_noise, depth_model, z16
 from twin.sim.stereo_matcher import matched_depth, to_mode
 from twin.transforms import apply, invert
 
@@ -179,6 +179,8 @@ class SimCamera(CameraContext):
         self.depth_scale = spec.depth_units if quantised else FINE_DEPTH_UNIT
         # depth from a stereo matcher needs the pair rendered, streamed or not
         self._matched = self.sensor.depth.source == "matcher" and "depth" in self.streams
+        pair = ("ir1", "ir2") if self._matched else ()
+        self._rendered = tuple(dict.fromkeys(self.streams + pair))  # every stream rendered
         largest = max(rig.intrinsics[s].width * rig.intrinsics[s].height * 3 for s in self.streams)
         self._noiser = ImageNoiser(self.sensor.image, largest, self.rng)
         realism = rig.instance.realism if rig.instance is not None else None
@@ -221,7 +223,7 @@ class SimCamera(CameraContext):
         quality = self.rig.model.vis.quality
         samples = quality.offsamples
         try:
-            for s in self._rendered():
+            for s in self._rendered:
                 intr = self.rig.intrinsics[s]
                 quality.offsamples = self.multisamples[s]  # read when the context is made
                 r = mujoco.Renderer(self.rig.model, height=intr.height, width=intr.width)
@@ -230,12 +232,6 @@ class SimCamera(CameraContext):
                 self._renderers[s] = r
         finally:
             quality.offsamples = samples
-
-    def _rendered(self) -> tuple[str, ...]:
-        """The streams this camera renders: its own, and the IR pair its depth is
-        matched from."""
-        pair = ("ir1", "ir2") if self._matched else ()
-        return tuple(dict.fromkeys(self.streams + pair))
 
     def stop(self) -> None:
         for r in self._renderers.values():
@@ -311,12 +307,11 @@ class SimCamera(CameraContext):
             z = match(noisy=True)
         else:
             errors = rig.instance.realism.depth if rig.instance is not None else None
-            errors = errors if errors is not None and errors.enabled else None
             z = d4_noise(self._unless_still("matched", lambda: match(noisy=False)), fb, depth,
                          errors, self.rng)  # fmt: skip
         if rig.instance is not None:
             z = z * np.float32(rig.instance.depth_scale)
-        return np.clip(np.rint(z / self.depth_scale), 0, np.iinfo(np.uint16).max).astype(np.uint16)
+        return z16(z, self.depth_scale)
 
     def _clean(self, stream: str, dots: np.ndarray | None) -> np.ndarray:
         """The light a colour or IR stream collects, before the imager's noise."""
@@ -372,7 +367,7 @@ class SimCamera(CameraContext):
         )
 
     def _dots(self) -> np.ndarray | None:
-        if self.emitter and ("ir1" in self._rendered() or "ir2" in self._rendered()):
+        if self.emitter and ("ir1" in self._rendered or "ir2" in self._rendered):
             return self._unless_still("dots", lambda: self._projector.hits(self.rig.data))
         return None
 

@@ -200,7 +200,9 @@ def d4_noise(
     rng: np.random.Generator,
 ) -> np.ndarray:
     """Metric depth ``z`` (m, 0 = none) with the D4's measured disparity noise on it
-    (``_measured``): what a matcher's noise-free response to the scene becomes."""
+    (``_measured``; ``errors`` as a realistic unit's, when enabled): what a
+    matcher's noise-free response to the scene becomes."""
+    errors = errors if errors is not None and errors.enabled else None
     valid = z > 0
     fb = np.float32(fb)
     d = _measured(np.where(valid, fb / np.where(valid, z, 1), 0), model, errors, rng)
@@ -249,6 +251,11 @@ def depth_model(
     elif model.noise:
         sigma = z * z * np.float32(model.subpixel) / fb
         z = z + sigma * rng.standard_normal(z.shape, dtype=np.float32)
-    units = np.rint(z / np.float32(depth_unit))
-    valid &= (units > 0) & (units <= 65535)
-    return np.where(valid, units, 0).astype(np.uint16)
+    return z16(np.where(valid, z, 0), depth_unit)
+
+
+def z16(z: np.ndarray, depth_unit: float) -> np.ndarray:
+    """Metric depth ``z`` (m, 0 = none) as the D4 encodes it: Z16 in units of
+    ``depth_unit`` m, 0 where there is none or it does not fit in 16 bits."""
+    units = np.rint(np.asarray(z, np.float32) / np.float32(depth_unit))
+    return np.where((units > 0) & (units <= 65535), units, 0).astype(np.uint16)
