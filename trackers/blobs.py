@@ -44,7 +44,35 @@ def find_blobs(
     """
     if centre not in CENTRES:
         raise ValueError(f"centre = {centre!r}: expected one of {CENTRES}")
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    mask = mask.astype(np.uint8)
+    # Label only the box around the lit pixels (a few LEDs or spheres in a frame of
+    # megapixels), padded so that a blob grown for its centroid stays inside it.
+    u, v, w, h = cv2.boundingRect(mask)
+    if w == 0:
+        return []
+    pad = 4
+    x0, y0 = max(u - pad, 0), max(v - pad, 0)
+    x1, y1 = min(u + w + pad, mask.shape[1]), min(v + h + pad, mask.shape[0])
+    crop = (slice(y0, y1), slice(x0, x1))
+    return _find_blobs(mask[crop], None if weights is None else weights[crop], (x0, y0),
+                       centre, min_area, max_area, min_circularity, max_blobs, floor)  # fmt: skip
+
+
+def _find_blobs(
+    mask: np.ndarray,
+    weights: np.ndarray | None,
+    origin: tuple[int, int],
+    centre: str,
+    min_area: int,
+    max_area: int,
+    min_circularity: float,
+    max_blobs: int,
+    floor: float,
+) -> list[Blob]:
+    """:func:`find_blobs` on a uint8 mask: the box of lit pixels whose top-left pixel
+    is ``origin`` (u, v) in the image.  Coordinates are the image's throughout, so the
+    result is the same to the bit as on the whole image."""
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     order = np.argsort(-stats[1:, cv2.CC_STAT_AREA]) + 1
     blobs = []
     for label in order:
@@ -53,14 +81,14 @@ def find_blobs(
             continue
         roi = labels[y : y + h, x : x + w] == label
         vv, uu = np.nonzero(roi)
-        pts = np.c_[uu + x, vv + y].astype(np.float32)
+        pts = np.c_[uu + x + origin[0], vv + y + origin[1]].astype(np.float32)
         (cu, cv_), r = cv2.minEnclosingCircle(pts)
         r = max(float(r), 0.5)
         circularity = float(area / (np.pi * r * r))
         if circularity < min_circularity:
             continue
         if centre == "centroid":
-            cu, cv_ = _weighted_centroid(labels, label, (x, y, w, h), weights, floor)
+            cu, cv_ = _weighted_centroid(labels, label, (x, y, w, h), weights, floor, origin)
         blobs.append(Blob(float(cu), float(cv_), r, int(area), circularity))
         if len(blobs) >= max_blobs:
             break
@@ -73,13 +101,14 @@ def _weighted_centroid(
     box: tuple[int, int, int, int],
     image: np.ndarray | None,
     floor: float,
+    origin: tuple[int, int] = (0, 0),
 ) -> tuple[float, float]:
     """Centroid of the blob grown by 2 px, weighted by intensity above ``floor``.
 
     Growing the blob takes in the partly covered edge pixels that the
     threshold cuts off; weighting only what exceeds ``floor`` (above any
     background) keeps a brighter background on one side from pulling the
-    centre.
+    centre.  ``labels`` and ``image`` start at pixel ``origin`` (u, v) of the image.
     """
     x, y, w, h = box
     pad = 2
@@ -92,7 +121,7 @@ def _weighted_centroid(
         wgt = own.astype(float)
     else:
         wgt = np.where(region, np.clip(image[y0:y1, x0:x1].astype(float) - floor, 0, None), 0.0)
-    vv, uu = np.mgrid[y0:y1, x0:x1]
+    vv, uu = np.mgrid[y0 + origin[1] : y1 + origin[1], x0 + origin[0] : x1 + origin[0]]
     total = wgt.sum()
     return float((uu * wgt).sum() / total), float((vv * wgt).sum() / total)
 

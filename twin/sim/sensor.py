@@ -28,7 +28,8 @@ class ImageNoiser:
     def __init__(self, noise: ImageNoise, max_size: int, rng: np.random.Generator) -> None:
         self.noise = noise
         signal = np.arange(256.0) * noise.exposure * noise.gain
-        self._signal = signal.astype(np.float32)
+        # at unit exposure and gain the signal is the image itself: no table to look up
+        self._signal = None if noise.exposure * noise.gain == 1.0 else signal.astype(np.float32)
         self._sigma = np.sqrt(noise.read_noise**2 + noise.shot_noise * signal).astype(np.float32)
         self._slack = 1 << 20
         self._bank = (
@@ -48,7 +49,8 @@ class ImageNoiser:
         z = self._bank[offset : offset + image.size].reshape(image.shape)
         sigma = cv2.LUT(image, self._sigma)
         cv2.multiply(sigma, z, dst=sigma)
-        return cv2.add(cv2.LUT(image, self._signal), sigma, dtype=cv2.CV_8U)
+        signal = image if self._signal is None else cv2.LUT(image, self._signal)
+        return cv2.add(signal, sigma, dtype=cv2.CV_8U)
 
 
 class Bloom:
