@@ -143,3 +143,38 @@ def test_missing_stream_names_what_is_there(active_rig):
 def test_fps_not_offered_is_refused(active_rig):
     with pytest.raises(ValueError, match=r"fps = 90 is not offered by color at 1920x1080"):
         SimCamera(active_rig, streams=("color",), fps=90)
+
+
+def test_a_renderer_pool_lends_its_renderers_again_and_draws_the_same_frames():
+    """Cameras of successive units borrow the pool's renderers (no new GL context
+    per unit) and render byte for byte what a camera with its own renderers does;
+    two cameras at once never share one; a pool serves only its own rig."""
+    from twin.sim.camera import RendererPool
+
+    rig = SimRig("passive")
+    rig.set_configuration((0.1, 0.17, 0.26))
+    streams, sensor = ("color", "depth", "ir1"), SensorModel()
+
+    def frames(pool=None):
+        cam = SimCamera(rig, streams, emitter=True, sensor=sensor,
+                        rng=np.random.default_rng(7), pool=pool)  # fmt: skip
+        with cam:
+            images = cam.read().images
+            used = dict(cam._renderers)
+        return images, used
+
+    own, _ = frames()
+    pool = RendererPool(rig)
+    first, lent = frames(pool)
+    second, lent_again = frames(pool)
+    assert all(lent_again[s] is lent[s] for s in lent)  # the same renderers, lent again
+    for images in (first, second):
+        for s in streams:
+            np.testing.assert_array_equal(images[s], own[s])
+    a = SimCamera(rig, ("ir1",), pool=pool)
+    b = SimCamera(rig, ("ir1",), pool=pool)
+    with a, b:
+        assert a._renderers["ir1"] is not b._renderers["ir1"]
+    pool.close()
+    with pytest.raises(ValueError, match="another rig"):
+        SimCamera(SimRig("passive"), ("ir1",), pool=pool)

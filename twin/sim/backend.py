@@ -25,7 +25,7 @@ from twin.scenario import Scenario
 from twin.scene import Scene
 from twin.sensor_model import SensorModel
 from twin.sim.arm import SimArm
-from twin.sim.camera import SimCamera
+from twin.sim.camera import RendererPool, SimCamera
 from twin.sim.gt_scan import scanned_ground_truth
 from twin.sim.rig import SimRig, joint_limits
 from twin.tools import get_tool
@@ -91,6 +91,7 @@ class SimSession:
         self._scan: str | None = None
         self._scanned: dict[str, GroundTruth] = {}
         self._camera: SimCamera | None = None
+        self._renderers = RendererPool(self.rig)  # every unit's camera draws with them
 
     def begin_unit(
         self, previous_q: tuple[float, ...], clock: float, phase: str, config: str
@@ -103,7 +104,8 @@ class SimSession:
 
     def camera(self, rng: np.random.Generator) -> SimCamera:
         g = self.group
-        self._camera = SimCamera(self.rig, g.streams, g.fps, g.emitter, self.sensor, rng)
+        self._camera = SimCamera(self.rig, g.streams, g.fps, g.emitter, self.sensor, rng,
+                                 pool=self._renderers)  # fmt: skip
         return self._camera
 
     def ground_truth(self, stream: str) -> GroundTruth:
@@ -121,7 +123,7 @@ class SimSession:
                            gt.tip_L, gt.markers_L)  # fmt: skip
 
     def close(self) -> None:
-        pass
+        self._renderers.close()
 
 
 class SimBackend:

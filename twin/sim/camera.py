@@ -145,8 +145,50 @@ class _Lighting:
             a[:] = saved
 
 
+class RendererPool:
+    """MuJoCo renderers of one rig kept for its cameras: each unit of a bench run
+    makes a new camera on the same rig, and a renderer (its GL context and
+    buffers) costs ~50 ms to make.  A renderer draws the same picture whichever
+    camera uses it: the scene is rebuilt from the rig's state every render."""
+
+    def __init__(self, rig: SimRig) -> None:
+        self.rig = rig
+        self._idle: dict[tuple, list[mujoco.Renderer]] = {}
+        self._lent: list[tuple[tuple, mujoco.Renderer]] = []
+
+    def borrow(self, width: int, height: int, samples: int, depth: bool) -> mujoco.Renderer:
+        key = (width, height, samples, depth)
+        idle = self._idle.setdefault(key, [])
+        if idle:
+            r = idle.pop()
+        else:
+            quality = self.rig.model.vis.quality
+            kept, quality.offsamples = quality.offsamples, samples  # read when made
+            try:
+                r = mujoco.Renderer(self.rig.model, height=height, width=width)
+            finally:
+                quality.offsamples = kept
+            if depth:
+                r.enable_depth_rendering()
+        self._lent.append((key, r))
+        return r
+
+    def give_back(self, renderer: mujoco.Renderer) -> None:
+        for i, (key, r) in enumerate(self._lent):
+            if r is renderer:
+                del self._lent[i]
+                self._idle[key].append(r)
+                return
+
+    def close(self) -> None:
+        for r in [r for rs in self._idle.values() for r in rs] + [r for _, r in self._lent]:
+            r.close()
+        self._idle, self._lent = {}, []
+
+
 class SimCamera(CameraContext):
-    """Renders ``streams`` of the rig's D435i at ``fps`` frames per second."""
+    """Renders ``streams`` of the rig's D435i at ``fps`` frames per second
+    (its renderers from ``pool`` when one is given, else its own)."""
 
     def __init__(
         self,
@@ -158,6 +200,7 @@ class SimCamera(CameraContext):
         rng: np.random.Generator | None = None,
         multisamples: dict[str, int] | None = None,
         reuse_still: bool = True,
+        pool: RendererPool | None = None,
     ) -> None:
         unknown = [s for s in streams if s not in STREAMS]
         if unknown or not streams:
@@ -207,6 +250,9 @@ class SimCamera(CameraContext):
             rig.model, rig.projector_site, module, spec.projector_dots,
             spec.projector_fov_deg, spec.projector_seed,
         )  # fmt: skip
+        if pool is not None and pool.rig is not rig:
+            raise ValueError("the renderer pool belongs to another rig")
+        self._pool = pool
         self._renderers: dict[str, mujoco.Renderer] = {}
         self._held: dict[str, tuple[np.ndarray, object]] = {}
         self._frame = -1
@@ -220,22 +266,18 @@ class SimCamera(CameraContext):
     def start(self) -> None:
         if self._renderers:
             return
-        quality = self.rig.model.vis.quality
-        samples = quality.offsamples
-        try:
-            for s in self._rendered:
-                intr = self.rig.intrinsics[s]
-                quality.offsamples = self.multisamples[s]  # read when the context is made
-                r = mujoco.Renderer(self.rig.model, height=intr.height, width=intr.width)
-                if s == "depth":
-                    r.enable_depth_rendering()
-                self._renderers[s] = r
-        finally:
-            quality.offsamples = samples
+        pool = self._pool if self._pool is not None else RendererPool(self.rig)
+        for s in self._rendered:
+            intr = self.rig.intrinsics[s]
+            self._renderers[s] = pool.borrow(intr.width, intr.height, self.multisamples[s],
+                                             s == "depth")  # fmt: skip
 
     def stop(self) -> None:
         for r in self._renderers.values():
-            r.close()
+            if self._pool is not None:
+                self._pool.give_back(r)
+            else:
+                r.close()
         self._renderers = {}
 
     def _render(self, stream: str, option: mujoco.MjvOption | None = None) -> np.ndarray:
