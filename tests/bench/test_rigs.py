@@ -129,6 +129,34 @@ def test_characterise_compares_the_model_with_a_stereo_matcher_on_the_dot_pair(c
         assert 0.08 < t["subpixel_rms_px"] < 0.5
 
 
+def test_characterise_gives_the_matched_depth_the_noise_the_rig_gives_it(tmp_path, capsys):
+    """With ``matcher_noise = "d4"`` (the profile's choice) the wall's pair is matched
+    once and the D4's disparity noise drawn on it each frame, as in the rig: the
+    frame-to-frame noise is Intel's Z^2 * 0.08 / (f B); with "imagers" every frame's
+    noisy pair is matched, and SGBM's subpixel on the imagers' noise is coarser."""
+    temporal = {}
+    for mode in ("d4", "imagers"):
+        scenario = tmp_path / f"matcher-{mode}.toml"
+        scenario.write_text(
+            f'kind = "bench"\nid = "matcher-{mode}"\ndescription = "x"\nphases = ["static"]\n'
+            f"[sensor.image]\nenabled = true\n[sensor.depth]\nnoise = true\n"
+            f'source = "matcher"\nmatcher_noise = "{mode}"\n[static]\nframes = 3\n'
+            '[[static.configurations]]\nname = "C1"\nslide = 0.1\nyaw = 0.0\npitch = 0.0\n'
+            '[[trackers]]\nname = "ir-pnp"\n'
+        )
+        code = main(["characterise", "camera", "--scenario", str(scenario), "--distances",
+                     "0.5,1", "--modes", "848x480", "--frames", "4", "--depth-from", "matcher",
+                     "--json"])  # fmt: skip
+        assert code == 0
+        tests = json.loads(capsys.readouterr().out)["tests"]
+        temporal[mode] = [t["temporal_noise_mm"] for t in tests]
+        published = [t["published_plane_fit_rms_mm"] for t in tests]
+    for d4, intel in zip(temporal["d4"], published, strict=True):
+        assert d4 == pytest.approx(intel, rel=0.15)
+    for noisy, d4 in zip(temporal["imagers"], temporal["d4"], strict=True):
+        assert noisy > 1.2 * d4
+
+
 def test_a_realistic_unit_loses_depth_at_range(capsys):
     """paper-rig's range loss: a wall at 3 m keeps 1 / (1 + (3 / 6)^4) = 94 % of its
     pixels, one at 0.5 m all of them."""

@@ -12,9 +12,12 @@ central region of interest:
   the optical axis at the region's centre, mm.
 
 The depth comes from the disparity model (``source = "model"``, what the
-benches use) or, to compare against, from OpenCV's semi-global matcher on
-the wall's rendered IR pair under the projector's dots (``"matcher"``,
-``twin/sim/stereo_matcher.py``).
+benches use by default) or from OpenCV's semi-global matcher on the wall's
+rendered IR pair under the projector's dots (``"matcher"``,
+``twin/sim/stereo_matcher.py``), with the frame-to-frame noise the rig's
+matched depth has (``DepthNoise.matcher_noise``): the imagers' noise matched
+every frame, or the noise-free pair matched once with the D4's disparity
+noise drawn on it each frame (``"d4"``).
 
 SI units inside, mm and % in the returned rows.
 """
@@ -30,7 +33,7 @@ from twin.realism import RigInstance
 from twin.sensor_model import DepthNoise, ImageNoise
 from twin.sim.as_built import true_intrinsics
 from twin.sim.flat_target import flat_target_depth
-from twin.sim.sensor import ImageNoiser, depth_model
+from twin.sim.sensor import ImageNoiser, d4_noise, depth_model, z16
 from twin.sim.stereo_matcher import auto_exposure, matched_depth, wall_ir_pair, wall_normal
 
 #: Where the depth comes from: the disparity model, or a stereo matcher on the IR pair.
@@ -84,18 +87,23 @@ def characterise(
     h, w = reported.height, reported.width
     v0, v1 = int(h * (1 - roi) / 2), int(h * (1 + roi) / 2)
     u0, u1 = int(w * (1 - roi) / 2), int(w * (1 + roi) / 2)
+    fb = true.fx * spec.baseline
     z = flat_target_depth(true, distance, tilt_deg) if source == "model" else None
-    noiser = None if z is not None else ImageNoiser(ImageNoise(exposure=auto_exposure(distance)),
-                                                    h * w, rng)  # fmt: skip
+    once = source == "matcher" and noise.matcher_noise == "d4"  # the pair matched once
+    imagers = ImageNoise(exposure=auto_exposure(distance), enabled=not once)
+    noiser = None if z is not None else ImageNoiser(imagers, h * w, rng)
+    matched = None
     stack = []
     for _ in range(frames):
         if z is not None:
             units = depth_model(z, true, spec.baseline, spec.depth_units, spec.disparity_search,
                                 noise, rng, errors, scale)  # fmt: skip
         else:
-            left, right = wall_ir_pair(true, spec, distance, tilt_deg, noiser, rng)
-            metres = matched_depth(left, right, true.fx * spec.baseline) * scale
-            units = np.rint(metres / spec.depth_units)
+            if matched is None or not once:
+                left, right = wall_ir_pair(true, spec, distance, tilt_deg, noiser, rng)
+                matched = matched_depth(left, right, fb, noise.matcher_window)
+            metres = d4_noise(matched, fb, noise, errors, rng) if once else matched
+            units = z16(metres * np.float32(scale), spec.depth_units)
         stack.append(units[v0:v1, u0:u1].astype(float) * spec.depth_units)
     depth = np.array(stack)
     valid = depth > 0
