@@ -59,13 +59,19 @@ def decimate_path(path: np.ndarray, spacing: float = PATH_SPACING) -> np.ndarray
     return p[keep]
 
 
+def _workers(queries: int) -> int:
+    """Threads for a KD-tree query: every core for a large one, one for a small one
+    (starting the threads costs more than a few thousand queries take)."""
+    return -1 if queries >= 2000 else 1
+
+
 def closest_on_polyline(path: np.ndarray, tree: cKDTree, q: np.ndarray) -> np.ndarray:
     """For each query point, the closest point on the polyline ``path`` near its nearest vertex.
 
     Projecting onto the two segments at the nearest vertex removes the
     vertex spacing from the correspondences, so ICP can converge exactly.
     """
-    _, i = tree.query(q, workers=-1)
+    _, i = tree.query(q, workers=_workers(len(q)))
     best = path[i]
     best_d = np.linalg.norm(q - best, axis=1)
     for lo in (np.maximum(i - 1, 0), i):
@@ -127,7 +133,7 @@ def directed_hausdorff(
     """``h(a, b)`` and each point of a's distance to b, by a KD-tree on b."""
     a = checks.points(a, "a")
     tree_b = tree_b or cKDTree(checks.points(b, "b"))
-    d, _ = tree_b.query(a, workers=-1)
+    d, _ = tree_b.query(a, workers=_workers(len(a)))
     return float(d.max()), d
 
 

@@ -50,12 +50,13 @@ def pose_values(T: np.ndarray | None) -> list[float]:
 
 def pose_from_values(v: np.ndarray) -> np.ndarray:
     """(N, 7) qw..z rows to (N, 4, 4) poses, NaN rows to NaN poses."""
+    v = np.asarray(v, float).reshape(-1, 7)
     out = np.full((len(v), 4, 4), np.nan)
-    for i, row in enumerate(v):
-        if np.all(np.isfinite(row)):
-            out[i] = np.eye(4)
-            out[i, :3, :3] = matrix_from_quat(row[:4])
-            out[i, :3, 3] = row[4:]
+    ok = np.isfinite(v).all(axis=1)
+    if ok.any():
+        out[ok] = np.eye(4)
+        out[ok, :3, :3] = matrix_from_quat(v[ok, :4])
+        out[ok, :3, 3] = v[ok, 4:]
     return out
 
 
@@ -384,12 +385,13 @@ def read_frames(run_dir: Path) -> dict[str, np.ndarray]:
 
 def write_tum(path: Path, t: np.ndarray, poses: np.ndarray) -> int:
     """TUM trajectory (``timestamp tx ty tz qx qy qz qw``) of the finite poses; the count."""
+    ok = np.isfinite(poses[:, 0, 0])
+    t, poses = np.asarray(t)[ok], poses[ok]
+    quats = quat_from_matrix(poses[:, :3, :3]) if len(poses) else np.zeros((0, 4))
     rows = []
-    for ti, T in zip(t, poses, strict=True):
-        if np.isfinite(T[0, 0]):
-            w, x, y, z = quat_from_matrix(T[:3, :3])
-            rows.append(
-                f"{ti:.6f} " + " ".join(f"{v:.9f}" for v in (T[0, 3], T[1, 3], T[2, 3], x, y, z, w))
-            )
+    for ti, T, (w, x, y, z) in zip(t, poses, quats, strict=True):
+        rows.append(
+            f"{ti:.6f} " + " ".join(f"{v:.9f}" for v in (T[0, 3], T[1, 3], T[2, 3], x, y, z, w))
+        )
     Path(path).write_text("\n".join(rows) + ("\n" if rows else ""))
     return len(rows)

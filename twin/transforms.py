@@ -51,11 +51,11 @@ def rotation_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 
 def quat_from_matrix(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) with w >= 0 of a rotation matrix."""
+    """Unit quaternion (w, x, y, z) with w >= 0 of a rotation matrix, or (N, 4) of (N, 3, 3)."""
     q = Rotation.from_matrix(R).as_quat(scalar_first=True)
-    return q if q[0] >= 0 else -q
+    return np.where(q[..., :1] >= 0, q, -q)
 
 
 def matrix_from_quat(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix of a quaternion (w, x, y, z); normalised first."""
+    """Rotation matrix of a quaternion (w, x, y, z), or (N, 3, 3) of (N, 4); normalised first."""
     return Rotation.from_quat(q, scalar_first=True).as_matrix()
