@@ -27,6 +27,22 @@ def test_quaternion_order_is_wxyz():
     np.testing.assert_allclose(matrix_from_quat(q) @ [1, 0, 0], [0, 1, 0], atol=1e-12)
 
 
+def test_quaternions_of_a_stack_are_each_matrixs_with_w_non_negative():
+    """A run's poses are converted in one call; each row is what the matrix alone gives,
+    to the bit, its w >= 0 (a turn of 200 deg needs the sign flipped), and back."""
+    R = np.stack([rotation_from_rpy(0.1 * k, -0.2, 0.35 * k) for k in range(12)])
+    q = quat_from_matrix(R)
+    assert q.shape == (12, 4) and (q[:, 0] >= 0).all()
+    for k in range(12):
+        assert np.array_equal(q[k], quat_from_matrix(R[k]))
+    flipped = quat_from_matrix(rotation_from_rpy(0, 0, np.radians(200)))
+    assert flipped[0] > 0 and flipped[3] < 0  # -q of (cos 100, 0, 0, sin 100)
+    back = matrix_from_quat(q)
+    for k in range(12):
+        assert np.array_equal(back[k], matrix_from_quat(q[k]))
+    np.testing.assert_allclose(back, R, atol=1e-12)
+
+
 def test_mujoco_camera_to_optical_on_a_real_camera():
     """A point straight ahead of a MuJoCo camera is at +z, and 'up' is -y, in the optical frame."""
     xml = """<mujoco><worldbody>
