@@ -164,7 +164,7 @@ def _stereo_depth(
     rng: np.random.Generator,
 ) -> np.ndarray:
     """Metric depth through the disparity a D4 measures (see ``depth_model``)."""
-    d = _over(fb, z, valid)
+    d = fb_over(fb, z, valid)
     if errors.window_px > 1:
         d = window_vote(d, errors.window_px)
         valid = valid & (d > 0)
@@ -173,10 +173,10 @@ def _stereo_depth(
             keep = errors.fill_probability(fb / d)  # d = 0 (no depth): Z = inf, kept never
         valid = valid & (_patch_uniform(z.shape, max(errors.window_px, 1), rng) < keep)
     d = _measured(d, model, errors, rng)
-    return _over(fb, d, valid & (d > 0))
+    return fb_over(fb, d, valid & (d > 0))
 
 
-def _over(fb: np.float32, x: np.ndarray, valid: np.ndarray) -> np.ndarray:
+def fb_over(fb: float, x: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """``fb / x`` where ``valid``, else 0 (float32): disparity (px) from depth (m), or
     depth from disparity, with f * B = ``fb``."""
     return np.where(valid, fb / np.where(valid, x, 1), 0).astype(np.float32)
@@ -212,8 +212,8 @@ def d4_noise(
     matcher's noise-free response to the scene becomes."""
     errors = errors if errors is not None and errors.enabled else None
     fb = np.float32(fb)
-    d = _measured(_over(fb, z, z > 0), model, errors, rng)
-    return _over(fb, d, (z > 0) & (d > 0))
+    d = _measured(fb_over(fb, z, z > 0), model, errors, rng)
+    return fb_over(fb, d, (z > 0) & (d > 0))
 
 
 def depth_model(
@@ -239,7 +239,7 @@ def depth_model(
     z = np.asarray(z, np.float32)
     valid = z > 0
     fb = np.float32(intr.fx * baseline)
-    disparity = np.where(valid, fb / np.where(valid, z, 1), 0).astype(np.float32)
+    disparity = fb_over(fb, z, valid)
     if model.edges and model.edge_width > 0:
         edge = _silhouettes(z, model.edge_jump)
         fattened = _min_filter(np.where(valid, z, np.inf).astype(np.float32), model.edge_width)

@@ -16,7 +16,7 @@ import numpy as np
 from twin.camera_spec import CameraSpec
 from twin.interfaces import Intrinsics
 from twin.sim.projector import dot_brightness, pattern_directions, splat
-from twin.sim.sensor import ImageNoiser
+from twin.sim.sensor import ImageNoiser, fb_over
 
 #: The matte wall's brightness under the lab's dim near-infrared light, DN.
 WALL_AMBIENT_DN = 10.0
@@ -92,4 +92,4 @@ def matched_depth(left: np.ndarray, right: np.ndarray, fb: float, window_px: int
         speckleWindowSize=100, speckleRange=2, mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY,
     )  # fmt: skip
     disparity = matcher.compute(left, right).astype(np.float32) / 16.0  # 1/16 px fixed point
-    return np.where(disparity > 0, fb / np.where(disparity > 0, disparity, 1), 0).astype(np.float32)
+    return fb_over(fb, disparity, disparity > 0)
