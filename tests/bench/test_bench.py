@@ -353,8 +353,9 @@ def test_evo_ape_on_the_tip_files_is_the_tre(small_run):
         ape.process_data((ref, est))
         tre = r["static"]["overall"]["tre"]["norm"]
         assert len(ape.error) == tre["n"]
+        # the TUM files keep 1 nm: a still tool's GT rounds the same way in every frame
         assert ape.get_statistic(metrics.StatisticsType.mean) == pytest.approx(
-            tre["mean"], rel=1e-6
+            tre["mean"], abs=2e-9
         )
 
 

@@ -131,8 +131,18 @@ def test_an_exported_trajectory_imported_replays_the_same_path(tmp_path, capsys)
     assert main(["bench", "--scenario", str(second), "--out", str(tmp_path / "b")]) == 0
     a, b = _gt_tips(tmp_path / "a"), _gt_tips(tmp_path / "b")
     assert abs(len(a) - len(b)) <= 2
-    # the same path, both ways, to the servo's tracking error
-    assert directed_hausdorff(a, b)[0] < 1e-3 and directed_hausdorff(b, a)[0] < 1e-3
+    # the same path, both ways, to the servo's tracking error: each run's frames
+    # against the other's path (its frames joined), as the two sample it at
+    # different instants (each starts when its arm has settled at the first pose)
+    assert directed_hausdorff(a, _joined(b))[0] < 1e-3
+    assert directed_hausdorff(b, _joined(a))[0] < 1e-3
+
+
+def _joined(points: np.ndarray, per_segment: int = 50) -> np.ndarray:
+    """A polyline through ``points`` as points at most 1/``per_segment`` of a segment apart."""
+    s = np.linspace(0.0, 1.0, per_segment, endpoint=False)[:, None, None]
+    steps = points[:-1] + s * np.diff(points, axis=0)
+    return np.vstack([steps.transpose(1, 0, 2).reshape(-1, 3), points[-1:]])
 
 
 @pytest.mark.parametrize(

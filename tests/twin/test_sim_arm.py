@@ -23,6 +23,26 @@ def test_move_to_settles_at_the_command(arm):
     assert np.abs(state.qd).max() < 1e-4 and not state.moving
 
 
+def test_a_settled_arm_stands_still_to_the_camera_so_a_configuration_renders_once(arm):
+    """After ``move_to`` the tool moves by less than the camera's still-scene
+    threshold from the first frame on: 8 frames of ir1 at each of two poses are
+    two renders, and the rendered light of every frame is the first's.  (Settled
+    to 1e-6 the first ~6 frames each moved the tool by 0.2 um to 1 nm.)"""
+    from twin.sim.camera import SimCamera
+
+    renders = []
+    for q in ([0.1, 0.0, 0.0], [0.18, 0.35, 0.26]):
+        arm.move_to(q)
+        with SimCamera(arm.rig, ("ir1",)) as cam:
+            draw = cam._render
+            cam._render = lambda *a, draw=draw, q=q: renders.append(q) or draw(*a)
+            first = cam._clean("ir1", None)
+            for _ in range(8):
+                cam.read()
+                assert np.array_equal(cam._clean("ir1", None), first)
+    assert len(renders) == 2
+
+
 @pytest.mark.parametrize(
     "q, message",
     [

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from twin.interfaces import ArmState, JointLimits, JointTrajectory
-from twin.sim.rig import SimRig
+from twin.sim.rig import SETTLED, SimRig
 
 #: Home: the middle of the rail, tool facing the camera.
 HOME = (0.1, 0.0, 0.0)
@@ -22,7 +22,9 @@ HOME = (0.1, 0.0, 0.0)
 class SimArm:
     """The arm of a :class:`SimRig`."""
 
-    def __init__(self, rig: SimRig, settle_tol: float = 1e-6, settle_timeout: float = 5.0) -> None:
+    def __init__(
+        self, rig: SimRig, settle_tol: float = SETTLED, settle_timeout: float = 5.0
+    ) -> None:
         self.rig, self.settle_tol, self.settle_timeout = rig, settle_tol, settle_timeout
 
     @property
@@ -39,7 +41,7 @@ class SimArm:
     def move_to(self, q: Sequence[float]) -> ArmState:
         """Drive to ``q`` and step the physics until the joints have settled."""
         self.rig.set_target(np.asarray(q, float))
-        if not self.rig.settle(tol_q=self.settle_tol, timeout=self.settle_timeout):
+        if not self.rig.settle(self.settle_tol, 10 * self.settle_tol, self.settle_timeout):
             err = np.abs(self.rig.q - np.asarray(q, float)).max()
             raise RuntimeError(
                 f"arm did not settle at q = {list(q)} within {self.settle_timeout} s "

@@ -42,9 +42,9 @@ from twin.transforms import apply, invert
 IR_AMBIENT = 0.35
 #: A scene whose every pose moved less than this since a stream was last rendered
 #: (m, and rotation entries: 1 nm, 1 nrad) is not rendered again: the move is
-#: below the renderer's float32 resolution of the rig (~30 nm at 0.5 m), and a
-#: servo at rest decays by such amounts for a few frames after it has settled
-#: (paper-v1's and quick-v1's frames.csv were checked unchanged by it).
+#: below the renderer's float32 resolution of the rig (~30 nm at 0.5 m), and an
+#: arm that has settled (twin/sim/rig.py ``SETTLED``) moves by less from its
+#: first frame (paper-v1's and quick-v1's frames.csv were checked unchanged by it).
 STILL = 1e-9
 #: Depth unit used when the quantisation effect is off (a D435i setting).
 FINE_DEPTH_UNIT = 0.0001

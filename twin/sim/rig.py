@@ -210,6 +210,16 @@ def _add_clutter(spec: mujoco.MjSpec, scene: Scene, ir1: Intrinsics) -> None:
                        contype=0, conaffinity=0)  # fmt: skip
 
 
+#: A joint within this of its target (m, rad), and moving less than ten times it
+#: per second, has settled: the servos' exponential approach then moves the tool
+#: by well under a nanometre per frame, below the camera's still-scene threshold
+#: (twin/sim/camera.py ``STILL``), so a static configuration renders once from its
+#: first frame.  At 1e-6 the first ~6 frames of every configuration moved it by
+#: 0.2 um to 1 nm and were rendered anew; settling to 1e-9 takes ~0.25 s more of
+#: simulated time (a few ms of computing).
+SETTLED = 1e-9
+
+
 class SimRig:
     """The rig in MuJoCo with one tool mounted.
 
@@ -402,8 +412,10 @@ class SimRig:
         if self._reference is not None and d.time >= self.reference_end - 0.5 * m.opt.timestep:
             self.set_target(self._final)  # hold the last sample
 
-    def settle(self, tol_q: float = 1e-6, tol_qd: float = 1e-5, timeout: float = 5.0) -> bool:
-        """Step until the joints are within ``tol_q`` of the target and at rest."""
+    def settle(self, tol_q: float = SETTLED, tol_qd: float = 10 * SETTLED,
+               timeout: float = 5.0) -> bool:  # fmt: skip
+        """Step until the joints are within ``tol_q`` (m, rad) of the target and at
+        rest (``tol_qd``, per s)."""
         end = self.time + timeout
         while self.time < end:
             self.step_to(self.time + 0.01)
