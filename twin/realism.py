@@ -196,16 +196,43 @@ class LedErrors:
 
 @dataclass(frozen=True)
 class ToolErrors:
-    """The tool as printed: each marker centre off its CAD position (tool.toml)
+    """The tool as made: each marker centre off its CAD position (tool.toml)
     by a uniform error within ``+-tolerance_xy`` (plate plane) and
-    ``+-tolerance_z`` (m).  The paper's Prusa MK3s: +-0.2 mm XY, +-0.1 mm Z."""
+    ``+-tolerance_z`` (m).  The paper's Prusa MK3s: +-0.2 mm XY, +-0.1 mm Z.
+
+    The image-target tool's markers are its printed target, glued onto the
+    plate by hand and printed at the printer's scale:
+
+    - ``target_offset_sd``: the print's centre off the plate's CAD centre, SD
+      per in-plane axis (m).  Range 0.2-1 mm: a sheet aligned by eye against
+      the plate's edges.
+    - ``target_rotation_sd``: its turn about the plate's normal, SD (rad).
+      Range 0.1-1 deg, the same alignment over the print's 120 mm.
+    - ``target_scale_sd``: the print's scale against the width the tracker
+      is given, relative SD.  Range 0.1-1 %: office laser printers are rated
+      to 2-3 % of scale deviation, a checked print to a few 0.1 %.
+
+    The print is a sheet 0.1 mm thick on the plate's face (drawn only when one
+    of these is set, so a tool without them is rendered as it always was).
+    """
 
     enabled: bool = False
     tolerance_xy: float = 0.0
     tolerance_z: float = 0.0
+    target_offset_sd: float = 0.0
+    target_rotation_sd: float = 0.0
+    target_scale_sd: float = 0.0
 
     def __post_init__(self) -> None:
-        check_bounds(self, ("tolerance_xy", "tolerance_z"))
+        check_bounds(self, ("tolerance_xy", "tolerance_z", "target_offset_sd",
+                            "target_rotation_sd", "target_scale_sd"))  # fmt: skip
+
+    @property
+    def target_printed(self) -> bool:
+        """Whether the image target's print has errors of its own to draw."""
+        return self.enabled and any(
+            (self.target_offset_sd, self.target_rotation_sd, self.target_scale_sd)
+        )
 
 
 @dataclass(frozen=True)
@@ -372,7 +399,10 @@ class RigInstance:
     the true depth (ir1) frame in its CAD frame, ``T_color`` the true colour
     lens in the colour lens the extrinsics report; ``depth_scale`` the unit's
     absolute depth scale; ``marker_offsets`` (N, 3) and ``die_offsets``
-    (N, 3) in the tool frame T of ``tool``, m.
+    (N, 3) in the tool frame T of ``tool``, m; ``target_offset`` (m, in the
+    plate's x and y), ``target_rotation`` (rad, about its normal) and
+    ``target_scale`` (the print's size over its CAD size) place the image
+    target's print on its plate.
     """
 
     realism: Realism
@@ -383,6 +413,9 @@ class RigInstance:
     depth_scale: float
     marker_offsets: np.ndarray
     die_offsets: np.ndarray
+    target_offset: tuple[float, float] = (0.0, 0.0)
+    target_rotation: float = 0.0
+    target_scale: float = 1.0
 
     @classmethod
     def draw(cls, realism: Realism, tool: str = "active", n_markers: int = 4) -> RigInstance:
@@ -409,6 +442,12 @@ class RigInstance:
         rng = np.random.default_rng([*seqs["tool"].generate_state(2), key])
         bound = np.array([printed.tolerance_xy, printed.tolerance_xy, printed.tolerance_z])
         markers = rng.uniform(-1.0, 1.0, (n_markers, 3)) * bound
+        # the print's placement: a generator of its own, so the markers' draws stay
+        rng = np.random.default_rng([*seqs["tool"].generate_state(2), key, 1])
+        offset = rng.normal(0.0, printed.target_offset_sd, 2)
+        turn = rng.normal(0.0, printed.target_rotation_sd)
+        scale = 1.0 + rng.normal(0.0, printed.target_scale_sd)
+        placed = printed.target_printed
         leds = realism.leds
         rng = np.random.default_rng([*seqs["leds"].generate_state(2), key])
         dies = rng.normal(0.0, leds.die_offset_sd, (n_markers, 3))
@@ -421,6 +460,9 @@ class RigInstance:
             depth_scale=1.0 + bias if depth.enabled else 1.0,
             marker_offsets=markers if printed.enabled else np.zeros((n_markers, 3)),
             die_offsets=dies if leds.enabled else np.zeros((n_markers, 3)),
+            target_offset=(float(offset[0]), float(offset[1])) if placed else (0.0, 0.0),
+            target_rotation=float(turn) if placed else 0.0,
+            target_scale=float(scale) if placed else 1.0,
         )
 
     def T_cad_true(self, T_depth_lens: np.ndarray, stream: str) -> np.ndarray:

@@ -191,6 +191,47 @@ def test_the_tool_as_built_moves_its_markers_and_the_gt_keeps_the_cad():
     )
 
 
+def _image_target_error(**placement) -> tuple[np.ndarray, float, float]:
+    """The image-target tracker's estimate in the true tool frame with the print
+    placed by ``placement`` (fields of RigInstance): its translation (m), its turn
+    about the plate's normal (deg) and the estimated over the true depth."""
+    from trackers.base import create
+
+    printed = Realism(tool=ToolErrors(True, target_scale_sd=1e-9))  # a print, no error
+    instance = replace(RigInstance.draw(printed, "image-target"), **placement)
+    rig = SimRig("image-target", instance=instance)
+    rig.set_configuration([0.1, 0.1, 0.1])
+    with SimCamera(rig, ("color",)) as cam:
+        estimate = create("image-target").track(cam.read())
+    assert estimate.detected, estimate.reason
+    T_L_T = rig.ground_truth("color").T_L_T
+    d = np.linalg.inv(T_L_T) @ estimate.T_L_T
+    return (
+        d[:3, 3],
+        float(np.degrees(np.arctan2(d[1, 0], d[0, 0]))),
+        estimate.T_L_T[2, 3] / T_L_T[2, 3],
+    )
+
+
+def test_the_image_targets_print_moves_turns_and_scales_the_tracked_pose():
+    """The print glued 1 mm off along the plate's x, turned 1 deg about its normal,
+    or printed 1 % large: the image-target tracker, which knows the CAD target,
+    puts the tool 1 mm off along x, turned 1 deg, or 1 % nearer (1 / 1.01); each
+    against a print without error (a 0.1 mm sheet on the face), which tracks as the
+    bare plate does.  Without the print's magnitudes the tool has no sheet."""
+    t0, turn0, z0 = _image_target_error()
+    shifted, _, _ = _image_target_error(target_offset=(0.001, 0.0))
+    _, turned, _ = _image_target_error(target_rotation=np.radians(1.0))
+    _, _, scaled = _image_target_error(target_scale=1.01)
+    np.testing.assert_allclose(shifted - t0, [0.001, 0.0, 0.0], atol=1e-4)
+    assert turned - turn0 == pytest.approx(1.0, abs=0.1)
+    assert scaled / z0 == pytest.approx(1 / 1.01, abs=1.5e-3)
+    assert np.linalg.norm(t0) < 5e-4 and abs(turn0) < 0.1 and z0 == pytest.approx(1, abs=1e-3)
+    bare = RigInstance.draw(Realism(tool=ToolErrors(True, 2e-4, 1e-4)), "image-target")
+    assert bare.target_scale == 1.0 and bare.target_rotation == 0.0
+    assert SimRig("image-target", instance=bare).model.ngeom == SimRig("image-target").model.ngeom
+
+
 def test_backlash_shows_as_the_predicted_hysteresis_between_approach_directions():
     """Reaching the same command from below and from above: the joints stop one
     backlash apart (to the step), the slide within its own."""

@@ -20,6 +20,8 @@ from twin.realism import RigInstance
 GLOW_PREFIX = "glow"
 #: Geom group of the glows: drawn on the IR streams only (twin/sim/camera.py).
 GLOW_GROUP = 4
+#: The image target's print: a sheet this thick (m) on its plate's face.
+PRINT_THICKNESS = 1e-4
 
 
 def true_intrinsics(
@@ -59,9 +61,11 @@ def build_tool_as_built(
     spec: mujoco.MjSpec, prefix: str, instance: RigInstance | None, marker_radius: float
 ) -> None:
     """Move the tool's markers by their print error; give an active tool's LEDs
-    their glows at their dies (the LED shells stay where they are)."""
+    their glows at their dies (the LED shells stay where they are); glue the
+    image target's print onto its plate where the instance placed it."""
     if instance is None:
         return
+    _glue_print(spec, prefix, instance)
     markers = []
     for i in range(len(instance.marker_offsets)):
         geom = spec.geom(f"{prefix}marker{i}")
@@ -85,3 +89,37 @@ def build_tool_as_built(
             contype=0,
             conaffinity=0,
         )
+
+
+def _glue_print(spec: mujoco.MjSpec, prefix: str, instance: RigInstance) -> None:
+    """The image target as printed and glued: the plate left bare and the print a
+    sheet ``PRINT_THICKNESS`` thick on its face, moved in the face's plane by
+    ``target_offset``, turned about its normal by ``target_rotation`` and scaled
+    by ``target_scale`` (the texture stretches with the sheet).  Massless, so
+    the arm moves as before."""
+    plate = spec.geom(f"{prefix}plate")
+    printed = f"{prefix}image_target"
+    if plate is None or plate.material != printed or not instance.realism.tool.target_printed:
+        return
+    half = np.asarray(plate.size, float)
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, np.asarray(plate.quat, float))
+    dx, dy = instance.target_offset
+    turn = np.array([np.cos(instance.target_rotation / 2), 0.0, 0.0,
+                     np.sin(instance.target_rotation / 2)])  # fmt: skip
+    quat = np.zeros(4)
+    mujoco.mju_mulQuat(quat, np.asarray(plate.quat, float), turn)
+    face = np.array([dx, dy, half[2] + PRINT_THICKNESS / 2])
+    plate.material = f"{prefix}tool_printed"
+    spec.body(f"{prefix}frame").add_geom(
+        name=f"{prefix}print",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[*(half[:2] * instance.target_scale), PRINT_THICKNESS / 2],
+        pos=np.asarray(plate.pos, float) + R.reshape(3, 3) @ face,
+        quat=quat,
+        material=printed,
+        group=plate.group,
+        contype=0,
+        conaffinity=0,
+        density=0.0,
+    )
