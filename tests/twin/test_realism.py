@@ -217,8 +217,9 @@ def test_the_image_targets_print_moves_turns_and_scales_the_tracked_pose():
     """The print glued 1 mm off along the plate's x, turned 1 deg about its normal,
     or printed 1 % large: the image-target tracker, which knows the CAD target,
     puts the tool 1 mm off along x, turned 1 deg, or 1 % nearer (1 / 1.01); each
-    against a print without error (a 0.1 mm sheet on the face), which tracks as the
-    bare plate does.  Without the print's magnitudes the tool has no sheet."""
+    against a print without error (a 0.1 mm sheet on the face), which tracks within
+    0.5 mm and 0.1 deg of the truth, as the bare plate does.  Without the print's
+    magnitudes the tool has no sheet."""
     t0, turn0, z0 = _image_target_error()
     shifted, _, _ = _image_target_error(target_offset=(0.001, 0.0))
     _, turned, _ = _image_target_error(target_rotation=np.radians(1.0))
