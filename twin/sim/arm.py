@@ -41,7 +41,7 @@ class SimArm:
     def move_to(self, q: Sequence[float]) -> ArmState:
         """Drive to ``q`` and step the physics until the joints have settled."""
         self.rig.set_target(np.asarray(q, float))
-        if not self.rig.settle(self.settle_tol, 10 * self.settle_tol, self.settle_timeout):
+        if not self.rig.settle(self.settle_tol, timeout=self.settle_timeout):
             err = np.abs(self.rig.q - np.asarray(q, float)).max()
             raise RuntimeError(
                 f"arm did not settle at q = {list(q)} within {self.settle_timeout} s "

@@ -15,6 +15,7 @@ import numpy as np
 
 from twin.interfaces import Intrinsics
 from twin.realism import RigInstance
+from twin.transforms import matrix_from_quat, quat_from_matrix, rotation_from_rpy
 
 #: The tool's LED glows (one material each, so each can dim by its radiation pattern).
 GLOW_PREFIX = "glow"
@@ -102,21 +103,16 @@ def _glue_print(spec: mujoco.MjSpec, prefix: str, instance: RigInstance) -> None
     if plate is None or plate.material != printed or not instance.realism.tool.target_printed:
         return
     half = np.asarray(plate.size, float)
-    R = np.zeros(9)
-    mujoco.mju_quat2Mat(R, np.asarray(plate.quat, float))
+    R = matrix_from_quat(np.asarray(plate.quat, float))
     dx, dy = instance.target_offset
-    turn = np.array([np.cos(instance.target_rotation / 2), 0.0, 0.0,
-                     np.sin(instance.target_rotation / 2)])  # fmt: skip
-    quat = np.zeros(4)
-    mujoco.mju_mulQuat(quat, np.asarray(plate.quat, float), turn)
     face = np.array([dx, dy, half[2] + PRINT_THICKNESS / 2])
     plate.material = f"{prefix}tool_printed"
     spec.body(f"{prefix}frame").add_geom(
         name=f"{prefix}print",
         type=mujoco.mjtGeom.mjGEOM_BOX,
         size=[*(half[:2] * instance.target_scale), PRINT_THICKNESS / 2],
-        pos=np.asarray(plate.pos, float) + R.reshape(3, 3) @ face,
-        quat=quat,
+        pos=np.asarray(plate.pos, float) + R @ face,
+        quat=quat_from_matrix(R @ rotation_from_rpy(0.0, 0.0, instance.target_rotation)),
         material=printed,
         group=plate.group,
         contype=0,

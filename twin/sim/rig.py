@@ -412,10 +412,11 @@ class SimRig:
         if self._reference is not None and d.time >= self.reference_end - 0.5 * m.opt.timestep:
             self.set_target(self._final)  # hold the last sample
 
-    def settle(self, tol_q: float = SETTLED, tol_qd: float = 10 * SETTLED,
+    def settle(self, tol_q: float = SETTLED, tol_qd: float | None = None,
                timeout: float = 5.0) -> bool:  # fmt: skip
         """Step until the joints are within ``tol_q`` (m, rad) of the target and at
-        rest (``tol_qd``, per s)."""
+        rest (``tol_qd`` per s, by default ten times ``tol_q``)."""
+        tol_qd = 10 * tol_q if tol_qd is None else tol_qd
         end = self.time + timeout
         while self.time < end:
             self.step_to(self.time + 0.01)
