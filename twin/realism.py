@@ -377,6 +377,42 @@ class Realism:
         return plain_values(self)
 
 
+#: The documented plausible range (low, high; SI units) of every scalar magnitude
+#: a fit may move, ``<source>.<key>``: the ranges and sources of the docstrings
+#: above and of scenarios/README.md ("realism").  Fixed facts (the printer's
+#: tolerance, the D4's disparity step, Table 1's sphere SDs) and the integer
+#: window are not magnitudes to fit.  Angles in rad, rounded as the profiles
+#: write them (0.1 deg = 0.0017).
+PLAUSIBLE: dict[str, tuple[float, float]] = {
+    "camera.focal_sd": (0.001, 0.01),
+    "camera.principal_sd_px": (0.5, 3.0),
+    "camera.color_k1": (-0.05, 0.05),
+    "camera.color_rotation_sd": (0.0009, 0.0087),
+    "camera.color_translation_sd": (0.0001, 0.001),
+    "camera.lens_rotation_sd": (0.0017, 0.0087),
+    "camera.lens_translation_sd": (0.0001, 0.001),
+    "camera.color_delay_s": (0.0, 0.016),
+    "depth.bias_sd": (0.003, 0.01),
+    "depth.correlation_px": (1.0, 4.0),
+    "depth.subpixel_linearity_px": (0.02, 0.1),
+    "depth.range_loss_m": (4.0, 10.0),
+    "leds.die_offset_sd": (0.00005, 0.0015),
+    "leds.half_angle_deg": (10.0, 30.0),
+    "leds.overexposure": (2.0, 30.0),
+    "leds.bloom": (0.01, 0.05),
+    "leds.bloom_px": (1.0, 3.0),
+    "tool.target_offset_sd": (0.0002, 0.001),
+    "tool.target_rotation_sd": (0.0017, 0.0175),
+    "tool.target_scale_sd": (0.001, 0.01),
+    "arm.sag": (0.0017, 0.0087),
+    "gt.common_share": (0.0, 1.0),
+    "motion.ir_exposure_s": (0.001, 0.01),
+    "motion.color_exposure_s": (0.005, 0.033),
+    "motion.color_readout_s": (0.01, 0.03),
+    "motion.color_jitter_s": (0.0, 0.016),
+}
+
+
 def _rotation(rotvec: np.ndarray) -> np.ndarray:
     from scipy.spatial.transform import Rotation
 

@@ -7,11 +7,13 @@ import numpy as np
 import pytest
 
 from twin.bench.calibrate import (
+    STATIC_MAGNITUDES,
     Magnitude,
     apply,
     fit,
     get,
     log_ratio_objective,
+    parse_magnitudes,
     static_pairs,
 )
 from twin.bench.plan import load_bench
@@ -103,6 +105,57 @@ def test_magnitudes_are_physical_and_bounded():
     assert log_ratio_objective([(100.0, 1.0)]) == pytest.approx(2 * np.log(100) - 2, rel=0.05)
 
 
+def test_magnitudes_are_chosen_by_path_within_their_documented_ranges():
+    """A path alone takes its documented range (twin.realism.PLAUSIBLE, in SI units);
+    PATH=LOW:HIGH sets its own; a fixed fact or a garbled item is refused by name."""
+    color, bias = parse_magnitudes(
+        " realism.camera.color_rotation_sd, realism.depth.bias_sd=0.001:0.02"
+    )
+    assert color == Magnitude("realism.camera.color_rotation_sd", 0.0009, 0.0087)  # 0.05-0.5 deg
+    assert bias == Magnitude("realism.depth.bias_sd", 0.001, 0.02)
+    assert parse_magnitudes("trackers.image-target.assumed_hfov_deg")[0].low == 60.0
+    # the defaults, as the fits of paper-rig-v3 and the matcher profiles ran them
+    die, principal, lens = STATIC_MAGNITUDES[:3]
+    assert (die.low, die.high, principal.low, principal.high) == (5e-5, 1.5e-3, 0.5, 3.0)
+    assert (lens.low, lens.high) == (0.0017, 0.0087)
+    for spec, says in [
+        ("realism.arm.backlash", "no documented range"),  # a joint tuple, not a scalar
+        ("realism.tool.tolerance_xy", "no documented range"),  # the printer's rating
+        ("realism.depth.bias_sd=0.01", "LOW:HIGH with two numbers"),
+        ("realism.depth.bias_sd=a:b", "LOW:HIGH with two numbers"),
+        ("realism.depth.bias_sd=0.02:0.01", "must rise"),
+        ("realism.gt.common_share,realism.gt.common_share", "distinct"),
+        (" , ", "distinct"),
+    ]:
+        with pytest.raises(ValueError, match=says):
+            parse_magnitudes(spec)
+
+
+@pytest.mark.parametrize(
+    "spec, says",
+    [
+        ("realism.depth.nothing=0:1", "depth has no 'nothing'"),
+        (
+            "realism.leds.die_offset_sd=-0.001:0.001",
+            "die_offset_sd = -0.001: must be a number >= 0",
+        ),
+        ("trackers.ir-pnp.nothing=0:1", "trackers.ir-pnp.settings.nothing: unknown key"),
+        ("trackers.aruco.min_markers=1:2", "runs no tracker 'aruco'"),
+    ],
+)
+def test_calibrate_refuses_a_magnitude_the_scenario_cannot_take_before_any_run(
+    tmp_path, capsys, spec, says
+):
+    path = tmp_path / "fit-v1.toml"
+    path.write_text(SMALL)
+    args = ["--reference", "paper-reference-v2", "--scenario", str(path), "--rigs", "1"]
+    code = main(["calibrate", *args, "--out", str(tmp_path / "f.toml"), "--magnitudes", spec])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert says in err and "fitting" not in err
+    assert not (tmp_path / "f.toml").exists()
+
+
 def test_calibrate_command_writes_a_profile_that_loads(tmp_path, capsys):
     path = tmp_path / "fit-v1.toml"
     path.write_text(SMALL)
@@ -112,12 +165,25 @@ def test_calibrate_command_writes_a_profile_that_loads(tmp_path, capsys):
     out = tmp_path / "fitted-v1.toml"
     args = ["--reference", str(tmp_path / "real"), "--scenario", str(path), "--rigs", "1"]
     args += ["--frames", "2", "--evaluations", "3", "--out", str(out)]
-    code = main(["calibrate", *args])
-    assert code == 0, capsys.readouterr().err
+    chosen = "realism.leds.die_offset_sd=0.0005:0.0012,realism.leds.half_angle_deg"
+    code = main(["calibrate", *args, "--magnitudes", chosen])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    # the scenario's 0.4 mm lies below the range given: the fit says where it starts
+    assert "die_offset_sd = 0.0004 lies outside [0.0005, 0.0012]: the fit starts from 0.0005" in (
+        captured.err
+    )
     fitted = load_bench(str(out))
     assert fitted.id == "fitted-v1" and fitted.realism.leds.enabled
-    assert 0.0003 <= fitted.realism.leds.die_offset_sd <= 0.0015
-    assert "objective" in capsys.readouterr().out
+    assert 0.0005 <= fitted.realism.leds.die_offset_sd <= 0.0012
+    assert 10.0 <= fitted.realism.leds.half_angle_deg <= 30.0
+    # only the chosen magnitudes: the default set would have turned these sources on
+    assert not fitted.realism.camera.enabled and not fitted.realism.gt.enabled
+    printed = captured.out
+    assert "objective" in printed
+    moved = [line.split()[0] for line in printed.splitlines() if "(was " in line]
+    assert moved == ["realism.leds.die_offset_sd", "realism.leds.half_angle_deg"]
+    assert "(was 0.0004)" in printed  # the scenario's value, not where the fit started
 
 
 def test_a_fit_on_the_pool_is_the_fit_in_one_process(tmp_path, capsys):

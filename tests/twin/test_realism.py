@@ -1,13 +1,17 @@
 """Each error source of the realistic rig against its own physics
 (twin/realism.py and what the twin does with it)."""
 
-from dataclasses import replace
+from dataclasses import fields, replace
 
 import cv2
 import numpy as np
 import pytest
 
+from twin.bench.plan import load_bench
+from twin.config import read_toml
+from twin.paths import scenarios_dir
 from twin.realism import (
+    PLAUSIBLE,
     ArmErrors,
     CameraErrors,
     DepthErrors,
@@ -324,3 +328,27 @@ def test_the_colour_frame_is_exposed_its_delay_after_the_depth_pair():
     for timestamp, rendered in times:
         assert rendered == pytest.approx(timestamp + delay, abs=rig.model.opt.timestep)
     assert times[1][0] - times[0][0] == pytest.approx(1 / 15)
+
+
+def test_every_shipped_profile_sets_its_magnitudes_inside_their_documented_ranges():
+    """The ranges a fit keeps to (twin.realism.PLAUSIBLE) hold every shipped profile's
+    magnitudes, and name only fields that exist."""
+    sources = [f.name for f in fields(Realism) if f.name != "rig_seed"]
+    fields_of = {s: {f.name for f in fields(getattr(Realism(), s))} for s in sources}
+    for key in PLAUSIBLE:
+        source, name = key.split(".")
+        assert name in fields_of[source], key
+    profiles = 0
+    for path in sorted(scenarios_dir().glob("*.toml")):
+        raw = read_toml(path)
+        if raw.get("kind") != "bench" or "realism" not in raw:
+            continue
+        realism = load_bench(str(path)).realism
+        profiles += 1
+        for key, (low, high) in PLAUSIBLE.items():
+            source, name = key.split(".")
+            group = getattr(realism, source)
+            value = getattr(group, name)
+            if group.enabled and value != 0:  # 0: the source's effect not modelled
+                assert low <= value <= high, f"{path.stem}: {key} = {value}"
+    assert profiles >= 6  # paper-rig-v1..v3, paper-rig-matcher-v1..v3

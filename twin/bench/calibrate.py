@@ -25,6 +25,7 @@ from scipy.stats import qmc
 
 from twin.bench_scenario import BenchScenario
 from twin.config import ConfigError, plain_values
+from twin.realism import PLAUSIBLE
 
 
 @dataclass(frozen=True)
@@ -41,16 +42,65 @@ class Magnitude:
             raise ConfigError(f"{self.path}: bounds {self.low}, {self.high} must rise")
 
 
+#: The documented range of each tracker setting a fit may move (an SDK's own camera
+#: model: Vuforia's field of view about the D435i colour camera's 69.4 deg).
+TRACKER_RANGES: dict[str, tuple[float, float]] = {
+    "trackers.image-target.assumed_hfov_deg": (60.0, 75.0),
+}
+
 #: The default magnitudes for a fit on the static tables: those the paper's
 #: static cells are most sensitive to (scenarios/README.md gives the ranges).
-STATIC_MAGNITUDES = (
-    Magnitude("realism.leds.die_offset_sd", 0.00005, 0.0015),
-    Magnitude("realism.camera.principal_sd_px", 0.5, 3.0),
-    Magnitude("realism.camera.lens_rotation_sd", 0.0017, 0.0087),
-    Magnitude("realism.depth.bias_sd", 0.003, 0.01),
-    Magnitude("realism.gt.common_share", 0.0, 1.0),
-    Magnitude("trackers.image-target.assumed_hfov_deg", 60.0, 75.0),
+STATIC_DEFAULT = (
+    "realism.leds.die_offset_sd",
+    "realism.camera.principal_sd_px",
+    "realism.camera.lens_rotation_sd",
+    "realism.depth.bias_sd",
+    "realism.gt.common_share",
+    "trackers.image-target.assumed_hfov_deg",
 )
+
+
+def documented_range(path: str) -> tuple[float, float]:
+    """The documented plausible range of a magnitude (``twin.realism.PLAUSIBLE``,
+    ``TRACKER_RANGES``)."""
+    if path.startswith("realism.") and path[len("realism.") :] in PLAUSIBLE:
+        return PLAUSIBLE[path[len("realism.") :]]
+    if path in TRACKER_RANGES:
+        return TRACKER_RANGES[path]
+    known = [f"realism.{k}" for k in PLAUSIBLE] + list(TRACKER_RANGES)
+    raise ConfigError(
+        f"{path}: no documented range; give its bounds as {path}=LOW:HIGH, or one of "
+        + ", ".join(known)
+    )
+
+
+def parse_magnitudes(spec: str) -> list[Magnitude]:
+    """Magnitudes from a comma list of ``path`` (its documented range) or
+    ``path=LOW:HIGH`` (SI units, as in the scenario file)."""
+    out: list[Magnitude] = []
+    for item in (s.strip() for s in spec.split(",")):
+        if not item:
+            continue
+        path, _, bounds = item.partition("=")
+        path = path.strip()
+        if bounds:
+            low, sep, high = bounds.partition(":")
+            try:
+                low_f, high_f = float(low), float(high)
+            except ValueError:
+                low_f = high_f = float("nan")
+            if not sep or not (np.isfinite(low_f) and np.isfinite(high_f)):
+                raise ConfigError(f"{item}: expected {path}=LOW:HIGH with two numbers")
+            out.append(Magnitude(path, low_f, high_f))
+        else:
+            out.append(Magnitude(path, *documented_range(path)))
+    paths = [m.path for m in out]
+    if not out or len(set(paths)) < len(paths):
+        raise ConfigError(f"{spec!r}: expected a comma list of distinct magnitudes")
+    return out
+
+
+STATIC_MAGNITUDES = tuple(parse_magnitudes(",".join(STATIC_DEFAULT)))
 
 
 def get(scenario: BenchScenario, path: str) -> float:
@@ -170,7 +220,8 @@ def fit(
         scatter = max_evaluations // 3
         if scatter:
             sobol = qmc.Sobol(len(magnitudes), scramble=True, seed=seed)
-            for u in sobol.random(scatter):
+            # the first points of a power-of-2 draw (scipy warns of a draw of any other size)
+            for u in sobol.random(1 << (scatter - 1).bit_length())[:scatter]:
                 f(u)
         best = min(seen, key=seen.get)
         minimize(f, np.array(best), method="Powell", bounds=[(0.0, 1.0)] * len(magnitudes),

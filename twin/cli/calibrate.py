@@ -38,12 +38,15 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         STATIC_METRICS,
         apply,
         fit,
+        get,
         log_ratio_objective,
+        parse_magnitudes,
         scenario_table,
         static_pairs,
     )
-    from twin.bench.plan import load_bench, validate
+    from twin.bench.plan import load_bench, tracker_config, validate
     from twin.bench.runner import run_bench
+    from twin.config import ConfigError
     from twin.report import paper
     from twin.report.analysis import analyse
     from twin.report.rigs import aggregate, lookup_of
@@ -70,10 +73,22 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             f"--scenario {args.scenario}: a fit on the static tables needs a static phase"
         )
     names = {r.name for r in base.trackers}
-    magnitudes = [
-        m for m in STATIC_MAGNITUDES if m.path.split(".")[0] != "trackers" or m.path.split(".")[1]
-        in names
-    ]  # fmt: skip
+    if args.magnitudes is None:  # the defaults, less the settings of trackers not run
+        magnitudes = [
+            m for m in STATIC_MAGNITUDES
+            if m.path.split(".")[0] != "trackers" or m.path.split(".")[1] in names
+        ]  # fmt: skip
+    else:
+        try:
+            magnitudes = parse_magnitudes(args.magnitudes)
+            for m in magnitudes:  # what the scenario cannot take fails now, not mid-fit
+                for bound in (m.low, m.high):
+                    moved = apply(base, {m.path: bound})
+                    get(moved, m.path)
+                    for run in moved.trackers:
+                        tracker_config(run)
+        except (ConfigError, ValueError) as e:
+            raise UsageError(f"--magnitudes: {e}") from None
     validate(base, joint_limits())
     seeds = range(base.realism.rig_seed, base.realism.rig_seed + args.rigs)
     # the evaluations' units on the pool or Ray, the same frames as in this process
@@ -98,6 +113,13 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         history.append((score, cells))
         return score
 
+    for m in magnitudes:  # the fit starts inside the box: say where a start was moved
+        value, box = get(base, m.path), f"[{m.low:.6g}, {m.high:.6g}]"
+        if value != value:  # a tracker setting the scenario leaves at its default
+            note(f"{m.path} is not set in the scenario: the fit starts from the middle of {box}")
+        elif not m.low <= value <= m.high:
+            note(f"{m.path} = {value:.6g} lies outside {box}: the fit starts from "
+                 f"{min(max(value, m.low), m.high):.6g}")  # fmt: skip
     history: list[tuple[float, list]] = []
     note(f"fitting {len(magnitudes)} magnitudes of {base.id} on {args.rigs} rigs x "
          f"{args.frames} frames per configuration")  # fmt: skip
@@ -115,7 +137,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
           f"{result.start_objective:.4f} -> {result.objective:.4f} in {len(result.history)} "
           f"evaluations")  # fmt: skip
     for path, value in result.values.items():
-        print(f"  {path} = {value:.6g} (was {result.start[path]:.6g})")
+        print(f"  {path} = {value:.6g} (was {get(base, path):.6g})")
     _print_residuals(min(history, key=lambda h: h[0])[1], metrics)
     print(f"wrote {out}")
     return 0
@@ -138,6 +160,8 @@ def _print_residuals(cells: list, metrics: tuple[str, ...]) -> None:
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
+    from twin.bench.calibrate import STATIC_DEFAULT
+
     p = sub.add_parser("calibrate", help="fit a realistic rig's magnitudes to a reference")
     p.add_argument(
         "--reference",
@@ -151,6 +175,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "--metrics",
         default="tre,toe,fle,fre",
         help="the static norms the fit scores, per configuration and overall (comma list)",
+    )
+    p.add_argument(
+        "--magnitudes",
+        help="the magnitudes to fit, a comma list of realism.<source>.<key> or "
+        "trackers.<name>.<setting>, each within its documented range or PATH=LOW:HIGH "
+        "(default: " + ", ".join(STATIC_DEFAULT) + ")",
     )
     p.add_argument("--rigs", type=int, default=2, help="rig instances per evaluation")
     p.add_argument("--frames", type=int, default=5, help="frames per configuration")
