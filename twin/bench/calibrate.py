@@ -18,14 +18,15 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.optimize import minimize
-from scipy.stats import qmc
 
-from twin.bench_scenario import BenchScenario
 from twin.config import ConfigError, plain_values
 from twin.realism import PLAUSIBLE
+
+if TYPE_CHECKING:  # the CLI reads the defaults at start-up: scipy and the scenario later
+    from twin.bench_scenario import BenchScenario
 
 
 @dataclass(frozen=True)
@@ -188,6 +189,9 @@ def fit(
     bounds, in at most ``max_evaluations`` evaluations: the start, a scrambled Sobol
     scatter over the unit cube of the bounds (``seed``), then Powell's method from the
     best point."""
+    from scipy.optimize import minimize
+    from scipy.stats import qmc
+
     if max_evaluations < 1:
         raise ConfigError(f"evaluations = {max_evaluations}: expected >= 1")
     low = np.array([m.low for m in magnitudes])
