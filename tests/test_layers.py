@@ -146,6 +146,21 @@ def test_core_interfaces_load_neither_mujoco_nor_opencv():
     assert out.stdout.strip() == "[]"
 
 
+def test_the_command_line_builds_its_parser_without_the_renderer_or_the_fit():
+    """Every ``twin`` command builds the whole parser first: MuJoCo and the fit's
+    optimisers (scipy.optimize, scipy.stats: ~1.7 s) load only in the command that
+    uses them."""
+    code = (
+        "import sys\n"
+        "from twin.cli import build_parser\n"
+        "build_parser()\n"
+        "print(sorted(m for m in ('mujoco', 'scipy.optimize', 'scipy.stats') if m in sys.modules))"
+    )
+    out = run_fresh(code)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
+
+
 def test_sim_camera_imported_first_renders_headless_without_mujoco_gl():
     """Importing the sim camera first, in a fresh interpreter with no MUJOCO_GL and no
     display, picks EGL before MuJoCo loads, and a frame renders."""
