@@ -6,7 +6,8 @@ one *rig instance* (the rig as built); the twin applies them
 
 Each group has ``enabled`` and the physical magnitudes of its source; its
 plausible range and where that range comes from are in the docstrings and
-in ``scenarios/README.md`` ("realism").  All off by default: a scenario
+in ``scenarios/README.md`` ("realism"), the ranges as data in ``PLAUSIBLE``
+(what ``twin calibrate`` keeps a fit to).  All off by default: a scenario
 without a ``[realism]`` table is the exact twin it always was.
 
 A rig instance is one draw of every *static* error (the camera's
