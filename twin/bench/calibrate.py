@@ -64,8 +64,9 @@ STATIC_DEFAULT = (
 def documented_range(path: str) -> tuple[float, float]:
     """The documented plausible range of a magnitude (``twin.realism.PLAUSIBLE``,
     ``TRACKER_RANGES``)."""
-    if path.startswith("realism.") and path[len("realism.") :] in PLAUSIBLE:
-        return PLAUSIBLE[path[len("realism.") :]]
+    key = path.removeprefix("realism.")
+    if key != path and key in PLAUSIBLE:
+        return PLAUSIBLE[key]
     if path in TRACKER_RANGES:
         return TRACKER_RANGES[path]
     known = [f"realism.{k}" for k in PLAUSIBLE] + list(TRACKER_RANGES)
@@ -178,6 +179,22 @@ class Fit:
     history: list[tuple[dict[str, float], float]] = field(default_factory=list)
 
 
+def start_unit(scenario: BenchScenario, magnitudes: Sequence[Magnitude]) -> np.ndarray:
+    """Where a fit starts, in the unit cube of the bounds: each magnitude's value in
+    ``scenario`` clipped into its bounds, the middle for one the scenario does not set."""
+    low = np.array([m.low for m in magnitudes])
+    span = np.array([m.high - m.low for m in magnitudes])
+    u0 = np.clip((np.array([get(scenario, m.path) for m in magnitudes]) - low) / span, 0.0, 1.0)
+    return np.where(np.isfinite(u0), u0, 0.5)
+
+
+def values_at(magnitudes: Sequence[Magnitude], u: np.ndarray) -> dict[str, float]:
+    """The magnitudes' values (SI units) at the point ``u`` of the unit cube (clipped)."""
+    low = np.array([m.low for m in magnitudes])
+    x = low + np.clip(u, 0.0, 1.0) * (np.array([m.high for m in magnitudes]) - low)
+    return {m.path: float(v) for m, v in zip(magnitudes, x, strict=True)}
+
+
 def fit(
     scenario: BenchScenario,
     magnitudes: Sequence[Magnitude],
@@ -194,24 +211,16 @@ def fit(
 
     if max_evaluations < 1:
         raise ConfigError(f"evaluations = {max_evaluations}: expected >= 1")
-    low = np.array([m.low for m in magnitudes])
-    span = np.array([m.high - m.low for m in magnitudes])
-    start = {m.path: get(scenario, m.path) for m in magnitudes}
-    u0 = np.clip((np.array([start[m.path] for m in magnitudes]) - low) / span, 0.0, 1.0)
-    u0 = np.where(np.isfinite(u0), u0, 0.5)
+    u0 = start_unit(scenario, magnitudes)
     history: list[tuple[dict[str, float], float]] = []
     seen: dict[tuple, float] = {}
-
-    def values_of(u: np.ndarray) -> dict[str, float]:
-        x = low + np.clip(u, 0.0, 1.0) * span
-        return {m.path: float(v) for m, v in zip(magnitudes, x, strict=True)}
 
     def f(u: np.ndarray) -> float:
         key = tuple(np.round(np.clip(u, 0.0, 1.0), 6))
         if key not in seen:  # Powell revisits its points: a run is made once
             if len(history) >= max_evaluations:
                 raise _Budget
-            values = values_of(u)
+            values = values_at(magnitudes, u)
             seen[key] = evaluate(apply(scenario, values))
             history.append((values, seen[key]))
         return seen[key]
@@ -233,7 +242,7 @@ def fit(
     except _Budget:
         pass
     best_values, best = min(history, key=lambda h: h[1])
-    return Fit(best_values, values_of(u0), best, history[0][1], history)
+    return Fit(best_values, values_at(magnitudes, u0), best, history[0][1], history)
 
 
 def scenario_table(scenario: BenchScenario) -> dict:

@@ -42,7 +42,9 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         log_ratio_objective,
         parse_magnitudes,
         scenario_table,
+        start_unit,
         static_pairs,
+        values_at,
     )
     from twin.bench.plan import load_bench, tracker_config, validate
     from twin.bench.runner import run_bench
@@ -113,13 +115,14 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         history.append((score, cells))
         return score
 
+    start = values_at(magnitudes, start_unit(base, magnitudes))
     for m in magnitudes:  # the fit starts inside the box: say where a start was moved
         value, box = get(base, m.path), f"[{m.low:.6g}, {m.high:.6g}]"
         if value != value:  # a tracker setting the scenario leaves at its default
             note(f"{m.path} is not set in the scenario: the fit starts from the middle of {box}")
         elif not m.low <= value <= m.high:
             note(f"{m.path} = {value:.6g} lies outside {box}: the fit starts from "
-                 f"{min(max(value, m.low), m.high):.6g}")  # fmt: skip
+                 f"{start[m.path]:.6g}")  # fmt: skip
     history: list[tuple[float, list]] = []
     note(f"fitting {len(magnitudes)} magnitudes of {base.id} on {args.rigs} rigs x "
          f"{args.frames} frames per configuration")  # fmt: skip
