@@ -98,23 +98,63 @@ class Scenario:
         return s
 
 
+#: The file of the scenario families (``scenarios/families.toml``), not a scenario.
+FAMILIES_FILE = "families.toml"
+
+
+@dataclass(frozen=True)
+class Family:
+    """A line of scenario versions: what it is for, the id its bare name runs, and
+    its members (oldest first)."""
+
+    name: str
+    purpose: str
+    recommended: str
+    members: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        if self.recommended not in self.members:
+            raise ConfigError(
+                f"families.{self.name}.recommended = {self.recommended!r}: "
+                f"expected one of its members {list(self.members)}"
+            )
+
+
+def shipped_scenarios() -> list[Path]:
+    """Every shipped scenario, study and reference file, sorted by id."""
+    return sorted(p for p in scenarios_dir().glob("*.toml") if p.name != FAMILIES_FILE)
+
+
+def families() -> tuple[Family, ...]:
+    """The shipped scenario families, as ``scenarios/families.toml`` lists them."""
+    from twin.config import convert, read_toml
+
+    table = read_toml(scenarios_dir() / FAMILIES_FILE)
+    return convert(table.get("families", []), tuple[Family, ...], "families")
+
+
 def find_scenario(name_or_path: str | Path) -> Path:
-    """A path as given, or the name of a file in ``scenarios/`` (``.toml`` optional;
-    without its ``-vN`` suffix, the newest version)."""
+    """A path as given, or the id of a shipped file (``.toml`` optional); a family's
+    name (``paper-rig``) is its recommended id, any other name without its ``-vN``
+    suffix its newest version."""
+    if not str(name_or_path).strip():
+        raise ConfigError("scenario '': empty; give a file or a shipped id (`twin scenarios`)")
     p = Path(name_or_path)
     if p.is_file():
         return p
     shipped = scenarios_dir()
-    known = ", ".join(sorted(f.stem for f in shipped.glob("*.toml")))
+    known = ", ".join(f.stem for f in shipped_scenarios())
     missing = f"scenario {str(name_or_path)!r} not found: give a file or one of {known}"
     if p.is_dir():
         raise ConfigError(f"scenario {str(name_or_path)!r} is a folder: expected a TOML file")
-    if p.parent != Path(".") or p.suffix == ".toml":
+    if p.parent != Path(".") or p.suffix == ".toml" or f"{p.name}.toml" == FAMILIES_FILE:
         # a path, not a name: never stand in a shipped file for it
         raise ConfigError(missing)
     if (shipped / f"{p.name}.toml").is_file():
         return shipped / f"{p.name}.toml"
-    # An unversioned name means its newest version: "paper" -> "paper-v1".
+    for family in families():
+        if family.name == p.name:
+            return shipped / f"{family.recommended}.toml"
     versions = sorted(
         (int(f.stem.rsplit("-v", 1)[1]), f)
         for f in shipped.glob(f"{p.name}-v*.toml")

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from twin.bench_scenario import bench_table
 from twin.config import ConfigError, check_distinct, load_file, read_toml
 from twin.scenario import find_scenario
 
@@ -94,4 +95,4 @@ def read_study(name_or_path: str) -> tuple[Study, dict]:
     if table.pop("kind", None) != "study":
         raise ConfigError(f'{path}: not a study (expected kind = "study")')
     study = load_file(Study, path, table)
-    return study, read_toml(find_scenario(study.base))
+    return study, bench_table(study.base)[1]

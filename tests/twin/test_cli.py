@@ -184,10 +184,17 @@ def test_version():
 def test_scenarios_and_trackers_as_json(capsys):
     import json
 
-    assert main(["scenarios", "--json"]) == 0
+    assert main(["scenarios", "--all", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
     paper = next(r for r in rows if r["name"] == "paper-v1")
     assert paper["kind"] == "bench" and paper["path"].endswith("paper-v1.toml")
+    v3 = next(r for r in rows if r["name"] == "paper-rig-v3")
+    assert v3["base"] == "paper-rig-v2"
+    assert main(["scenarios", "--json"]) == 0  # one row a family
+    families = {r["family"]: r for r in json.loads(capsys.readouterr().out)}
+    assert families["paper-rig"]["recommended"] == "paper-rig-matcher-v3"
+    assert "paper-rig-v1" in families["paper-rig"]["older"]
+    assert [r["kind"] for r in families.values()][-2:] == ["reference", "reference"]
     assert main(["trackers", "--json"]) == 0
     methods = {m["name"]: m for m in json.loads(capsys.readouterr().out)}
     assert methods["ir-pnp"]["tool"] == "active" and methods["ir-pnp"]["streams"] == ["ir1"]

@@ -3,8 +3,7 @@ import pytest
 
 from twin.camera_spec import load_camera_spec
 from twin.interfaces import FrameSet, Intrinsics, JointTrajectory
-from twin.paths import scenarios_dir
-from twin.scenario import load_scenario
+from twin.scenario import load_scenario, shipped_scenarios
 from twin.sim.rig import principal_pixel
 
 
@@ -78,7 +77,7 @@ def test_principal_pixel_sign_and_half_pixel():
     assert principal_pixel(Intrinsics(1280, 800, 640, 640, 600.0, 420.0)) == (39.5, -20.5)
 
 
-@pytest.mark.parametrize("path", sorted(scenarios_dir().glob("*.toml")), ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", shipped_scenarios(), ids=lambda p: p.stem)
 def test_shipped_scenarios_load(path):
     import tomllib
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from twin.bench.plan import load_bench
+from twin.bench_scenario import bench_table
 from twin.config import read_toml
-from twin.paths import scenarios_dir
 from twin.realism import (
     PLAUSIBLE,
     ArmErrors,
@@ -21,6 +21,7 @@ from twin.realism import (
     RigInstance,
     ToolErrors,
 )
+from twin.scenario import shipped_scenarios
 from twin.sensor_model import DepthNoise
 from twin.sim.arm import SimArm
 from twin.sim.camera import SimCamera
@@ -339,9 +340,9 @@ def test_every_shipped_profile_sets_its_magnitudes_inside_their_documented_range
         source, name = key.split(".")
         assert name in fields_of[source], key
     profiles = 0
-    for path in sorted(scenarios_dir().glob("*.toml")):
+    for path in shipped_scenarios():
         raw = read_toml(path)
-        if raw.get("kind") != "bench" or "realism" not in raw:
+        if raw.get("kind") != "bench" or "realism" not in bench_table(path)[1]:
             continue
         realism = load_bench(str(path)).realism
         profiles += 1

@@ -300,6 +300,21 @@ def report_intrinsics(scenario: BenchScenario, groups: list[CaptureGroup]) -> di
     return out
 
 
+#: The run folder's copy of its scenario, fully resolved (its bases merged, its
+#: trackers' tools and emitters filled in, --trackers and --seed applied).
+RESOLVED_SCENARIO = "scenario.toml"
+
+
+def resolved_toml(scenario: BenchScenario) -> str:
+    """``scenario`` as a self-contained bench scenario file: reading it back with
+    ``read_bench`` gives the same scenario (a test checks)."""
+    import tomli_w
+
+    table = {"kind": "bench", **plain_values(scenario, drop_none=True)}
+    head = f"# {scenario.id}, fully resolved as this run used it (no base, every key).\n"
+    return head + tomli_w.dumps(table)
+
+
 def run_metadata(scenario: BenchScenario, backend: Backend, groups: list[CaptureGroup]) -> dict:
     """run.json of a new run (SI units; tracker settings as JSON values)."""
     return {
@@ -362,6 +377,7 @@ def run_bench(
     else:
         meta = run_metadata(scenario, backend, groups)
         writer = RunWriter(out, {"scenario": meta.pop("scenario"), **(source or {}), **meta})
+        (Path(out) / RESOLVED_SCENARIO).write_text(resolved_toml(scenario))
     if executor is not None:
         writer.metadata["executor"] = {"name": executor.name, "workers": executor.workers}
     done = set(writer.metadata.get("completed_units", []))

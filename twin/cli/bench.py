@@ -94,7 +94,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     from twin.bench.executors import UnitFailed
     from twin.bench.plan import load_bench, validate
-    from twin.bench.runner import run_bench
+    from twin.bench.runner import RESOLVED_SCENARIO, run_bench
     from twin.interfaces import StreamEnded
     from twin.report.analysis import analyse
     from twin.report.document import write_report
@@ -124,12 +124,17 @@ def cmd_bench(args: argparse.Namespace) -> int:
                 f"--resume with --camera {args.camera}: the playback would start "
                 "again at its first frame; run the scenario anew"
             )
-        source = Path(meta.get("scenario_file", meta["scenario"]))
-        if meta.get("scenario_sha256") and sha256(source) != meta["scenario_sha256"]:
-            raise UsageError(f"--resume {out}: {source} has changed since the run started")
-        scenario = replace(
-            load_bench(str(source)).select(list(meta["trackers"])), seed=meta["seed"]
-        )
+        resolved = out / RESOLVED_SCENARIO  # the scenario as the run began, bases merged
+        if resolved.is_file():
+            source = resolved
+            scenario = load_bench(str(resolved))
+        else:  # a run folder from before the copy was written
+            source = Path(meta.get("scenario_file", meta["scenario"]))
+            if meta.get("scenario_sha256") and sha256(source) != meta["scenario_sha256"]:
+                raise UsageError(f"--resume {out}: {source} has changed since the run started")
+            scenario = replace(
+                load_bench(str(source)).select(list(meta["trackers"])), seed=meta["seed"]
+            )
     else:
         scenario, source = bench_scenario(args)
     if args.backend == "hardware":

@@ -74,7 +74,8 @@ def bench_scenario(args: argparse.Namespace):
         raise UsageError(
             f"--quick runs scenario quick-v1: drop --scenario {args.scenario} or --quick"
         )
-    source = find_scenario("quick-v1" if args.quick else (args.scenario or "paper"))
+    name = "paper" if args.scenario is None else args.scenario
+    source = find_scenario("quick-v1" if args.quick else name)
     names = args.trackers.split(",") if args.trackers else None
     scenario = load_bench(str(source)).select(names)
     if args.seed is not None:

@@ -9,21 +9,45 @@ from twin.cli.common import UsageError
 
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
+    """One line per family (its recommended id, older versions, purpose), references
+    after the runnable ones; ``--all`` every file with its kind and description."""
     import json
-    import tomllib
 
-    from twin.paths import scenarios_dir
+    from twin.config import read_toml
+    from twin.scenario import families, shipped_scenarios
 
-    rows = []
-    for path in sorted(scenarios_dir().glob("*.toml")):
-        raw = tomllib.loads(path.read_text())
-        rows.append({"name": path.stem, "kind": raw.get("kind", "render"),
-                     "description": raw.get("description", ""), "path": str(path)})  # fmt: skip
+    files = {}
+    for path in shipped_scenarios():
+        raw = read_toml(path)
+        files[path.stem] = {
+            "name": path.stem,
+            "kind": raw.get("kind", "render"),
+            "base": raw.get("base", ""),
+            "description": raw.get("description", ""),
+            "path": str(path),
+        }
+    lines = []
+    for f in families():
+        older = [m for m in f.members if m != f.recommended]
+        kind = files[f.recommended]["kind"]
+        lines.append(
+            {"family": f.name, "kind": kind, "recommended": f.recommended, "older": older,
+             "purpose": f.purpose}
+        )  # fmt: skip
+    lines.sort(key=lambda r: r["kind"] == "reference")  # runnable first, stable otherwise
     if args.json:
-        print(json.dumps(rows, indent=1))
+        print(json.dumps(list(files.values()) if args.all else lines, indent=1))
         return 0
-    for r in rows:
-        print(f"{r['name']:<24} {r['kind']:<9} {r['description']}")
+    if args.all:
+        for r in sorted(files.values(), key=lambda r: (r["kind"] == "reference", r["name"])):
+            base = f" (base {r['base']})" if r["base"] else ""
+            print(f"{r['name']:<24} {r['kind']:<9} {r['description']}{base}")
+        return 0
+    print(f"{'family':<22} {'kind':<9} {'runs':<24} purpose")
+    for r in lines:
+        older = f" (older: {', '.join(r['older'])})" if r["older"] else ""
+        print(f"{r['family']:<22} {r['kind']:<9} {r['recommended']:<24} {r['purpose']}{older}")
+    print("\nA family's name runs its recommended id; `twin scenarios --all` lists every file.")
     return 0
 
 
@@ -70,7 +94,8 @@ def cmd_view(args: argparse.Namespace) -> int:
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     from twin.tools import tool_names
 
-    p = sub.add_parser("scenarios", help="list the shipped scenarios")
+    p = sub.add_parser("scenarios", help="list the shipped scenario families (--all: every file)")
+    p.add_argument("--all", action="store_true", help="every shipped file, not one line a family")
     p.add_argument("--json", action="store_true", help="print the list as JSON")
     p.set_defaults(func=cmd_scenarios)
     p = sub.add_parser("trackers", help="list the tracking methods and their settings")
