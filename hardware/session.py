@@ -24,12 +24,13 @@ from hardware.serial_arm import LIMITS, ArmError, SerialArm
 from twin.backend import Backend, CaptureGroup, Session
 from twin.bench_scenario import BenchScenario
 from twin.camera_spec import load_camera_spec
+from twin.errors import TwinError
 from twin.gt_file import GtFile, GtFileError, unknown_ground_truth
 from twin.interfaces import CameraContext, FrameSet, GroundTruth, Intrinsics, JointLimits
 from twin.tools import ToolModel
 
 
-class HardwareSetupError(ValueError):
+class HardwareSetupError(TwinError, ValueError):
     """What a hardware run was given cannot serve the scenario (one line)."""
 
 

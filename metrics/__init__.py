@@ -1,3 +1,3 @@
 """FLE, FRE, TRE, TJM, TOE, THD, predicted TRE, GT uncertainty (GUM) and
-statistics: pure numpy/scipy functions over arrays (../shared/METRICS.md).
+statistics: pure numpy/scipy functions over arrays (docs/metrics.md).
 """

@@ -1,5 +1,5 @@
 """Uncertainty of the ground truth by the GUM (JCGM 100:2008) and its
-Monte-Carlo propagation (GUM Supplement 1), METRICS.md and the paper's
+Monte-Carlo propagation (GUM Supplement 1), docs/metrics.md and the paper's
 eqs. (2)-(6) and Table 1.  Metres and radians.
 """
 

@@ -1,4 +1,4 @@
-"""TJM, the target jitter magnitude of one static configuration (METRICS.md).
+"""TJM, the target jitter magnitude of one static configuration (docs/metrics.md).
 
 ``TJM_q = SD(tip_q)`` (ddof = 1) over the frames, q in x, y, z of the
 estimated tooltip, and ``TJM = sqrt(TJM_x^2 + TJM_y^2 + TJM_z^2)`` (the RMS

@@ -1,4 +1,4 @@
-"""TOE, the target orientation error (METRICS.md): ``R_err = R_est R_gt^T``,
+"""TOE, the target orientation error (docs/metrics.md): ``R_err = R_est R_gt^T``,
 its rotation vector (x, y, z in the lens frame L) and its geodesic angle.
 Radians."""
 

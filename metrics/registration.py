@@ -119,7 +119,7 @@ def predicted_fre(n_markers: int, fle_rms: float) -> float:
 def ray_distance(points_L: np.ndarray, uv: np.ndarray, K: np.ndarray) -> np.ndarray:
     """Distance (m) of each point (..., 3) in the lens frame from the viewing ray
     through its pixel (..., 2) of a pinhole camera ``K``: the lateral error at the
-    point's depth (METRICS.md, FLE_mm and FRE_mm of a monocular method)."""
+    point's depth (docs/metrics.md, FLE_mm and FRE_mm of a monocular method)."""
     p = np.asarray(points_L, float)
     u = np.asarray(uv, float)
     ray = np.stack(
@@ -136,7 +136,7 @@ def ray_residuals(
 ) -> np.ndarray:
     """Per frame, RMS over markers of the distance of ``T(x_i)`` from the ray through
     the detected centre ``uv_ij`` (N, M, 2), m; NaN rows are left out.  With the GT
-    pose it is FLE_mm, with the estimated pose FRE_mm (METRICS.md)."""
+    pose it is FLE_mm, with the estimated pose FRE_mm (docs/metrics.md)."""
     model = checks.points(markers_T, "markers_T")
     T = np.asarray(T_L_T, float)
     points = np.einsum("nij,mj->nmi", T[:, :3, :3], model) + T[:, None, :3, 3]
@@ -151,7 +151,7 @@ def ray_residuals(
 def fle_parts(
     measured_L: np.ndarray, T_L_T_gt: np.ndarray, markers_T: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """FLE split as METRICS.md asks for eq. 46: per marker, its systematic part (its
+    """FLE split as docs/metrics.md asks for eq. 46: per marker, its systematic part (its
     mean error over the frames, e.g. a sphere's surface bias) and the random part
     (each frame's error about that mean); (M, 3) and (N, M, 3), m.  Unmeasured
     markers (NaN) stay NaN."""

@@ -1,4 +1,4 @@
-"""Summary statistics and the tests of METRICS.md ("Statistics").
+"""Summary statistics and the tests of docs/metrics.md ("Statistics").
 
 Every test result says what its unit is (``frame`` or ``configuration``):
 frames within a configuration are autocorrelated, so a frame-level p-value

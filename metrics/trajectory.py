@@ -1,4 +1,4 @@
-"""THD, the trajectories Hausdorff distance of the dynamic test (METRICS.md).
+"""THD, the trajectories Hausdorff distance of the dynamic test (docs/metrics.md).
 
 S is the programmed tooltip path, densely resampled (spacing <= 0.1 mm), T
 the tracked tooltip points.  S is first aligned to T by rigid ICP (the
@@ -24,7 +24,7 @@ from scipy.spatial.distance import cdist
 from metrics import checks
 from metrics.geometry import apply, rigid_fit
 
-#: METRICS.md: the programmed path is resampled to at most 0.1 mm spacing.
+#: docs/metrics.md: the programmed path is resampled to at most 0.1 mm spacing.
 PATH_SPACING = 1e-4
 
 

@@ -88,7 +88,7 @@ def allowed(src: dict, dst: dict, top_level: bool) -> bool:
     if dst["layer"] == 1 and "L1" in rule:
         inside_only = re.search(r"`([\w/]+)/` inside functions only", rule)
         return not (inside_only and dst["folder"].rstrip("/") == inside_only[1] and top_level)
-    return False
+    return dst["layer"] >= 2 and f"L{dst['layer']}" in rule
 
 
 def test_the_table_covers_every_module():

@@ -2,10 +2,15 @@
 (``trackers.base``).  Imports numpy, OpenCV, ``twin.interfaces`` and the
 rigid fit of ``metrics.geometry``; a tracker never sees ground truth.
 
-Importing the package registers every method: ``trackers.base.REGISTRY``.
+Importing the package registers every shipped method and every installed
+plugin's (``trackers.plugins``, entry-point group ``tracking_twin.trackers``):
+``trackers.base.REGISTRY``.
 """
 
 from trackers import aruco, image_target, ir_pnp, ir_stereo, pose_log, rgbd_spheres  # noqa: F401
-from trackers.base import REGISTRY, ToolEstimate, Tracker, create
+from trackers.base import REGISTRY, ToolEstimate, Tracker, TrackerBase, create, register
+from trackers.plugins import load_plugins
 
-__all__ = ["REGISTRY", "ToolEstimate", "Tracker", "create"]
+load_plugins()
+
+__all__ = ["REGISTRY", "ToolEstimate", "Tracker", "TrackerBase", "create", "register"]

@@ -186,6 +186,10 @@ def register(name: str, config: type, tool: str, streams: tuple[str, ...], descr
     """Class decorator adding a tracker to the registry under ``name``."""
 
     def wrap(cls: type) -> type:
+        taken = REGISTRY.get(name)
+        where = f"{cls.__module__}.{cls.__qualname__}"
+        if taken is not None and where != _origin(taken.factory):
+            raise ValueError(f"tracker name {name!r} is taken by {_origin(taken.factory)}")
         cls.name, cls.tool, cls.streams = name, tool, streams
         REGISTRY[name] = Registered(name, cls, config, tool, streams, description)
         return cls
@@ -193,13 +197,20 @@ def register(name: str, config: type, tool: str, streams: tuple[str, ...], descr
     return wrap
 
 
+def _origin(factory: object) -> str:
+    return f"{getattr(factory, '__module__', '?')}.{getattr(factory, '__qualname__', '?')}"
+
+
 def create(name: str, config: object | None = None, model: ToolModel | None = None) -> Tracker:
     """A tracker by name, with its default config and the shipped tool model."""
     import trackers  # noqa: F401  (registers the methods)
 
     if name not in REGISTRY:
+        from trackers.plugins import plugin_problems
+
         raise ValueError(
             f"tracker {name!r} is unknown: expected one of {', '.join(sorted(REGISTRY))}"
+            + plugin_problems()
         )
     entry = REGISTRY[name]
     return entry.factory(config or entry.config(), model or ToolModel.named(entry.tool))

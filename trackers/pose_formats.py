@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from trackers.pose_log import QUATERNION_TOLERANCE, read_pose_log
+from twin.errors import TwinError
 from twin.transforms import make_T, matrix_from_quat
 
 #: Unity's left-handed axes (y up) to OpenCV's (y down): a mirror in y.
@@ -36,7 +37,7 @@ MIRROR_Y = np.diag([1.0, -1.0, 1.0])
 NDI_RATE_HZ = 60.0
 
 
-class PoseFormatError(ValueError):
+class PoseFormatError(TwinError, ValueError):
     """A pose log that is not of its format; the message names the file and line."""
 
 

@@ -2,7 +2,7 @@
 set of trackers, each paired with its tool and camera settings.
 
 Units are SI: joints in metres and radians, durations in seconds, the GT
-repeatability in metres.  Documented in ``scenarios/README.md``.
+repeatability in metres.  Documented in ``docs/scenarios.md``.
 """
 
 from __future__ import annotations

@@ -14,10 +14,12 @@ import typing
 from pathlib import Path
 from typing import Any, TypeVar
 
+from twin.errors import TwinError
+
 T = TypeVar("T")
 
 
-class ConfigError(ValueError):
+class ConfigError(TwinError, ValueError):
     """A configuration value is wrong; the message names the key."""
 
 

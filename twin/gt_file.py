@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from twin.errors import TwinError
 from twin.interfaces import STREAMS, GroundTruth
 from twin.tools import ToolModel
 
@@ -46,7 +47,7 @@ def entry(T_L_T: np.ndarray, T_L_W: np.ndarray, T_W_T: np.ndarray) -> dict:
     }
 
 
-class GtFileError(ValueError):
+class GtFileError(TwinError, ValueError):
     """A GT file that is missing, unreadable, or lacks what the run needs."""
 
 

@@ -6,7 +6,7 @@ one *rig instance* (the rig as built); the twin applies them
 
 Each group has ``enabled`` and the physical magnitudes of its source; its
 plausible range and where that range comes from are in the docstrings and
-in ``scenarios/README.md`` ("realism"), the ranges as data in ``PLAUSIBLE``
+in ``docs/scenarios.md`` ("realism"), the ranges as data in ``PLAUSIBLE``
 (what ``twin calibrate`` keeps a fit to).  All off by default: a scenario
 without a ``[realism]`` table is the exact twin it always was.
 
@@ -40,17 +40,17 @@ class CameraErrors:
     - ``focal_sd``: relative SD of each camera's true focal length about its
       reported one (the colour camera; the rectified stereo pair, which ir1,
       ir2 and depth share).  Range 0.1-1 %: units of one model report fx from 1380 to
-      1392 at 1080p (D435I.md), and a 1 deg FOV error is >11 mm at 1 m
+      1392 at 1080p (docs/camera.md), and a 1 deg FOV error is >11 mm at 1 m
       (Calvert 2018, "Improving the depth map accuracy of RealSense cameras").
     - ``principal_sd_px``: SD (px, at the stream's default mode) of the true
       principal point about the reported one.  Range 0.5-3 px.
     - ``color_k1``: the colour lens's true radial distortion (k1 of
       Brown-Conrady), rendered by a remap, while the unit reports zero
-      coefficients (D435I.md).  Range |k1| <= 0.05: the datasheet's
+      coefficients (docs/camera.md).  Range |k1| <= 0.05: the datasheet's
       distortion <= 1.5 % at the image corner.
     - ``color_rotation_sd``, ``color_translation_sd``: colour-to-depth
       extrinsic error per axis (rad, m).  One real unit had 0.54 deg between
-      depth and colour (D435I.md); range 0.05-0.5 deg, 0.1-1 mm.
+      depth and colour (docs/camera.md); range 0.05-0.5 deg, 0.1-1 mm.
     - ``lens_rotation_sd``, ``lens_translation_sd``: the module's optical
       frame against the CAD the GT assumes (paper, GT assumption ii: the
       lens position from the CAD), per axis.  Range 0.1-0.5 deg, 0.1-1 mm
@@ -380,7 +380,7 @@ class Realism:
 
 #: The documented plausible range (low, high; SI units) of every scalar magnitude
 #: a fit may move, ``<source>.<key>``: the ranges and sources of the docstrings
-#: above and of scenarios/README.md ("realism").  Fixed facts (the printer's
+#: above and of docs/scenarios.md ("realism").  Fixed facts (the printer's
 #: tolerance, the D4's disparity step, Table 1's sphere SDs) and the integer
 #: window are not magnitudes to fit.  Angles in rad, rounded as the profiles
 #: write them (0.1 deg = 0.0017).

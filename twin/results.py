@@ -2,7 +2,7 @@
 typed access to a run's results per tracker, phase and configuration.
 
 The metric summaries inside keep the file's own shape (``{"mean", "sd",
-"ci95", "n", "unit", ...}``, SI units; schema in ``scenarios/README.md``);
+"ci95", "n", "unit", ...}``, SI units; schema in ``docs/scenarios.md``);
 this module gives the structure around them names and types, and one error
 for a file that is missing or not a results file.
 """
@@ -15,13 +15,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from twin.errors import TwinError
+
 SCHEMA = "tracking-twin/results/1"
 
 #: A metric summary as results.json holds it: mean, sd, ci95, n, unit, ...
 Summary = Mapping[str, Any]
 
 
-class ResultsError(ValueError):
+class ResultsError(TwinError, ValueError):
     """results.json is missing or not a results file; the message says which."""
 
 

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.config import plain_values
+from twin.errors import TwinError, UsageError
 from twin.transforms import matrix_from_quat, quat_from_matrix
 
 #: Markers with their own columns in frames.csv (p0..p3, uv0..uv3, gt_uv0..gt_uv3).
@@ -113,7 +114,7 @@ def json_settings(config: object) -> dict:
     return plain_values(config)
 
 
-class ResumeError(ValueError):
+class ResumeError(TwinError, ValueError):
     """A run folder that cannot be resumed; the message says why."""
 
 
@@ -306,7 +307,7 @@ def _fmt(v: object) -> object:
     return v
 
 
-class RunFolderError(ValueError):
+class RunFolderError(TwinError, ValueError):
     """A run folder whose run.json or frames.csv cannot be read; the message says where."""
 
 
@@ -395,3 +396,25 @@ def write_tum(path: Path, t: np.ndarray, poses: np.ndarray) -> int:
         )
     Path(path).write_text("\n".join(rows) + ("\n" if rows else ""))
     return len(rows)
+
+
+def make_out_dir(path: str | Path, force: bool) -> Path:
+    """The output folder of a new run, made: UsageError for a file, a non-empty folder
+    without ``force``, or a place that is not writable (nothing is written then)."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} is a file: expected a folder")
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise UsageError(
+            f"--out {out} exists and is not empty: choose a new folder or pass --force"
+        )
+    parent = out.parent if not out.exists() else out
+    while not parent.exists():
+        parent = parent.parent
+    if not os.access(parent, os.W_OK):
+        raise UsageError(f"--out {out}: {parent} is not writable")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"--out {out}: not writable ({e.strerror})") from None
+    return out

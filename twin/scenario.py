@@ -2,7 +2,7 @@
 the sensor model, frame counts and the seed of a run.
 
 Units are SI: ``slide`` in metres, ``yaw`` and ``pitch`` in radians.
-Documented in ``scenarios/README.md``.
+Documented in ``docs/scenarios.md``.
 """
 
 from __future__ import annotations

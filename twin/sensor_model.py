@@ -40,7 +40,7 @@ MATCHER_NOISES = ("imagers", "d4")
 
 @dataclass(frozen=True)
 class DepthNoise:
-    """The D435i depth error (D435I.md, "Depth error"), each effect switchable.
+    """The D435i depth error (docs/camera.md, "Depth error"), each effect switchable.
 
     - ``noise``: Gaussian error with Intel's RMS ``Z^2 * subpixel / (f * B)``;
     - ``quantisation``: Z16 in the device's 1 mm unit; off, the camera

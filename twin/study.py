@@ -8,7 +8,7 @@ scenario (dotted, as in its TOML: ``static.frames``, ``realism.rig_seed``,
 or with a ``range = [lo, hi]`` for a Latin hypercube.  Designs: ``full`` (every
 combination of levels), ``oat`` (one at a time around the base: each level of
 each factor, the others at the base's values), ``lhs`` (``samples`` points of
-scipy's Latin hypercube, ``seed``d).  Documented in ``scenarios/README.md``.
+scipy's Latin hypercube, ``seed``d).  Documented in ``docs/scenarios.md``.
 """
 
 from __future__ import annotations

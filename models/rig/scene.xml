@@ -6,7 +6,7 @@
   <option timestep="0.002" integrator="implicitfast"/>
 
   <!-- Offscreen buffer fits the largest stream (colour 1920x1080).  No
-       multisampling and no shadows: 5-7x faster on llvmpipe (D435I.md) and
+       multisampling and no shadows: 5-7x faster on llvmpipe (docs/camera.md) and
        hard marker edges.  Spheres tessellated 40 x 20: the facets then stay
        within 0.12 mm of a 16 mm sphere.  znear/zfar scale with the extent (1 m). -->
   <visual>

@@ -360,7 +360,7 @@ def test_evo_ape_on_the_tip_files_is_the_tre(small_run):
 
 
 def test_image_space_fle_for_the_pnp_method(small_run):
-    """METRICS.md: a monocular method's FLE is the detected minus the projected true centre."""
+    """docs/metrics.md: a monocular method's FLE is the detected minus the projected true centre."""
     res = json.loads((small_run / "results.json").read_text())["trackers"]["ir-pnp"]["static"]
     fle_px = res["overall"]["fle_px"]
     assert fle_px["unit"] == "px" and fle_px["n"] == 6

@@ -94,7 +94,7 @@ def test_depth_noise_matches_intels_formula(size, distance):
     measured = np.sqrt(np.mean((out[valid] * unit - distance) ** 2))
     expected = float(intel_depth_rms(distance, intr.fx, spec.baseline, spec.subpixel))
     assert measured == pytest.approx(expected, rel=0.10)
-    # The figures of D435I.md at 848x480: 0.94 mm at 0.5 m, 3.8 mm at 1 m, 15 mm at 2 m.
+    # The figures of docs/camera.md at 848x480: 0.94 mm at 0.5 m, 3.8 mm at 1 m, 15 mm at 2 m.
     if size == (848, 480):
         assert expected * 1000 == pytest.approx(
             {0.5: 0.94, 1.0: 3.8, 2.0: 15.0}[distance], rel=0.02

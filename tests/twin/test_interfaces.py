@@ -58,7 +58,7 @@ def test_camera_spec_modes_and_fields_of_view():
     assert (color.width, color.height) == (1920, 1080)
     assert (ir.width, ir.height) == (1280, 800)
     assert spec.mode("depth").size == (848, 480)
-    # D435I.md: colour 69.4 x 42.5 deg (+-3), IR ~90 x 65 deg
+    # docs/camera.md: colour 69.4 x 42.5 deg (+-3), IR ~90 x 65 deg
     hfov = lambda i: np.degrees(2 * np.arctan(i.width / (2 * i.fx)))  # noqa: E731
     vfov = lambda i: np.degrees(2 * np.arctan(i.height / (2 * i.fy)))  # noqa: E731
     assert hfov(color) == pytest.approx(69.4, abs=3) and vfov(color) == pytest.approx(42.5, abs=3)
@@ -71,7 +71,7 @@ def test_camera_spec_modes_and_fields_of_view():
 
 
 def test_principal_pixel_sign_and_half_pixel():
-    # D435I.md: principalpixel = (W/2 - (cx + 0.5), H/2 - (cy + 0.5))
+    # docs/camera.md: principalpixel = (W/2 - (cx + 0.5), H/2 - (cy + 0.5))
     intr = Intrinsics(1280, 800, 640, 640, 639.5, 399.5)
     assert principal_pixel(intr) == (0.0, 0.0)
     assert principal_pixel(Intrinsics(1280, 800, 640, 640, 600.0, 420.0)) == (39.5, -20.5)

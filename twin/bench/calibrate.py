@@ -7,7 +7,7 @@ per-cell factor: every cell moves only through the physics.
 The objective is the mean soft-L1 loss of the log ratio of the twin's cells
 (their median over a few rig instances) to the reference's: quadratic near
 a match, linear far from it, so a cell that no magnitude within its range
-reaches (the paper's TOE, see scenarios/README.md) cannot drag the others.  Every evaluation uses
+reaches (the paper's TOE, see docs/scenarios.md) cannot drag the others.  Every evaluation uses
 the same rig seeds and run seed (common random numbers), so two candidates
 differ only by their magnitudes.  The evaluation itself (run the protocol,
 analyse, read the cells) is given by the caller, so this module stays a
@@ -50,7 +50,7 @@ TRACKER_RANGES: dict[str, tuple[float, float]] = {
 }
 
 #: The default magnitudes for a fit on the static tables: those the paper's
-#: static cells are most sensitive to (scenarios/README.md gives the ranges).
+#: static cells are most sensitive to (docs/scenarios.md gives the ranges).
 STATIC_DEFAULT = (
     "realism.leds.die_offset_sd",
     "realism.camera.principal_sd_px",

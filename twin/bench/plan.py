@@ -11,10 +11,11 @@ from __future__ import annotations
 from dataclasses import replace
 
 from trackers.base import REGISTRY, Tracker, create
+from trackers.plugins import plugin_problems
 from twin.backend import CaptureGroup
 from twin.bench_scenario import MAX_DURATION_S, BenchScenario, TrackerRun, read_bench
 from twin.camera_spec import CameraSpec, load_camera_spec
-from twin.config import ConfigError, from_table
+from twin.config import ConfigError, check_distinct, from_table
 from twin.interfaces import JointLimits
 from twin.tools import get_tool, tool_names
 
@@ -33,8 +34,10 @@ def resolve(run: TrackerRun) -> TrackerRun:
     """``run`` with its tool and emitter filled in from the registries; ConfigError on
     an unknown tracker, a tool it does not track, or a bad setting."""
     if run.name not in REGISTRY:
-        known = ", ".join(sorted(REGISTRY))
-        raise ConfigError(f"trackers.name = {run.name!r}: expected one of {known}")
+        known = ", ".join(sorted(n for n, e in REGISTRY.items() if e.streams))
+        raise ConfigError(
+            f"trackers.name = {run.name!r}: expected one of {known}" + plugin_problems()
+        )
     entry = REGISTRY[run.name]
     if not entry.streams:
         raise ConfigError(
@@ -59,6 +62,25 @@ def resolve(run: TrackerRun) -> TrackerRun:
 
 def resolve_all(scenario: BenchScenario) -> BenchScenario:
     return replace(scenario, trackers=tuple(resolve(r) for r in scenario.trackers))
+
+
+def select_trackers(scenario: BenchScenario, names: list[str] | None) -> BenchScenario:
+    """The trackers ``names`` (``--trackers``): the scenario's own with its settings,
+    any other registered tracker with its defaults (a plugin's too), in the order
+    given; ConfigError names one that is neither."""
+    if not names:
+        return scenario
+    own = {r.name: r for r in scenario.trackers}
+    for n in names:
+        if n not in own and n not in REGISTRY:
+            rig = ", ".join(sorted(x for x, e in REGISTRY.items() if e.streams))
+            raise ConfigError(
+                f"--trackers {n!r}: not a tracker of {scenario.id} ({', '.join(own)}) "
+                f"nor a registered one ({rig}; `twin trackers`)" + plugin_problems()
+            )
+    check_distinct(list(names), "--trackers")
+    runs = tuple(own.get(n) or resolve(TrackerRun(name=n)) for n in names)
+    return replace(scenario, trackers=runs)
 
 
 def load_bench(name_or_path: str) -> BenchScenario:

@@ -24,10 +24,7 @@ from twin.cli import (
     score,
     sweep,
 )
-from twin.cli.common import UsageError
-from twin.config import ConfigError
-from twin.results import ResultsError
-from twin.run_folder import RunFolderError
+from twin.errors import TwinError, UsageError
 
 COMMAND_GROUPS = (render, bench, report, score, sweep, info, gt, hw, characterise, calibrate)
 
@@ -53,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     common.QUIET = args.quiet
     try:
         return args.func(args)
-    except (UsageError, ConfigError, ResultsError, RunFolderError, FileNotFoundError) as e:
+    except (TwinError, FileNotFoundError) as e:
         print(f"twin {args.command}: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
@@ -66,4 +63,4 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
 
-__all__ = ["UsageError", "build_parser", "main"]
+__all__ = ["TwinError", "UsageError", "build_parser", "main"]

@@ -8,6 +8,8 @@ import json
 import sys
 from pathlib import Path
 
+import twin.api
+from twin.api import scenario_source
 from twin.cli.common import (
     UsageError,
     add_executor_arguments,
@@ -19,7 +21,6 @@ from twin.cli.common import (
     out_file,
     progress_bar,
     sha256,
-    source_info,
 )
 
 
@@ -94,10 +95,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     from twin.bench.executors import UnitFailed
     from twin.bench.plan import load_bench, validate
-    from twin.bench.runner import RESOLVED_SCENARIO, run_bench
+    from twin.bench.runner import RESOLVED_SCENARIO
     from twin.interfaces import StreamEnded
-    from twin.report.analysis import analyse
-    from twin.report.document import write_report
     from twin.run_folder import ResumeError
     from twin.sim.rig import joint_limits
 
@@ -162,29 +161,18 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
         errors = (StreamEnded, ArmError, RuntimeError, ValueError)
     try:
-        meta = run_bench(
-            scenario,
-            out,
-            progress_bar,
-            resume=bool(args.resume),
-            source=source_info(source),
-            backend=backend,
-            observers=observers,
-            executor=executor,
-        )
+        meta = twin.api.run(scenario, out, progress=progress_bar, resume=bool(args.resume),
+                            source=scenario_source(source), backend=backend,
+                            observers=observers, executor=executor)  # fmt: skip
     except ResumeError as e:
         raise UsageError(str(e)) from None
     except KeyboardInterrupt:
         print(
             f"\ntwin bench: interrupted; the frames recorded so far are in {out}", file=sys.stderr
         )
-        analyse(out)
-        write_report(out)
         return 130
     except errors as e:
-        # the rig failed mid-run (a port gone, a recording too short): keep what was recorded
-        analyse(out)
-        write_report(out)
+        # the rig failed mid-run (a port gone, a recording too short): what was recorded is kept
         raise UsageError(f"{e}; the frames recorded so far are in {out}") from None
     finally:
         if backend is not None:
@@ -193,11 +181,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
             executor.close()
         for obs in observers:
             obs.close()
-    analyse(out)
-    md, page = write_report(out)
     print(
         f"\n{scenario.id}: {len(scenario.trackers)} trackers in {meta['wall_s']:.0f} s "
-        f"(real-time factor {meta['real_time_factor']:.2f}); report {md}"
+        f"(real-time factor {meta['real_time_factor']:.2f}); report {out / 'report.md'}"
     )
     return 0
 
@@ -208,9 +194,6 @@ def bench_rigs(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from twin.bench.plan import validate
-    from twin.bench.runner import run_bench
-    from twin.report.analysis import analyse
-    from twin.report.document import write_report
     from twin.report.rigs import write_rigs_report
     from twin.sim.rig import joint_limits
 
@@ -241,9 +224,8 @@ def bench_rigs(args: argparse.Namespace) -> int:
             rig = replace(scenario, realism=scenario.realism.with_rig_seed(seed))
             run = out / f"rig-{seed:03d}"
             note(f"rig {seed} ({seed - first + 1} of {args.rigs}) -> {run}")
-            run_bench(rig, run, progress_bar, source=source_info(source), executor=executor)
-            analyse(run)
-            write_report(run)
+            twin.api.run(rig, run, progress=progress_bar, source=scenario_source(source),
+                         executor=executor)  # fmt: skip
             runs.append(run)
     finally:
         if executor is not None:

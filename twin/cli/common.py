@@ -9,9 +9,8 @@ import os
 import sys
 from pathlib import Path
 
-
-class UsageError(Exception):
-    """A command-line error: printed as one line, exit status 2."""
+from twin.errors import UsageError
+from twin.run_folder import make_out_dir as out_dir  # noqa: F401  (the commands import it from here)
 
 
 def at_least(value: int | None, low: int, flag: str) -> None:
@@ -40,26 +39,6 @@ def out_file(path: str) -> Path:
     return p
 
 
-def out_dir(path: str, force: bool) -> Path:
-    out = Path(path)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out} is a file: expected a folder")
-    if out.is_dir() and any(out.iterdir()) and not force:
-        raise UsageError(
-            f"--out {out} exists and is not empty: choose a new folder or pass --force"
-        )
-    parent = out.parent if not out.exists() else out
-    while not parent.exists():
-        parent = parent.parent
-    if not os.access(parent, os.W_OK):
-        raise UsageError(f"--out {out}: {parent} is not writable")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise UsageError(f"--out {out}: not writable ({e.strerror})") from None
-    return out
-
-
 def bench_scenario(args: argparse.Namespace):
     """The scenario (and its file) of a new run: name or --quick, --trackers, --seed.
 
@@ -67,7 +46,7 @@ def bench_scenario(args: argparse.Namespace):
     limits (``twin.bench.plan.validate``)."""
     from dataclasses import replace
 
-    from twin.bench.plan import load_bench
+    from twin.bench.plan import load_bench, select_trackers
     from twin.scenario import find_scenario
 
     if args.quick and args.scenario not in (None, "quick", "quick-v1"):
@@ -77,7 +56,7 @@ def bench_scenario(args: argparse.Namespace):
     name = "paper" if args.scenario is None else args.scenario
     source = find_scenario("quick-v1" if args.quick else name)
     names = args.trackers.split(",") if args.trackers else None
-    scenario = load_bench(str(source)).select(names)
+    scenario = select_trackers(load_bench(str(source)), names)
     if args.seed is not None:
         at_least(args.seed, 0, "--seed")
         scenario = replace(scenario, seed=args.seed)
@@ -177,8 +156,3 @@ def sha256(path: Path) -> str:
         return hashlib.sha256(Path(path).read_bytes()).hexdigest()
     except OSError:
         return ""
-
-
-def source_info(source: Path) -> dict:
-    """run.json's record of the scenario file a run came from."""
-    return {"scenario_file": str(source.resolve()), "scenario_sha256": sha256(source)}

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from twin.cli.common import UsageError, bench_scenario, out_dir, progress_bar, source_info
+from twin.api import scenario_source
+from twin.cli.common import UsageError, bench_scenario, out_dir, progress_bar
 
 
 def cmd_hw_emulate(args: argparse.Namespace) -> int:
@@ -40,7 +41,7 @@ def cmd_hw_rehearse(args: argparse.Namespace) -> int:
             scenario,
             out,
             progress_bar,
-            source=source_info(source),
+            source=scenario_source(source),
         )
     except ImportError as e:
         raise UsageError(f'{e}; pip install ".[hardware]"') from None

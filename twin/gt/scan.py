@@ -19,10 +19,11 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from metrics.geometry import frame_from_triplet
+from twin.errors import TwinError
 from twin.gt_file import entry, new_gt_file
 
 
-class ScanError(ValueError):
+class ScanError(TwinError, ValueError):
     """A scan that cannot give the spheres it should; the message names it."""
 
 

@@ -1,6 +1,6 @@
 """From a run folder's ``frames.csv`` to ``results.json``: every metric per
 tracker, per configuration and overall, THD for the dynamic phase, predicted
-TRE, the statistics and the GT uncertainty.  Schema: ``scenarios/README.md``
+TRE, the statistics and the GT uncertainty.  Schema: ``docs/scenarios.md``
 ("results.json"); SI units throughout.
 """
 
@@ -65,7 +65,7 @@ def _camera_matrix(meta: dict, tracker: str, result: dict) -> np.ndarray:
 def _ray_errors(
     cols: dict, mask: np.ndarray, model: ToolModel, est: np.ndarray, gt: np.ndarray, K: np.ndarray
 ) -> dict[str, np.ndarray]:
-    """FLE_mm and FRE_mm per frame of a monocular method (METRICS.md): the distance
+    """FLE_mm and FRE_mm per frame of a monocular method (docs/metrics.md): the distance
     of the true (GT pose) and of the fitted (estimated pose) marker centres from the
     rays through the detected centres; {} where the method measures markers in 3D."""
     if not len(model.markers) or _markers(cols, mask) is not None:
@@ -90,7 +90,7 @@ def _markers(cols: dict, mask: np.ndarray) -> np.ndarray | None:
 
 
 def _fle_px(cols: dict, mask: np.ndarray) -> np.ndarray | None:
-    """Image-space FLE per frame (METRICS.md): RMS of detected - projected true centre, px."""
+    """Image-space FLE per frame (docs/metrics.md): RMS of detected - projected true centre, px."""
     uv = _per_marker(cols, mask, ("uv{i}_u", "uv{i}_v"))
     gt = _per_marker(cols, mask, ("gt_uv{i}_u", "gt_uv{i}_v"))
     if not np.isfinite(uv).any():

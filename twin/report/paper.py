@@ -6,9 +6,9 @@ run gives it or as the median and 5-95 % band over rig instances
 rankings of the methods, each agreed or not.
 
 Like with like: TJM is compared as the paper's +-3 sigma band (6 x SD,
-METRICS.md); the TOE components as magnitudes (the paper prints them so);
+docs/metrics.md); the TOE components as magnitudes (the paper prints them so);
 method 3's FLE and FRE in mm as the paper gives them (the ray distances of
-METRICS.md).  mm and degrees here, at the edge.
+docs/metrics.md).  mm and degrees here, at the edge.
 """
 
 from __future__ import annotations
@@ -86,7 +86,7 @@ def _path(metric: str, config: str) -> tuple[str, float, Callable[[float], float
 
 
 #: A monocular method's FLE and FRE in mm (the paper's method 3): the ray distances
-#: of METRICS.md, read where the method has no 3D FLE.
+#: of docs/metrics.md, read where the method has no 3D FLE.
 MONOCULAR_MM = {"fle": "fle_mm", "fre": "fre_mm"}
 
 
@@ -203,7 +203,7 @@ def markdown(found: list[Cell], ranks: list[dict], band: bool) -> list[str]:
             f"- TOE below half the reference's in {len(low)} of {len(toe)} cells.  A marker's "
             "localisation error (every source the twin models) turns the pose about the "
             "markers and moves the tip with it; a TOE that leaves the tip in place, as the "
-            "paper's does, is a rotation about the tip (scenarios/README.md, twin calibrate)"
+            "paper's does, is a rotation about the tip (docs/scenarios.md, twin calibrate)"
         )
     lines += ["", "| ranking | paper | twin | agrees |", "|---|---|---|---|"]
     for r in ranks:

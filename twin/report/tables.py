@@ -171,7 +171,7 @@ def rig_as_built(meta: dict, seeds: Sequence[int] | None = None) -> Lines:
         else f"Rig instance `rig_seed = {realism.get('rig_seed')}`: one draw"
     )
     lines += [
-        f"{drawn} of every static error of the sources below (scenarios/README.md gives "
+        f"{drawn} of every static error of the sources below (docs/scenarios.md gives "
         "each magnitude's range and source). SI units (m, rad, s) unless the key names px "
         "or deg.",
         "",
@@ -259,7 +259,7 @@ def table5_tjm(static: dict[str, StaticResults], paper: PaperValue | None = None
         "over configurations. Range: norm of the per-axis peak-to-peak; p95: 95th percentile "
         "of the distance from the mean tip."
         + (
-            " The paper's TJM is a +-3 sigma band (METRICS.md): 6 x TJM sits beside it."
+            " The paper's TJM is a +-3 sigma band (docs/metrics.md): 6 x TJM sits beside it."
             if paper
             else ""
         ),

@@ -3,7 +3,7 @@ models, the projector and the simulated scanner.
 
 ``MUJOCO_GL`` is chosen here, once, before any module of this package
 imports MuJoCo: without a display the twin renders through Mesa's EGL
-(D435I.md).  Import the modules themselves (``twin.sim.rig``, ...); this
+(docs/camera.md).  Import the modules themselves (``twin.sim.rig``, ...); this
 package's ``__init__`` loads nothing heavy.
 """
 

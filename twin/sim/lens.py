@@ -1,7 +1,7 @@
 """The colour lens's residual radial distortion, rendered by a remap.
 
 MuJoCo renders an ideal pinhole; a real lens bends rays by ``k1`` (Brown-
-Conrady radial term).  The unit reports zero coefficients (D435I.md), so
+Conrady radial term).  The unit reports zero coefficients (docs/camera.md), so
 trackers that trust its calibration see the distortion as a pose error.
 For each pixel of the distorted image the remap looks up where its ray lands
 in the pinhole image, computed once per camera.

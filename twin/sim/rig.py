@@ -73,7 +73,7 @@ def d435i_path() -> Path:
 
 
 def principal_pixel(intr: Intrinsics) -> tuple[float, float]:
-    """MuJoCo ``principalpixel`` for OpenCV (cx, cy) (D435I.md, checked on MuJoCo 4.0.1)."""
+    """MuJoCo ``principalpixel`` for OpenCV (cx, cy) (docs/camera.md, checked on MuJoCo 4.0.1)."""
     return (intr.width / 2 - (intr.cx + 0.5), intr.height / 2 - (intr.cy + 0.5))
 
 

@@ -1,0 +1,88 @@
+"""Trackers from other packages: the example plugin under ``examples/`` installs
+into a fresh virtual environment and is benchmarked by ``twin bench``, with no
+file of the project edited."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+import pytest
+
+from trackers.base import REGISTRY, TrackerBase, register
+from trackers.plugins import PLUGIN_ERRORS, plugin_problems
+from twin.bench.plan import load_bench, select_trackers
+from twin.config import ConfigError
+
+ROOT = Path(__file__).parents[2]
+PLUGIN = ROOT / "examples" / "ir-epnp-plugin"
+
+
+def test_the_example_plugin_installs_into_a_fresh_venv_and_is_benchmarked(tmp_path):
+    assert "ir-epnp" not in REGISTRY  # this environment has no plugin: the venv must bring it
+    env_dir = tmp_path / "venv"
+    # the venv sees this environment's packages (the project and its dependencies,
+    # nothing installed from the network) and gets the plugin of its own
+    venv.create(env_dir, system_site_packages=True, with_pip=True)
+    python = str(env_dir / "bin" / "python")
+    pip = subprocess.run([python, "-m", "pip", "install", "-q", "--no-deps", str(PLUGIN)],
+                         capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert pip.returncode == 0, pip.stderr[-2000:]
+    listed = subprocess.run([python, "-m", "twin.cli", "trackers", "--json"],
+                            capture_output=True, text=True, timeout=120)  # fmt: skip
+    names = {t["name"] for t in json.loads(listed.stdout)}
+    assert "ir-epnp" in names and "ir-pnp" in names
+    out = tmp_path / "run"
+    run = subprocess.run(
+        [python, "-m", "twin.cli", "-q", "bench", "--quick", "--trackers", "ir-epnp",
+         "--out", str(out), "--workers", "1"],
+        capture_output=True, text=True, timeout=900, cwd=tmp_path,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr[-2000:]
+    results = json.loads((out / "results.json").read_text())
+    static = results["trackers"]["ir-epnp"]["static"]["overall"]
+    assert static["frames"] == 100  # quick-v1: 5 configurations x 20 frames
+    # EPnP on four LEDs is poorly conditioned: it finds the tool in part of the
+    # frames, to millimetres (ir-pnp's SQPnP and refinement: every frame, ~0.3 mm)
+    assert 0.2 < static["detection_rate"] < 1.0
+    assert 1e-3 < static["tre"]["norm"]["mean"] < 0.05
+    meta = json.loads((out / "run.json").read_text())
+    assert list(meta["trackers"]) == ["ir-epnp"] and meta["trackers"]["ir-epnp"]["tool"] == "active"
+
+
+def test_trackers_adds_a_registered_tracker_the_scenario_does_not_list():
+    quick = load_bench("quick")
+    assert "ir-stereo" in [r.name for r in quick.trackers]
+    exact = load_bench("exact")
+    picked = select_trackers(exact, ["ir-pnp", "ir-stereo"])
+    assert [r.name for r in picked.trackers] == ["ir-pnp", "ir-stereo"]
+    # the scenario's own entry keeps its settings (exact-v1: rgbd-spheres adds the radius)
+    own = select_trackers(exact, ["rgbd-spheres"]).trackers[0]
+    assert own.settings == {"add_radius": True} and own.tool == "passive"
+    with pytest.raises(ConfigError, match="not a tracker of exact-v1 .* nor a registered one"):
+        select_trackers(exact, ["ir-magic"])
+    with pytest.raises(ConfigError, match="twin score LOG --run"):  # a log is scored, not run
+        select_trackers(exact, ["pose-log"])
+    with pytest.raises(ConfigError, match="distinct"):
+        select_trackers(exact, ["ir-pnp", "ir-pnp"])
+
+
+def test_a_name_taken_is_refused_and_a_broken_plugin_is_named():
+    with pytest.raises(ValueError, match="'ir-pnp' is taken by trackers.ir_pnp.IrPnpTracker"):
+
+        @register("ir-pnp", object, tool="active", streams=("ir1",), description="x")
+        class Impostor(TrackerBase):
+            def _track(self, frames):  # pragma: no cover
+                raise AssertionError
+
+    PLUGIN_ERRORS["broken"] = "broken_pkg: ImportError: no module named cv3"
+    try:
+        assert "broken (broken_pkg: ImportError" in plugin_problems()
+        with pytest.raises(ConfigError, match="plugins that failed to load: broken"):
+            select_trackers(load_bench("quick"), ["ir-magic"])
+    finally:
+        del PLUGIN_ERRORS["broken"]
+    assert sys.modules["trackers.plugins"].plugin_problems() == ""
