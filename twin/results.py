@@ -161,3 +161,13 @@ class Results:
         if not isinstance(raw, dict):
             raise ResultsError(f"{path}: not a results file")
         return cls.from_dict(raw, str(path))
+
+
+def schema() -> dict:
+    """The JSON Schema (draft 2020-12) of results.json, shipped as
+    ``twin/schemas/results.schema.json``; ``jsonschema`` (the test extra) checks a
+    file against it."""
+    import json
+    from importlib.resources import files
+
+    return json.loads(files("twin").joinpath("schemas", "results.schema.json").read_text())

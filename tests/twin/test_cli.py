@@ -233,3 +233,22 @@ def test_qualify_prints_its_budget_as_json(capsys):
     assert main(["gt", "qualify", "--repetitions", "2", "--json"]) == 0
     budget = json.loads(capsys.readouterr().out)
     assert len(budget["U"]) == 3 and 0 < budget["U_3d"] < 2e-3  # m, Table 1's order
+
+
+def test_a_checkout_that_is_not_installed_says_how_to_install(tmp_path):
+    """`python -m twin` (and `-m twin.cli`) from the source folder, in a Python that has
+    neither the project nor its dependencies: one line and exit 2, no traceback."""
+    import subprocess
+    import venv
+    from pathlib import Path
+
+    root = Path(__file__).parents[2]
+    venv.create(tmp_path / "bare", with_pip=False)
+    python = str(tmp_path / "bare" / "bin" / "python")
+    for module in ("twin", "twin.cli"):
+        out = subprocess.run([python, "-m", module, "--help"], capture_output=True, text=True,
+                             cwd=root, timeout=60)  # fmt: skip
+        assert out.returncode == 2, out.stderr
+        assert out.stdout == "" and "Traceback" not in out.stderr
+        (line,) = out.stderr.splitlines()
+        assert "not installed" in line and "pip install -e ." in line

@@ -6,7 +6,7 @@ that the command line, a notebook or a study's unit call alike.
     results = twin.api.bench("quick", out="runs/quick", trackers=["ir-pnp"])
     tre = results.static()["ir-pnp"].overall["tre"]["norm"]["mean"]  # m
 
-Every function raises :class:`twin.errors.TwinError` (one line naming the value
+Every function raises `twin.errors.TwinError` (one line naming the value
 and what would be right) for what it cannot do as asked, before anything is
 written; results are in SI units (m, rad, s).
 """

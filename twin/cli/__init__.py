@@ -9,9 +9,26 @@ from __future__ import annotations
 
 import argparse
 import sys
+from importlib.util import find_spec
 
-import twin
-from twin.cli import (
+
+def _installed() -> bool:
+    """Whether what an install brings is importable: the packaged data (``models/``
+    and ``scenarios/`` become ``twin.models``, ``twin.scenarios`` only when installed)
+    and the dependencies. A bare checkout has neither."""
+    try:
+        return all(find_spec(m) is not None for m in ("twin.models", "numpy", "mujoco", "cv2"))
+    except (ImportError, ValueError):
+        return False
+
+
+if not _installed():
+    print("twin: this checkout is not installed; from its folder run `pip install -e .` "
+          "(the README's quick start), then `twin --help`", file=sys.stderr)  # fmt: skip
+    sys.exit(2)
+
+import twin  # noqa: E402
+from twin.cli import (  # noqa: E402
     bench,
     calibrate,
     characterise,
@@ -24,7 +41,7 @@ from twin.cli import (
     score,
     sweep,
 )
-from twin.errors import TwinError, UsageError
+from twin.errors import TwinError, UsageError  # noqa: E402
 
 COMMAND_GROUPS = (render, bench, report, score, sweep, info, gt, hw, characterise, calibrate)
 

@@ -57,6 +57,7 @@ def cmd_trackers(args: argparse.Namespace) -> int:
 
     import trackers  # noqa: F401  (registers the methods)
     from trackers.base import REGISTRY, settings
+    from trackers.plugins import PLUGIN_ERRORS, plugin_problems
     from twin.config import plain_values
 
     if args.json:
@@ -66,13 +67,20 @@ def cmd_trackers(args: argparse.Namespace) -> int:
             for name, e in sorted(REGISTRY.items())
         ], indent=1))  # fmt: skip
         return 0
-    for name in sorted(REGISTRY):
+    on_rig = sorted(n for n, e in REGISTRY.items() if e.streams)
+    for name in on_rig:
         entry = REGISTRY[name]
-        streams = ", ".join(entry.streams) or "(a pose log)"
         print(f"{name}: {entry.description}")
-        print(f"  tool {entry.tool}; streams {streams}")
+        print(f"  tool {entry.tool}; streams {', '.join(entry.streams)}")
         for key, value in settings(entry.config()).items():
             print(f"  {key} = {value!r}")
+    logs = sorted(set(REGISTRY) - set(on_rig))
+    if logs:
+        print("\nNot run on the rig; `twin score LOG --run RUN_DIR` scores an external log:")
+        for name in logs:
+            print(f"{name}: {REGISTRY[name].description}")
+    if PLUGIN_ERRORS:
+        print(f"\n{plugin_problems().lstrip('; ')}")
     return 0
 
 

@@ -90,14 +90,12 @@ def plain_json(data: dict) -> dict:
 
 def write_figure(data: dict, path: Path, metrics: tuple[str, ...] = ("TRE", "TOE", "TJM")) -> Path:
     """Grouped bars: each metric per tracker, a bar per run."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
 
+    from twin.report.figures import subplots
+
     runs = [Path(r["path"]).name for r in data["runs"]]
-    fig, axes = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics), 3.4), squeeze=False)
+    fig, axes = subplots(1, len(metrics), figsize=(4.2 * len(metrics), 3.4), squeeze=False)
     for ax, metric in zip(axes[0], metrics, strict=True):
         rows = [r for r in data["rows"] if r["metric"] == metric]
         x = np.arange(len(rows))
@@ -112,7 +110,6 @@ def write_figure(data: dict, path: Path, metrics: tuple[str, ...] = ("TRE", "TOE
     axes[0][0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return Path(path)
 
 

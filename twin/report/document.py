@@ -11,6 +11,7 @@ from pathlib import Path
 
 from twin.config import read_toml
 from twin.report import paper, tables
+from twin.report.findings import findings
 from twin.results import Results
 from twin.run_folder import read_meta
 from twin.scenario import find_scenario
@@ -41,11 +42,17 @@ def render_markdown(run_dir: Path) -> str:
     run_dir = Path(run_dir)
     meta = read_meta(run_dir)
     results = Results.load(run_dir)
-    lines = tables.run_summary(meta, results) + tables.rig_as_built(meta)
     static = results.static()
-    reference = _reference(meta)
-    cells = _newest(meta)  # the paper's per-configuration rows, beside each table
+    # One paper reference throughout: the newest version of the run's, which has the
+    # paper's per-configuration rows (v2), else the run's own.
+    cells = _newest(meta)
+    reference = cells or _reference(meta)
     paper_cells = tables.paper_values(cells) if cells else None
+    every_cell = reference is not None and "rankings" in reference
+    compared = paper.cells(reference, results.lookup) if every_cell else None
+    lines = tables.run_summary(meta, results)
+    lines += findings(results, compared, realistic=bool(meta.get("realism")))
+    lines += tables.rig_as_built(meta)
     if static:
         if cells:
             lines += [f"The paper's values (`{cells['id']}`) stand beside the run's in each "
@@ -59,14 +66,26 @@ def render_markdown(run_dir: Path) -> str:
     if dynamic:
         lines += tables.dynamic_thd(dynamic)
     lines += tables.gt_uncertainty(results)
-    if reference and "rankings" in reference:  # a v2 reference: every cell
-        lookup = results.lookup
-        lines += paper.markdown(paper.cells(reference, lookup), paper.rankings(reference, lookup),
-                                band=False)  # fmt: skip
+    if compared is not None:  # a v2 reference: every cell
+        lines += paper.markdown(compared, paper.rankings(reference, results.lookup), band=False)
     elif reference:
-        lines += tables.beside_paper(results, reference, meta["reference"])
+        lines += tables.beside_paper(results, reference, reference.get("id", meta["reference"]))
     return "\n".join(lines) + "\n"
 
+
+#: What each figure shows, printed under it.
+CAPTIONS = {
+    "tre": "TRE at the tooltip per static configuration: the mean of the per-frame norms with "
+    "its 95 % CI over the frames; stars beside a tracker: Kruskal-Wallis across its "
+    "configurations. A log axis where one tracker's TRE is over ten times another's.",
+    "fle_fre": "FLE and FRE per configuration, for the methods that measure their markers in "
+    "3D (mean and 95 % CI). FRE is the fit's residual, a diagnostic: it does not predict TRE.",
+    "jitter": "The estimated tooltip about its mean over each static configuration's frames, "
+    "per axis of the lens frame (mm): the jitter that TJM summarises. z is along the view.",
+    "trajectories": "The dynamic test: the tracked tooltip (points) against the programmed "
+    "path (line) in the lens frame, seen from the front (x, y) and from above (x, z); THD "
+    "measures the gaps and the outliers between them.",
+}
 
 STYLE = (
     "body{font-family:sans-serif;max-width:70em;margin:auto;padding:0 1em}"
@@ -104,8 +123,8 @@ def write_report(run_dir: Path) -> tuple[Path, Path]:
     figures = write_figures(run_dir)
     md = render_markdown(run_dir)
     if figures:
-        md += (
-            "\n## Figures\n\n" + "\n".join(f"![{f.stem}](figures/{f.name})" for f in figures) + "\n"
+        md += "\n## Figures\n\n" + "\n".join(
+            f"![{f.stem}](figures/{f.name})\n\n*{CAPTIONS.get(f.stem, f.stem)}*\n" for f in figures
         )
     (run_dir / "report.md").write_text(md)
     (run_dir / "report.html").write_text(html_page(md, run_dir))

@@ -7,23 +7,37 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from twin.results import Results  # noqa: E402
-from twin.run_folder import read_frames  # noqa: E402
+from twin.results import Results
+from twin.run_folder import read_frames
 
 MM = 1e3
 
 
+def subplots(*grid: int, figsize: tuple[float, float], **kwargs):
+    """A figure and its axes, drawn without pyplot: the report never switches the
+    caller's matplotlib backend (a notebook keeps its inline plots)."""
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(*grid, **kwargs)
+
+
+#: Bars whose largest mean is more than this many times their smallest are drawn on a
+#: log axis, so that one tracker's millimetres do not flatten the others' tenths.
+LOG_SPAN = 10.0
+
+
 def _bars(
     ax, names: list[str], configs: list[str], summaries: dict, title: str, stars: dict
-) -> None:
+) -> bool:
+    """Grouped bars of the mean (mm) with its 95 % CI per configuration; returns whether
+    the axis is logarithmic (the means span more than ``LOG_SPAN``)."""
     width = 0.8 / max(len(names), 1)
     x = np.arange(len(configs))
+    every = [(summaries[n].get(c) or {}).get("mean") for n in names for c in configs]
+    positive = [m for m in every if m is not None and m > 0]
+    log = bool(positive) and max(positive) > LOG_SPAN * min(positive)
     for i, n in enumerate(names):
         means, lo, hi = [], [], []
         for c in configs:
@@ -31,7 +45,8 @@ def _bars(
             m = d.get("mean")
             ci = d.get("ci95") or [None, None]
             means.append(np.nan if m is None else m * MM)
-            lo.append(0 if m is None or ci[0] is None else (m - ci[0]) * MM)
+            low = 0 if m is None or ci[0] is None else (m - ci[0]) * MM
+            lo.append(min(low, 0.999 * m * MM) if log and m is not None and m > 0 else low)
             hi.append(0 if m is None or ci[1] is None else (ci[1] - m) * MM)
         label = f"{n} {stars.get(n, '')}".strip()
         ax.bar(
@@ -43,9 +58,19 @@ def _bars(
             label=label,
         )
     ax.set_xticks(x, configs)
-    ax.set_ylabel("mm")
+    if log:
+        from matplotlib.ticker import FuncFormatter
+
+        ax.set_yscale("log")  # a CI reaching below zero is cut at the axis' foot
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        # label the 2s and 5s between the decades, not every minor tick
+        ax.yaxis.set_minor_formatter(
+            FuncFormatter(lambda v, _: f"{v:g}" if f"{v:.0e}"[0] in "25" else "")
+        )
+    ax.set_ylabel("mm (log axis)" if log else "mm")
     ax.set_title(title)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    return log
 
 
 def write_figures(run_dir: Path) -> list[Path]:
@@ -60,7 +85,7 @@ def write_figures(run_dir: Path) -> list[Path]:
         configs = next(iter(static.values())).names
         names = list(static)
         kstars = {n: s.overall["kruskal_tre"]["stars"] for n, s in static.items()}
-        fig, ax = plt.subplots(figsize=(8, 4))
+        fig, ax = subplots(figsize=(8, 4))
         tre = {
             n: {c: s.configurations.get(c, {}).get("tre", {}).get("norm") for c in configs}
             for n, s in static.items()
@@ -74,7 +99,7 @@ def write_figures(run_dir: Path) -> list[Path]:
             kstars,
         )
         written.append(_save(fig, figdir / "tre.png"))
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+        fig, axes = subplots(1, 2, figsize=(11, 4))
         for ax, metric in zip(axes, ("fle", "fre"), strict=True):
             measured = [n for n in names if static[n].overall[metric].get("mean") is not None]
             if not measured:
@@ -92,7 +117,7 @@ def write_figures(run_dir: Path) -> list[Path]:
     if static_rows.any():  # every configuration (a row) of every tracker (a column)
         configs = list(dict.fromkeys(cols["config"][static_rows]))
         names = list(dict.fromkeys(cols["tracker"][static_rows]))
-        fig, axes = plt.subplots(
+        fig, axes = subplots(
             len(configs), len(names), figsize=(3.0 * len(names), 2.2 * len(configs)),
             squeeze=False, sharex=True,
         )  # fmt: skip
@@ -120,7 +145,7 @@ def write_figures(run_dir: Path) -> list[Path]:
         # the tracked tooltip against the programmed path, and where in the work volume
         # each tracker lost the tool (its true tip then): facing the camera, and from above
         names = list(dict.fromkeys(cols["tracker"][dyn]))
-        fig, axes = plt.subplots(2, len(names), figsize=(3.2 * len(names), 6.0), squeeze=False)
+        fig, axes = subplots(2, len(names), figsize=(3.2 * len(names), 6.0), squeeze=False)
         for k, n in enumerate(names):
             path_file = run_dir / "trajectories" / f"{n}_dynamic_programmed.csv"
             path = (
@@ -153,5 +178,4 @@ def write_figures(run_dir: Path) -> list[Path]:
 def _save(fig, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path

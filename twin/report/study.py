@@ -11,13 +11,10 @@ import itertools
 from collections.abc import Sequence
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from twin.study import Study  # noqa: E402
+from twin.report.figures import subplots
+from twin.study import Study
 
 #: What the report plots per factor: (metric, label, scale to the shown unit).
 PLOTTED = (
@@ -50,7 +47,7 @@ def _series(rows: Sequence[dict], key: str, tracker: str, metric: str):
 def factor_figure(rows: Sequence[dict], study: Study, key: str, path: Path) -> Path:
     """Each plotted metric against the factor ``key``, a line per tracker, 95 % CIs."""
     trackers = list(dict.fromkeys(r["tracker"] for r in rows))
-    fig, axes = plt.subplots(1, len(PLOTTED), figsize=(5.2 * len(PLOTTED), 3.4))
+    fig, axes = subplots(1, len(PLOTTED), figsize=(5.2 * len(PLOTTED), 3.4))
     for ax, (metric, label, scale) in zip(axes, PLOTTED, strict=True):
         for t in trackers:
             x, y, lo, hi = _series(rows, key, t, metric)
@@ -65,7 +62,6 @@ def factor_figure(rows: Sequence[dict], study: Study, key: str, path: Path) -> P
     axes[0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
@@ -78,7 +74,7 @@ def heat_map(rows: Sequence[dict], study: Study, a: str, b: str, path: Path) -> 
     trackers = list(dict.fromkeys(r["tracker"] for r in picked))
     la = next(f.levels for f in study.factors if f.key == a)
     lb = next(f.levels for f in study.factors if f.key == b)
-    fig, axes = plt.subplots(1, len(trackers), figsize=(3.6 * len(trackers), 3.2), squeeze=False)
+    fig, axes = subplots(1, len(trackers), figsize=(3.6 * len(trackers), 3.2), squeeze=False)
     for ax, t in zip(axes[0], trackers, strict=True):
         grid = np.full((len(lb), len(la)), np.nan)
         for r in picked:
@@ -93,7 +89,6 @@ def heat_map(rows: Sequence[dict], study: Study, a: str, b: str, path: Path) -> 
         fig.colorbar(im, ax=ax, shrink=0.8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
@@ -141,7 +136,7 @@ def loss_map(tips: dict[str, tuple[np.ndarray, np.ndarray]], path: Path) -> Path
     the study, facing the camera (x, y) and from above (x, z), mm in its stream's
     lens frame."""
     trackers = list(tips)
-    fig, axes = plt.subplots(len(trackers), 2, figsize=(9, 3.1 * len(trackers)), squeeze=False)
+    fig, axes = subplots(len(trackers), 2, figsize=(9, 3.1 * len(trackers)), squeeze=False)
     for row, t in zip(axes, trackers, strict=True):
         p, found = tips[t]
         for ax, j in zip(row, (1, 2), strict=True):
@@ -159,7 +154,6 @@ def loss_map(tips: dict[str, tuple[np.ndarray, np.ndarray]], path: Path) -> Path
         fig.colorbar(mesh, ax=row[1], shrink=0.8, label="detection rate")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 

@@ -1,0 +1,59 @@
+"""The report opens with what the run found, generated from its results: on the
+quick run it names the best and worst TRE method with their figures, and it
+changes when the results change."""
+
+import json
+import re
+
+import pytest
+
+from twin.cli import main
+from twin.report.document import CAPTIONS, render_markdown
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("findings") / "quick"
+    argv = ["-q", "bench", "--quick", "--trackers", "ir-pnp,rgbd-spheres", "--out", str(out)]
+    assert main(argv) == 0
+    return out
+
+
+def findings_of(md: str) -> str:
+    start = md.index("## Findings")
+    return md[start : md.index("\n## ", start + 1)]
+
+
+def test_the_findings_name_the_best_and_worst_tre_with_the_runs_own_figures(quick):
+    md = (quick / "report.md").read_text()
+    assert md.index("## Findings") < md.index("## FLE and FRE (Table 2)")
+    text = findings_of(md)
+    results = json.loads((quick / "results.json").read_text())["trackers"]
+    tre = {n: results[n]["static"]["overall"]["tre"]["norm"]["mean"] * 1e3 for n in results}
+    # the passive spheres' depth is their front surface: rgbd-spheres is ~8 mm off
+    assert tre["ir-pnp"] < 1.0 < 5.0 < tre["rgbd-spheres"]
+    line = next(ln for ln in text.splitlines() if ln.startswith("- **static TRE**"))
+    assert f"best `ir-pnp`, {tre['ir-pnp']:.3g} mm" in line
+    assert f"worst `rgbd-spheres`, {tre['rgbd-spheres']:.3g} mm" in line
+    assert re.search(r"welch-t by frame p = \S+ \(\*+\)", line)  # the test that separates them
+    assert "no prediction of the paper's rig" in text  # the ideal twin, said so
+    for stem, caption in CAPTIONS.items():
+        if (quick / "figures" / f"{stem}.png").is_file():
+            assert f"![{stem}](figures/{stem}.png)\n\n*{caption}*" in md
+    assert "paper-reference-v1" not in md  # one paper reference throughout (v2)
+
+
+def test_the_findings_change_when_the_results_change(quick):
+    path = quick / "results.json"
+    original = path.read_text()
+    try:
+        data = json.loads(original)
+        data["trackers"]["ir-pnp"]["static"]["overall"]["tre"]["norm"]["mean"] = 0.05
+        data["trackers"]["ir-pnp"]["static"]["overall"]["detection_rate"] = 0.5
+        path.write_text(json.dumps(data))
+        text = findings_of(render_markdown(quick))
+        line = next(ln for ln in text.splitlines() if ln.startswith("- **static TRE**"))
+        assert "best `rgbd-spheres`" in line and "worst `ir-pnp`, 50 mm" in line
+        assert "below 100 % for `ir-pnp` 50% static" in text
+    finally:
+        path.write_text(original)
