@@ -139,7 +139,7 @@ def test_run_folder_layout(small_run):
         "Table 5",
         "THD",
         "Ground-truth uncertainty",
-        "beside the paper",
+        "Beside the paper, cell by cell",
     ):
         assert heading in report
 

@@ -70,6 +70,9 @@ def test_exact_dynamic_phase_and_report(exact_run):
     toe = report.split("## TOE (Table 4)")[1].split("##")[0]
     assert "| paper TOE |" in toe and "| 15.331 ± 0.203 |" in toe
     assert "| paper TJM (6 sigma) |" in report
-    beside = report.split("## This run beside the paper")[1]
-    for metric in ("TRE (Table 3)", "TOE (Table 4)", "TJM (Table 5)", "FLE (Table 2)", "THD_S"):
-        assert metric in beside
+    # one paper reference throughout: the end sets every cell of paper-reference-v2 beside
+    # the run's (exact-v1 names v1, whose newest version is v2)
+    beside = report.split("## Beside the paper, cell by cell")[1]
+    for row in ("| table3 | tre |", "| table4 | toe |", "| table5 | tjm |", "| table2 | fle |",
+                "| thd | thd_s |"):  # fmt: skip
+        assert row in beside

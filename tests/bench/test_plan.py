@@ -5,8 +5,9 @@ import csv
 
 import numpy as np
 import pytest
+from small_bench import bench_toml
 
-from twin.bench.plan import group_trackers, load_bench, validate
+from twin.bench.plan import load_bench, make_plan, validate
 from twin.bench.runner import run_bench
 from twin.config import ConfigError
 from twin.sim.rig import SimRig, joint_limits
@@ -42,8 +43,8 @@ def test_a_trackers_streams_follow_its_settings(tmp_path):
     """ir-pnp on ir2: the capture renders ir2 and the run tracks in ir2's lens frame
     (it crashed with KeyError('ir2') when streams came from the registration)."""
     scenario = load_bench(write(tmp_path, IR2))
-    (group,) = group_trackers(scenario)
-    assert group.streams == ("ir2",)
+    (group,) = make_plan(scenario, joint_limits()).groups
+    assert group.group.streams == ("ir2",) and group.trackers[0].report_stream == "ir2"
     run_bench(scenario, tmp_path / "run")
     with open(tmp_path / "run" / "frames.csv", newline="") as f:
         rows = list(csv.DictReader(f))
@@ -100,3 +101,54 @@ def test_a_tracker_runs_on_another_layout_of_its_markers():
     assert error["active-compact"] > 1.5 * error["active"]
     with pytest.raises(ConfigError, match="ir_led markers \\(active, active-compact, active-co"):
         resolve(TrackerRun("ir-pnp", fps=30, tool="passive"))
+
+
+def counting(monkeypatch, name: str) -> list:
+    """Count the constructions of tracker ``name`` (in this process)."""
+    from dataclasses import replace as replaced
+
+    from trackers.base import REGISTRY
+
+    built = []
+    entry = REGISTRY[name]
+
+    def factory(*args, **kwargs):
+        built.append(args)
+        return entry.factory(*args, **kwargs)
+
+    monkeypatch.setitem(REGISTRY, name, replaced(entry, factory=factory))
+    return built
+
+
+TWO_CONFIGS_AND_LOOP = bench_toml("plan-once", seed=5, frames=2, configurations=("C1", "C4"),
+                                  duration=0.5, trackers=("ir-pnp", "ir-stereo"))  # fmt: skip
+
+
+def test_each_tracker_is_built_once_for_the_whole_run(tmp_path, monkeypatch):
+    """The run plan builds each tracker once; its units (2 configurations and the loop)
+    and the run's metadata use that one (before the plan: 4+ builds before a frame)."""
+    pnp, stereo = counting(monkeypatch, "ir-pnp"), counting(monkeypatch, "ir-stereo")
+    scenario = write(tmp_path, TWO_CONFIGS_AND_LOOP)
+    from twin.cli import main
+
+    assert main(["-q", "bench", "--scenario", scenario, "--out", str(tmp_path / "run"),
+                 "--workers", "1"]) == 0  # fmt: skip
+    assert (len(pnp), len(stereo)) == (1, 1)
+    with open(tmp_path / "run" / "frames.csv", newline="") as f:
+        units = {(r["tracker"], r["config"]) for r in csv.DictReader(f)}
+    assert len(units) == 6  # each tracker ran its 3 units on its one build
+
+
+def test_a_plan_travels_to_a_worker_without_its_built_trackers(tmp_path):
+    """The plan is pickled into each task; OpenCV's objects inside a tracker do not
+    pickle, so the copy carries the recipe and builds its tracker once on first use."""
+    import pickle
+
+    plan = make_plan(load_bench("quick"), joint_limits())
+    copy = pickle.loads(pickle.dumps(plan))
+    image_target = next(t for t in copy.trackers if t.name == "image-target")
+    assert image_target._built == []
+    first = image_target.tracker()
+    assert image_target.tracker() is first and first.report_stream == "color"
+    assert [t.name for t in copy.trackers] == [t.name for t in plan.trackers]
+    assert copy.unit_keys() == plan.unit_keys() and len(plan.unit_keys()) == 3 * 6

@@ -95,6 +95,12 @@ def test_shipped_scenarios_load(path):
         return
     s = load_bench(path) if kind == "bench" else load_scenario(path)
     assert s.id == path.stem
+    if kind == "bench":  # planned: every tracker built with its settings, every unit checked
+        from twin.bench.plan import make_plan
+        from twin.sim.rig import joint_limits
+
+        plan = make_plan(s, joint_limits())
+        assert [t.name for t in plan.trackers] == [r.name for r in s.trackers]
 
 
 def test_bench_scenarios_use_the_paper_configurations():

@@ -17,10 +17,14 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from twin.bench_scenario import BenchScenario
 from twin.errors import TwinError, UsageError
 from twin.results import Results
+
+if TYPE_CHECKING:  # the plan brings the trackers and the twin's arm: not at import
+    from twin.bench.plan import RunPlan
 
 #: ``progress(label, frames done, frames in all, frames/s)``, as the runner calls it.
 Progress = Callable[[str, int, int, float], None]
@@ -30,12 +34,13 @@ def load(
     scenario: str | Path | BenchScenario = "paper",
     trackers: Sequence[str] | None = None,
     seed: int | None = None,
-) -> BenchScenario:
-    """A bench scenario ready to run on the twin: read (a shipped id, a family name
-    or a file; its lineage resolved), its trackers resolved, ``trackers`` picked (the
-    scenario's own with their settings, any other registered one with its defaults),
-    ``seed`` applied, and checked against the twin's arm and the D435i's modes."""
-    from twin.bench.plan import load_bench, resolve_all, select_trackers, validate
+) -> RunPlan:
+    """A scenario's run plan on the twin: the scenario read (a shipped id, a family
+    name or a file; its lineage resolved), ``trackers`` picked (the scenario's own
+    with their settings, any other registered one with its defaults), ``seed``
+    applied, its trackers built and grouped into captures, and every unit checked
+    against the twin's arm and the camera's modes."""
+    from twin.bench.plan import load_bench, make_plan, resolve_all, select_trackers
     from twin.sim.rig import joint_limits
 
     if isinstance(scenario, BenchScenario):
@@ -47,12 +52,11 @@ def load(
         if not 0 <= seed < 2**63:
             raise UsageError(f"seed = {seed}: expected an integer >= 0")
         s = replace(s, seed=seed)
-    validate(s, joint_limits())
-    return s
+    return make_plan(s, joint_limits())
 
 
 def run(
-    scenario: BenchScenario,
+    plan: RunPlan | BenchScenario,
     out: str | Path,
     *,
     progress: Progress | None = None,
@@ -62,8 +66,9 @@ def run(
     observers: Sequence = (),
     executor=None,
 ) -> dict:
-    """Run a loaded scenario into the run folder ``out`` (made by the caller), then
-    write its ``results.json`` and report; returns run.json's metadata.
+    """Run a plan (or a loaded scenario, planned on the backend's arm) into the run
+    folder ``out`` (made by the caller), then write its ``results.json`` and report;
+    returns run.json's metadata.
 
     ``backend`` defaults to the twin; ``executor`` runs the twin's units on a pool
     or Ray. If the run stops (Ctrl-C, or the real rig fails mid-run) what was
@@ -75,7 +80,7 @@ def run(
 
     out = Path(out)
     try:
-        meta = run_bench(scenario, out, progress, resume=resume, source=source,
+        meta = run_bench(plan, out, progress, resume=resume, source=source,
                          backend=backend, observers=observers, executor=executor)  # fmt: skip
     except ResumeError:
         raise  # nothing of this session was recorded: the stopped run stays as it was
@@ -107,14 +112,14 @@ def bench(
     from twin.bench.executors import LocalPool
     from twin.run_folder import make_out_dir
 
-    s = load(scenario, trackers, seed)
+    plan = load(scenario, trackers, seed)
     workers = os.cpu_count() or 1 if workers is None else workers
     if workers < 1:
         raise UsageError(f"workers = {workers}: expected an integer >= 1")
-    folder = make_out_dir(out if out is not None else f"runs/{s.id}", force)
+    folder = make_out_dir(out if out is not None else f"runs/{plan.scenario.id}", force)
     executor = LocalPool(workers) if workers > 1 else None
     try:
-        run(s, folder, progress=progress, source=scenario_source(scenario), executor=executor)
+        run(plan, folder, progress=progress, source=scenario_source(scenario), executor=executor)
     finally:
         if executor is not None:
             executor.close()

@@ -8,7 +8,8 @@ with ``stream = "ir2"`` reads ir2), never from its registration alone.
 
 from __future__ import annotations
 
-from dataclasses import replace
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 
 from trackers.base import REGISTRY, Tracker, create
 from trackers.plugins import plugin_problems
@@ -16,8 +17,8 @@ from twin.backend import CaptureGroup
 from twin.bench_scenario import MAX_DURATION_S, BenchScenario, TrackerRun, read_bench
 from twin.camera_spec import CameraSpec, load_camera_spec
 from twin.config import ConfigError, check_distinct, from_table
-from twin.interfaces import JointLimits
-from twin.tools import get_tool, tool_names
+from twin.interfaces import Intrinsics, JointLimits
+from twin.tools import ToolModel, get_tool, tool_names
 
 
 def tracker_config(run: TrackerRun) -> object:
@@ -32,7 +33,7 @@ def build_tracker(run: TrackerRun) -> Tracker:
 
 def resolve(run: TrackerRun) -> TrackerRun:
     """``run`` with its tool and emitter filled in from the registries; ConfigError on
-    an unknown tracker, a tool it does not track, or a bad setting."""
+    an unknown tracker or a tool it does not track (its settings: ``make_plan``)."""
     if run.name not in REGISTRY:
         known = ", ".join(sorted(n for n, e in REGISTRY.items() if e.streams))
         raise ConfigError(
@@ -55,9 +56,8 @@ def resolve(run: TrackerRun) -> TrackerRun:
             )
     # the tool decides the projector unless the scenario does (tool.toml: emitter)
     emitter = get_tool(run.tool or entry.tool).emitter if run.emitter is None else run.emitter
-    resolved = replace(run, tool=run.tool or entry.tool, emitter=emitter)
-    tracker_config(resolved)  # settings are checked now, not mid-run
-    return resolved
+    # its settings are checked where the plan builds the tracker (plan_tracker)
+    return replace(run, tool=run.tool or entry.tool, emitter=emitter)
 
 
 def resolve_all(scenario: BenchScenario) -> BenchScenario:
@@ -92,39 +92,193 @@ def load_bench(name_or_path: str) -> BenchScenario:
         raise ConfigError(f"{name_or_path}: {e}") from None
 
 
-def group_trackers(scenario: BenchScenario) -> list[CaptureGroup]:
+#: Each unit of a run (one configuration, or the dynamic loop) starts from a
+#: canonical state: the arm at rest at the previous unit's target and the
+#: clock at a fixed time, this much past the previous unit's frames (s), and
+#: draws from its own generator spawned from the run's seed.  A resumed run
+#: therefore repeats an uninterrupted one frame for frame, and a unit run in
+#: a worker process of its own repeats it too.
+UNIT_ALLOWANCE_S = 6.0
+
+
+@dataclass(frozen=True)
+class UnitPlan:
+    """One unit of a capture group and its canonical start: the arm at rest at
+    ``previous`` (m, rad, rad), the clock at ``clock`` (s), the generator of the
+    group's ``index``-th spawned seed; ``frames`` it records (the loop's from its
+    programmed duration)."""
+
+    key: str
+    phase: str
+    config: str
+    previous: tuple[float, ...]
+    clock: float
+    index: int
+    q: tuple[float, ...] | None = None  # a static configuration's joint target
+    frames: int = 0
+
+
+@dataclass(frozen=True, eq=False)
+class PlannedTracker:
+    """A tracker of the run: its scenario entry (tool and emitter resolved), its
+    config with the entry's settings applied, and the tracker built from them once.
+
+    The built tracker does not travel to a worker process (OpenCV's detectors do
+    not pickle): a worker builds its own on first use, once per capture group."""
+
+    run: TrackerRun
+    config: object
+    model: ToolModel
+    streams: tuple[str, ...]
+    report_stream: str
+    _built: list = field(default_factory=list, repr=False, compare=False)
+
+    @property
+    def name(self) -> str:
+        return self.run.name
+
+    def tracker(self) -> Tracker:
+        """The tracker (built on first use in this process, then the same object)."""
+        if not self._built:
+            self._built.append(create(self.run.name, self.config, self.model))
+        return self._built[0]
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_built"] = []
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+
+
+@dataclass(frozen=True, eq=False)
+class GroupPlan:
+    """One capture group: its trackers (sharing one tool, frame rate, emitter and
+    stream modes, so one capture serves them all), the streams' intrinsics from the
+    camera specification, and its units in protocol order."""
+
+    index: int
+    group: CaptureGroup
+    trackers: tuple[PlannedTracker, ...]
+    intrinsics: Mapping[str, Intrinsics]
+    units: tuple[UnitPlan, ...]
+
+    def unit(self, key: str) -> UnitPlan:
+        return next(u for u in self.units if u.key == key)
+
+
+@dataclass(frozen=True, eq=False)
+class RunPlan:
+    """A bench scenario made runnable, once: its trackers built and grouped into
+    captures, every unit with its canonical start, everything checked against the
+    backend's arm and the camera's modes.  What runs a scenario receives this."""
+
+    scenario: BenchScenario
+    groups: tuple[GroupPlan, ...]
+
+    @property
+    def trackers(self) -> tuple[PlannedTracker, ...]:
+        """Every planned tracker, in the scenario's order."""
+        by_name = {t.name: t for g in self.groups for t in g.trackers}
+        return tuple(by_name[r.name] for r in self.scenario.trackers)
+
+    def unit_keys(self) -> list[str]:
+        return [u.key for g in self.groups for u in g.units]
+
+
+def plan_tracker(run: TrackerRun) -> PlannedTracker:
+    """``run`` (resolved) with its config checked and its tracker built once."""
+    config = tracker_config(run)
+    model = get_tool(run.tool).model if run.tool else ToolModel.named(REGISTRY[run.name].tool)
+    planned = PlannedTracker(run, config, model, (), "")
+    built = planned.tracker()
+    object.__setattr__(planned, "streams", tuple(built.streams))
+    object.__setattr__(planned, "report_stream", built.report_stream)
+    return planned
+
+
+def _capture_groups(trackers: tuple[PlannedTracker, ...]) -> list[tuple[CaptureGroup, tuple]]:
     """Capture groups: the trackers of one tool, frame rate, emitter and stream modes."""
-    groups: dict[tuple, list[TrackerRun]] = {}
-    for r in scenario.trackers:
+    groups: dict[tuple, list[PlannedTracker]] = {}
+    for t in trackers:
+        r = t.run
         sizes = {"color": r.color, "ir1": r.ir, "ir2": r.ir, "depth": r.depth}
-        groups.setdefault((r.tool, r.fps, r.emitter, tuple(sizes.items())), []).append(r)
+        groups.setdefault((r.tool, r.fps, r.emitter, tuple(sizes.items())), []).append(t)
     out = []
-    for (tool, fps, emitter, sizes), runs in groups.items():
+    for (tool, fps, emitter, sizes), members in groups.items():
         streams: list[str] = []
-        for r in runs:
-            streams += [s for s in build_tracker(r).streams if s not in streams]
-        out.append(
-            CaptureGroup(
-                tool, fps, emitter, dict(sizes), tuple(streams), tuple(r.name for r in runs)
-            )
+        for t in members:
+            streams += [s for s in t.streams if s not in streams]
+        group = CaptureGroup(
+            tool, fps, emitter, dict(sizes), tuple(streams), tuple(t.name for t in members)
         )
+        out.append((group, tuple(members)))
     return out
 
 
-def runs_of(group: CaptureGroup, scenario: BenchScenario) -> list[TrackerRun]:
-    """The scenario's tracker runs of ``group``, in its order."""
-    by_name = {r.name: r for r in scenario.trackers}
-    return [by_name[n] for n in group.trackers]
+def _units(group: CaptureGroup, scenario: BenchScenario, limits: JointLimits) -> tuple:
+    """The group's units in protocol order: each configuration, then the loop."""
+    from twin.sim.arm import HOME  # where the arm rests before a run's first unit
+
+    plans: list[UnitPlan] = []
+    clock, previous = 0.0, HOME
+    if "static" in scenario.phases:
+        n = scenario.static.frames
+        for c in scenario.static.configurations:
+            key = f"{group.label}/static/{c.name}"
+            plans.append(UnitPlan(key, "static", c.name, previous, clock, len(plans), c.q, n))
+            clock += n / group.fps + UNIT_ALLOWANCE_S
+            previous = c.q
+    if "dynamic" in scenario.phases:
+        dyn = scenario.dynamic
+        if dyn.motion == "loop":
+            duration = dyn.duration
+        else:
+            from twin.bench.motion import dynamic_trajectory
+
+            duration = dynamic_trajectory(dyn, group.tool, limits, scenario.scene)[0].duration
+        plans.append(UnitPlan(f"{group.label}/dynamic", "dynamic", "loop", previous, clock,
+                              len(plans), frames=int(duration * group.fps)))  # fmt: skip
+    return tuple(plans)
+
+
+def make_plan(
+    scenario: BenchScenario, limits: JointLimits, spec: CameraSpec | None = None
+) -> RunPlan:
+    """The run plan of a loaded scenario (``load_bench``) on an arm with ``limits``;
+    ConfigError names what the rig cannot do, before anything is written."""
+    spec = spec or load_camera_spec()
+    if any(r.tool is None or r.emitter is None for r in scenario.trackers):
+        scenario = resolve_all(scenario)  # built in Python, not read by load_bench
+    trackers = tuple(plan_tracker(r) for r in scenario.trackers)
+    grouped = _capture_groups(trackers)
+    _validate(scenario, [g for g, _ in grouped], limits, spec)
+    groups = tuple(
+        GroupPlan(
+            i,
+            g,
+            members,
+            {s: spec.mode(s, g.sizes[s]).intrinsics for s in g.streams},
+            _units(g, scenario, limits),
+        )  # fmt: skip
+        for i, (g, members) in enumerate(grouped)
+    )
+    return RunPlan(scenario, groups)
 
 
 def validate(scenario: BenchScenario, limits: JointLimits, spec: CameraSpec | None = None) -> None:
-    """Check everything a run will ask of the rig before anything is written.
+    """Check everything a run will ask of the rig before anything is written (what
+    ``make_plan`` does; for a caller that wants the check alone)."""
+    make_plan(scenario, limits, spec)
 
-    ConfigError names the configuration or trajectory sample outside the
-    arm's ``limits``, or a camera mode the D435i does not offer.
-    """
-    spec = spec or load_camera_spec()
-    for group in group_trackers(scenario):
+
+def _validate(
+    scenario: BenchScenario, groups: list[CaptureGroup], limits: JointLimits, spec: CameraSpec
+) -> None:
+    """ConfigError names the configuration or trajectory sample outside the arm's
+    ``limits``, or a camera mode the camera does not offer."""
+    for group in groups:
         for s in group.streams:
             try:
                 spec.mode(s, group.sizes[s])
@@ -155,8 +309,7 @@ def validate(scenario: BenchScenario, limits: JointLimits, spec: CameraSpec | No
 
             # freehand and imported motion are built within the limits; building them
             # here checks the box against the limits and the file, line by line
-            tool = group_trackers(scenario)[0].tool
-            trajectory, _ = dynamic_trajectory(dyn, tool, limits, scenario.scene)
+            trajectory, _ = dynamic_trajectory(dyn, groups[0].tool, limits, scenario.scene)
             if trajectory.duration > MAX_DURATION_S:
                 raise ConfigError(
                     f"dynamic ({dyn.motion}) lasts {trajectory.duration:.0f} s: expected at "

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.backend import CaptureGroup
-from twin.bench.plan import group_trackers
+from twin.bench.plan import RunPlan, make_plan
 from twin.bench.runner import Progress, run_bench
 from twin.bench_scenario import BenchScenario
 from twin.config import ConfigError
@@ -103,14 +103,19 @@ class RecordingBackend(SimBackend):
         return self._recorder.count
 
 
-def check_rehearsal(scenario: BenchScenario) -> None:
-    """ConfigError unless the trackers share one tool and camera setting (one recording)."""
-    groups = group_trackers(scenario)
+def check_rehearsal(scenario: BenchScenario) -> RunPlan:
+    """The scenario's run plan on the twin; ConfigError unless its trackers share one
+    tool and camera setting (one recording)."""
+    from twin.sim.rig import joint_limits
+
+    plan = make_plan(scenario, joint_limits())
+    groups = [g.group for g in plan.groups]
     if len(groups) != 1:
         raise ConfigError(
             "a rehearsal records one camera setting and one tool: pick trackers that share them "
             f"with --trackers (these form {len(groups)}: {', '.join(g.label for g in groups)})"
         )
+    return plan
 
 
 def rehearse(
@@ -121,10 +126,10 @@ def rehearse(
 ) -> dict:
     """Run ``scenario`` on the twin into ``out/sim``; write ``out/camera.db3`` and
     ``out/gt.json``.  Returns the twin run's metadata with the recording's paths."""
-    check_rehearsal(scenario)
+    plan = check_rehearsal(scenario)
     backend = RecordingBackend(out / "camera.db3")
     try:
-        meta = run_bench(scenario, out / "sim", progress, source=source, backend=backend)
+        meta = run_bench(plan, out / "sim", progress, source=source, backend=backend)
     finally:
         count = backend.close()
         (out / "gt.json").write_text(json.dumps(backend.gt_file, indent=1))

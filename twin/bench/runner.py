@@ -25,7 +25,7 @@ from trackers.base import ToolEstimate, Tracker
 from twin.backend import Backend, CaptureGroup, Session
 from twin.bench.executors import Executor, Task
 from twin.bench.motion import dynamic_trajectory
-from twin.bench.plan import build_tracker, group_trackers, runs_of, tracker_config
+from twin.bench.plan import GroupPlan, RunPlan, UnitPlan, make_plan
 from twin.bench_scenario import BenchScenario
 from twin.camera_spec import load_camera_spec
 from twin.config import plain_values
@@ -43,7 +43,6 @@ from twin.run_folder import (
     versions,
 )
 from twin.scene import Scene
-from twin.sim.arm import HOME
 from twin.sim.backend import SimBackend
 from twin.sim.rig import SimRig
 from twin.tools import ToolModel
@@ -131,51 +130,6 @@ def programmed_path(
     return np.array(tips)
 
 
-#: Each unit of a run (one configuration, or the dynamic loop) starts from a
-#: canonical state: the arm at rest at the previous unit's target and the
-#: clock at a fixed time, this much past the previous unit's frames (s), and
-#: draws from its own generator spawned from the run's seed.  A resumed run
-#: therefore repeats an uninterrupted one frame for frame, and a unit run in
-#: a worker process of its own (``run_unit_task``) repeats it too.
-UNIT_ALLOWANCE_S = 6.0
-
-
-@dataclass(frozen=True)
-class UnitPlan:
-    """One unit of a capture group and its canonical start: the arm at rest at
-    ``previous`` (m, rad, rad), the clock at ``clock`` (s), the generator of the
-    group's ``index``-th spawned seed."""
-
-    key: str
-    phase: str
-    config: str
-    previous: tuple[float, ...]
-    clock: float
-    index: int
-    q: tuple[float, ...] | None = None  # a static configuration's joint target
-
-
-def unit_plans(group: CaptureGroup, scenario: BenchScenario) -> list[UnitPlan]:
-    """The group's units in protocol order: each configuration, then the loop."""
-    plans: list[UnitPlan] = []
-    clock, previous = 0.0, HOME
-    if "static" in scenario.phases:
-        n = scenario.static.frames
-        for c in scenario.static.configurations:
-            key = f"{group.label}/static/{c.name}"
-            plans.append(UnitPlan(key, "static", c.name, previous, clock, len(plans), c.q))
-            clock += n / group.fps + UNIT_ALLOWANCE_S
-            previous = c.q
-    if "dynamic" in scenario.phases:
-        plans.append(UnitPlan(f"{group.label}/dynamic", "dynamic", "loop", previous, clock,
-                              len(plans)))  # fmt: skip
-    return plans
-
-
-def unit_keys(group: CaptureGroup, scenario: BenchScenario) -> list[str]:
-    return [p.key for p in unit_plans(group, scenario)]
-
-
 class RowSink(Protocol):
     """Where a unit's rows go: the run's ``RunWriter``, or a worker's ``PartWriter``."""
 
@@ -188,13 +142,12 @@ class RowSink(Protocol):
 
 @dataclass
 class GroupRun:
-    """Everything the units of one capture group need, in one place."""
+    """A capture group's units on a session: the plan's group, its trackers (built once
+    by the plan, or once in a worker process), the session and where rows go."""
 
-    group: CaptureGroup
-    index: int
+    plan: GroupPlan
     scenario: BenchScenario
     session: Session
-    intrinsics: Mapping[str, Intrinsics]
     writer: RowSink
     progress: Progress | None = None
     observers: list[FrameObserver] = field(default_factory=list)
@@ -202,10 +155,18 @@ class GroupRun:
     seeds: list[np.random.SeedSequence] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        self.trackers = {r.name: build_tracker(r) for r in runs_of(self.group, self.scenario)}
-        self.seeds = np.random.SeedSequence(self.scenario.seed, spawn_key=(self.index,)).spawn(
-            len(unit_plans(self.group, self.scenario))
+        self.trackers = {t.name: t.tracker() for t in self.plan.trackers}
+        self.seeds = np.random.SeedSequence(self.scenario.seed, spawn_key=(self.plan.index,)).spawn(
+            len(self.plan.units)
         )
+
+    @property
+    def group(self) -> CaptureGroup:
+        return self.plan.group
+
+    @property
+    def intrinsics(self) -> Mapping[str, Intrinsics]:
+        return self.plan.intrinsics
 
     def capture(self, camera: Camera, phase: str, config: str, k: int) -> None:
         """Read one frameset, track it with every tracker of the group, record the rows."""
@@ -287,16 +248,19 @@ class GroupRun:
         return trajectory.duration
 
 
-def report_intrinsics(scenario: BenchScenario, groups: list[CaptureGroup]) -> dict:
+def report_intrinsics(plan: RunPlan) -> dict:
     """Each tracker's reported intrinsics of the stream it reports in (px)."""
-    spec = load_camera_spec()
     out = {}
-    for g in groups:
-        for run in runs_of(g, scenario):
-            stream = build_tracker(run).report_stream
-            i = spec.mode(stream, g.sizes[stream]).intrinsics
-            out[run.name] = {"stream": stream, "width": i.width, "height": i.height,
-                             "fx": i.fx, "fy": i.fy, "cx": i.cx, "cy": i.cy}  # fmt: skip
+    for g in plan.groups:
+        for t in g.trackers:
+            i = (
+                g.intrinsics.get(t.report_stream)
+                or load_camera_spec()
+                .mode(t.report_stream, g.group.sizes[t.report_stream])
+                .intrinsics
+            )
+            out[t.name] = {"stream": t.report_stream, "width": i.width, "height": i.height,
+                           "fx": i.fx, "fy": i.fy, "cx": i.cx, "cy": i.cy}  # fmt: skip
     return out
 
 
@@ -315,8 +279,9 @@ def resolved_toml(scenario: BenchScenario) -> str:
     return head + tomli_w.dumps(table)
 
 
-def run_metadata(scenario: BenchScenario, backend: Backend, groups: list[CaptureGroup]) -> dict:
+def run_metadata(plan: RunPlan, backend: Backend) -> dict:
     """run.json of a new run (SI units; tracker settings as JSON values)."""
+    scenario = plan.scenario
     return {
         "scenario": scenario.id,
         "description": scenario.description,
@@ -334,25 +299,25 @@ def run_metadata(scenario: BenchScenario, backend: Backend, groups: list[Capture
             "n": scenario.gt.n,
         },
         "trackers": {
-            r.name: {
-                "tool": r.tool,
-                "fps": r.fps,
-                "emitter": r.emitter,
-                "settings": json_settings(tracker_config(r)),
+            t.name: {
+                "tool": t.run.tool,
+                "fps": t.run.fps,
+                "emitter": t.run.emitter,
+                "settings": json_settings(t.config),
             }
-            for r in scenario.trackers
+            for t in plan.trackers
         },
         "versions": versions(),
         "git": git_revision(),
         "machine": machine(),
-        "groups": {name: g.label for g in groups for name in g.trackers},
-        "intrinsics": report_intrinsics(scenario, groups),
+        "groups": {t.name: g.group.label for g in plan.groups for t in g.trackers},
+        "intrinsics": report_intrinsics(plan),
         "completed_units": [],
     }
 
 
 def run_bench(
-    scenario: BenchScenario,
+    plan: RunPlan | BenchScenario,
     out: Path,
     progress: Progress | None = None,
     resume: bool = False,
@@ -361,8 +326,9 @@ def run_bench(
     observers: Sequence[FrameObserver] = (),
     executor: Executor | None = None,
 ) -> dict:
-    """Run ``scenario`` on ``backend`` (default the twin) into ``out``; returns the run metadata.
+    """Run ``plan`` on ``backend`` (default the twin) into ``out``; returns the run metadata.
 
+    A loaded scenario is planned here against the backend's arm (``make_plan``).
     ``resume``: continue the stopped run in ``out``, keeping its completed units;
     ``observers`` see every recorded frame.  ``executor`` (the twin only): run the
     units as its tasks, each in a worker process (``run_unit_task``), the same
@@ -371,11 +337,13 @@ def run_bench(
     backend = backend or SimBackend()
     if executor is not None and (backend.name != "sim" or observers):
         raise ValueError("an executor runs the twin's units without observers")
-    groups = group_trackers(scenario)
+    if isinstance(plan, BenchScenario):
+        plan = make_plan(plan, backend.limits)
+    scenario = plan.scenario
     if resume:
         writer = RunWriter.resume(out, scenario.id)
     else:
-        meta = run_metadata(scenario, backend, groups)
+        meta = run_metadata(plan, backend)
         writer = RunWriter(out, {"scenario": meta.pop("scenario"), **(source or {}), **meta})
         (Path(out) / RESOLVED_SCENARIO).write_text(resolved_toml(scenario))
     if executor is not None:
@@ -387,10 +355,10 @@ def run_bench(
     wall_start, status = time.perf_counter(), "complete"
     try:
         if executor is None:
-            protocol_s += _run_here(scenario, groups, backend, writer, done, progress, observers)
+            protocol_s += _run_here(plan, backend, writer, done, progress, observers)
         else:
-            protocol_s += _run_on(executor, scenario, groups, writer, done, progress)
-            writer.order([k for g in groups for k in unit_keys(g, scenario)])
+            protocol_s += _run_on(executor, plan, writer, done, progress)
+            writer.order(plan.unit_keys())
     except KeyboardInterrupt:
         status = "interrupted"
         raise
@@ -410,59 +378,52 @@ def run_bench(
     return writer.metadata
 
 
-def _group_intrinsics(group: CaptureGroup) -> dict[str, Intrinsics]:
-    spec = load_camera_spec()
-    return {s: spec.mode(s, group.sizes[s]).intrinsics for s in group.streams}
-
-
 def _run_here(
-    scenario: BenchScenario, groups: list[CaptureGroup], backend: Backend, writer: RunWriter,
-    done: set[str], progress: Progress | None, observers: Sequence[FrameObserver],
+    plan: RunPlan, backend: Backend, writer: RunWriter, done: set[str],
+    progress: Progress | None, observers: Sequence[FrameObserver],
 ) -> float:  # fmt: skip
     """Every unit not in ``done``, in this process, in protocol order; protocol seconds."""
     protocol_s = 0.0
     live = list(observers)  # shared by the groups: one that fails is dropped for the run
-    for index, group in enumerate(groups):
-        plans = [p for p in unit_plans(group, scenario) if p.key not in done]
-        if not plans:
+    for group in plan.groups:
+        units = [u for u in group.units if u.key not in done]
+        if not units:
             continue
-        intrinsics = _group_intrinsics(group)
-        session = backend.session(group, intrinsics, scenario)
+        session = backend.session(group.group, group.intrinsics, plan.scenario)
         try:
-            run = GroupRun(group, index, scenario, session, intrinsics, writer, progress,
-                           live)  # fmt: skip
-            for plan in plans:
-                protocol_s += run.run_unit(plan)
-                writer.unit_done(plan.key)
+            run = GroupRun(group, plan.scenario, session, writer, progress, live)
+            for unit in units:
+                protocol_s += run.run_unit(unit)
+                writer.unit_done(unit.key)
         finally:
             session.close()
     return protocol_s
 
 
 def _run_on(
-    executor: Executor, scenario: BenchScenario, groups: list[CaptureGroup],
-    writer: RunWriter, done: set[str], progress: Progress | None,
+    executor: Executor, plan: RunPlan, writer: RunWriter, done: set[str],
+    progress: Progress | None,
 ) -> float:  # fmt: skip
     """Every unit not in ``done`` as a task of ``executor``; each finished unit's rows
     join frames.csv as it finishes (in any order: ``RunWriter.order`` sorts them)."""
     frames: dict[str, int] = {}
     moving: set[str] = set()
     tasks: list[Task] = []
-    for index, group in enumerate(groups):
-        for plan in unit_plans(group, scenario):
-            if plan.key in done:
+    for group in plan.groups:
+        for unit in group.units:
+            if unit.key in done:
                 continue
-            frames[plan.key] = _frames_of(plan, group, scenario)
-            if plan.phase == "dynamic":
-                moving.add(plan.key)
-            args = (scenario, index, plan.key, str(writer.out))
-            tasks.append(Task(plan.key, run_unit_task, args))
+            frames[unit.key] = unit.frames
+            if unit.phase == "dynamic":
+                moving.add(unit.key)
+            tasks.append(Task(unit.key, run_unit_task, (plan, group.index, unit.key,
+                                                        str(writer.out))))  # fmt: skip
     # the longest first, so the workers end together: a moving frame renders every
     # stream anew (and its sub-frames), a still one mostly reuses its picture
     tasks.sort(key=lambda t: (t.key not in moving, -frames[t.key]))
     total, finished, start = sum(frames.values()), 0, time.perf_counter()
     protocol_s = 0.0
-    label = f"{scenario.id} on {executor.workers} {executor.name} workers"
+    label = f"{plan.scenario.id} on {executor.workers} {executor.name} workers"
 
     def unit_finished(key: str) -> None:
         nonlocal finished, protocol_s
@@ -483,41 +444,25 @@ def _run_on(
     return protocol_s
 
 
-def _frames_of(plan: UnitPlan, group: CaptureGroup, scenario: BenchScenario) -> int:
-    """The frames a unit records (the loop's from its trajectory's duration)."""
-    if plan.phase == "static":
-        return scenario.static.frames
-    dyn = scenario.dynamic
-    if dyn.motion == "loop":
-        return int(dyn.duration * group.fps)
-    from twin.sim.rig import joint_limits
-
-    trajectory, _ = dynamic_trajectory(dyn, group.tool, joint_limits(), scenario.scene)
-    return int(trajectory.duration * group.fps)
-
-
 #: The capture group a worker process ran last, kept for its next unit of the same
 #: group: its rig is compiled and its trackers built once per worker, not per unit.
 _WORKER_GROUP: tuple[str, GroupRun] | None = None
 
 
-def run_unit_task(scenario: BenchScenario, group_index: int, key: str, out: str) -> None:
-    """One unit of ``scenario`` in a worker process, on the twin: its rows into
+def run_unit_task(plan: RunPlan, group_index: int, key: str, out: str) -> None:
+    """One unit of ``plan`` in a worker process, on the twin: its rows into
     ``out/parts`` (started anew, so a unit run again after its worker died leaves
     one copy), its protocol seconds beside them."""
     global _WORKER_GROUP
-    ident = repr((scenario, group_index))
+    ident = repr((plan.scenario, group_index))
     if _WORKER_GROUP is None or _WORKER_GROUP[0] != ident:
         if _WORKER_GROUP is not None:
             _WORKER_GROUP[1].session.close()
             _WORKER_GROUP = None
-        group = group_trackers(scenario)[group_index]
-        intrinsics = _group_intrinsics(group)
-        session = SimBackend().session(group, intrinsics, scenario)
-        run = GroupRun(group, group_index, scenario, session, intrinsics, writer=None)
-        _WORKER_GROUP = (ident, run)
+        group = plan.groups[group_index]
+        session = SimBackend().session(group.group, group.intrinsics, plan.scenario)
+        _WORKER_GROUP = (ident, GroupRun(group, plan.scenario, session, writer=None))
     run = _WORKER_GROUP[1]
-    plan = next(p for p in unit_plans(run.group, scenario) if p.key == key)
     with PartWriter(Path(out), key) as part:
         run.writer = part
-        part.protocol_s = run.run_unit(plan)
+        part.protocol_s = run.run_unit(run.plan.unit(key))

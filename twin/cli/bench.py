@@ -25,7 +25,8 @@ from twin.cli.common import (
 
 
 def hardware_backend(args: argparse.Namespace, scenario):
-    """The hardware backend from --port, --camera, --gt, --record, checked against the scenario."""
+    """The hardware backend from --port, --camera, --gt, --record, and the scenario's run
+    plan on the real arm's limits, checked against what the backend was given."""
     if not args.port or not args.camera:
         raise UsageError(
             "--backend hardware needs --port PORT (the arm; `twin hw check` lists them, "
@@ -36,7 +37,7 @@ def hardware_backend(args: argparse.Namespace, scenario):
     except ImportError as e:
         raise UsageError(f'--backend hardware: {e}; pip install ".[hardware]"') from None
     from hardware.serial_arm import ArmError
-    from twin.bench.plan import group_trackers, validate
+    from twin.bench.plan import make_plan
 
     dyn = scenario.dynamic
     if "dynamic" in scenario.phases and dyn is not None and dyn.imported and dyn.imported.free:
@@ -44,12 +45,12 @@ def hardware_backend(args: argparse.Namespace, scenario):
                          "the twin only, not --backend hardware")  # fmt: skip
     backend = HardwareBackend(args.port, args.camera, args.gt, args.record, args.calibration)
     try:
-        validate(scenario, backend.limits)  # the real arm's limits, not the twin's
-        backend.check(scenario, group_trackers(scenario))
+        plan = make_plan(scenario, backend.limits)  # the real arm's limits, not the twin's
+        backend.check(scenario, [g.group for g in plan.groups])
         backend.arm()  # connect and home now: a wrong port fails before anything is written
     except (HardwareSetupError, ArmError) as e:
         raise UsageError(str(e)) from None
-    return backend
+    return backend, plan
 
 
 def live_observers(args: argparse.Namespace) -> list:
@@ -94,7 +95,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from twin.bench.executors import UnitFailed
-    from twin.bench.plan import load_bench, validate
+    from twin.bench.plan import load_bench, make_plan
     from twin.bench.runner import RESOLVED_SCENARIO
     from twin.interfaces import StreamEnded
     from twin.run_folder import ResumeError
@@ -137,10 +138,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     else:
         scenario, source = bench_scenario(args)
     if args.backend == "hardware":
-        backend = hardware_backend(args, scenario)
+        backend, plan = hardware_backend(args, scenario)
     else:
-        backend = None
-        validate(scenario, joint_limits())
+        backend, plan = None, make_plan(scenario, joint_limits())
     observers = live_observers(args)  # a port is taken or a viewer met before --out is made
     executor = None
     try:
@@ -161,7 +161,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
         errors = (StreamEnded, ArmError, RuntimeError, ValueError)
     try:
-        meta = twin.api.run(scenario, out, progress=progress_bar, resume=bool(args.resume),
+        meta = twin.api.run(plan, out, progress=progress_bar, resume=bool(args.resume),
                             source=scenario_source(source), backend=backend,
                             observers=observers, executor=executor)  # fmt: skip
     except ResumeError as e:
