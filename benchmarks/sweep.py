@@ -19,16 +19,16 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 # benchmarks/trackers.py would shadow the trackers package: this folder off the path, here
 # rather than by `import unshadow`, since a spawned worker re-imports this file without it
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+from twin.api import study_unit  # noqa: E402
 from twin.bench.executors import LocalPool, RayExecutor  # noqa: E402
 from twin.bench.study import prepare, run_study  # noqa: E402
-from twin.cli.sweep import run_unit  # noqa: E402
 from twin.study import read_study  # noqa: E402
 
 
 def timed(executor, study, base, out: Path) -> tuple[float, list[dict]]:
     units, scenarios = prepare(study, base)
     start = time.perf_counter()
-    rows = run_study(units, scenarios, out, run_unit, executor)
+    rows = run_study(units, scenarios, out, study_unit, executor)
     return time.perf_counter() - start, rows
 
 

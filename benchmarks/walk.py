@@ -27,10 +27,11 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import unshadow  # noqa: E402, F401  (benchmarks/trackers.py would shadow the package)
+
 HERE = Path(__file__).resolve().parents[1]
-# benchmarks/trackers.py, and tests/twin, tests/trackers, would shadow the packages
-# (an editable install's finder comes after the path's): neither folder goes on it
-sys.path = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).parent]
+# tests/twin and tests/trackers would shadow the packages too (an editable install's
+# finder comes after the path's): the two helpers are loaded from their files
 
 
 def _load(name: str):

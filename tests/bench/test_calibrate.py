@@ -91,8 +91,8 @@ def test_the_fit_finds_the_magnitude_the_reference_was_made_with(tmp_path):
 
 def test_magnitudes_are_physical_and_bounded():
     base = load_bench("paper-rig")
-    assert get(base, "trackers.image-target.assumed_hfov_deg") == 67.5
-    moved = apply(base, {"realism.depth.bias_sd": 0.002, "trackers.ir-pnp.centre": 1})
+    assert get(base, "trackers.image-target.settings.assumed_hfov_deg") == 67.5
+    moved = apply(base, {"realism.depth.bias_sd": 0.002, "trackers.ir-pnp.settings.centre": 1})
     assert moved.realism.depth.bias_sd == 0.002 and moved.realism.depth.enabled
     with pytest.raises(ValueError, match="must rise"):
         Magnitude("realism.depth.bias_sd", 0.01, 0.001)
@@ -113,7 +113,7 @@ def test_magnitudes_are_chosen_by_path_within_their_documented_ranges():
     )
     assert color == Magnitude("realism.camera.color_rotation_sd", 0.0009, 0.0087)  # 0.05-0.5 deg
     assert bias == Magnitude("realism.depth.bias_sd", 0.001, 0.02)
-    assert parse_magnitudes("trackers.image-target.assumed_hfov_deg")[0].low == 60.0
+    assert parse_magnitudes("trackers.image-target.settings.assumed_hfov_deg")[0].low == 60.0
     # the defaults, as the fits of paper-rig-v3 and the matcher profiles ran them
     die, principal, lens = STATIC_MAGNITUDES[:3]
     assert (die.low, die.high, principal.low, principal.high) == (5e-5, 1.5e-3, 0.5, 3.0)
@@ -139,8 +139,10 @@ def test_magnitudes_are_chosen_by_path_within_their_documented_ranges():
             "realism.leds.die_offset_sd=-0.001:0.001",
             "die_offset_sd = -0.001: must be a number >= 0",
         ),
-        ("trackers.ir-pnp.nothing=0:1", "trackers.ir-pnp.settings.nothing: unknown key"),
-        ("trackers.aruco.min_markers=1:2", "runs no tracker 'aruco'"),
+        ("trackers.ir-pnp.settings.nothing=0:1", "trackers.ir-pnp.settings.nothing: unknown key"),
+        ("trackers.aruco.settings.min_markers=1:2", "runs no tracker 'aruco'"),
+        # one grammar with a study's factors: the short spelling is refused, the right one named
+        ("trackers.ir-pnp.centre=0:1", "write trackers.ir-pnp.settings.centre"),
     ],
 )
 def test_calibrate_refuses_a_magnitude_the_scenario_cannot_take_before_any_run(

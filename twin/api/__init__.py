@@ -17,7 +17,7 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 from twin.bench_scenario import BenchScenario
 from twin.errors import TwinError, UsageError
@@ -65,13 +65,15 @@ def run(
     backend=None,
     observers: Sequence = (),
     executor=None,
+    report: bool = True,
 ) -> dict:
     """Run a plan (or a loaded scenario, planned on the backend's arm) into the run
     folder ``out`` (made by the caller), then write its ``results.json`` and report;
     returns run.json's metadata.
 
     ``backend`` defaults to the twin; ``executor`` runs the twin's units on a pool
-    or Ray. If the run stops (Ctrl-C, or the real rig fails mid-run) what was
+    or Ray; ``report=False`` writes results.json alone (a study's unit, a fit's
+    evaluation). If the run stops (Ctrl-C, or the real rig fails mid-run) what was
     recorded is analysed and reported before the exception goes on."""
     from twin.bench.runner import run_bench
     from twin.report.analysis import analyse
@@ -87,12 +89,14 @@ def run(
     except BaseException:
         try:  # report what was recorded; the run's own error is the one to tell
             analyse(out)
-            write_report(out)
+            if report:
+                write_report(out)
         except TwinError:
             pass
         raise
     analyse(out)
-    write_report(out)
+    if report:
+        write_report(out)
     return meta
 
 
@@ -156,4 +160,135 @@ def scenario_source(scenario: str | Path | BenchScenario) -> dict:
     return {"scenario_file": str(path.resolve()), "scenario_sha256": digest}
 
 
-__all__ = ["Progress", "bench", "load", "report", "results", "run", "scenario_source"]
+#: A pose log's format from its file name when none is given.
+LOG_FORMAT_BY_SUFFIX = {".tum": "tum", ".txt": "tum"}
+
+
+def score(
+    pose_log: str | Path,
+    run_dir: str | Path,
+    *,
+    fmt: str | None = None,
+    out: str | Path | None = None,
+    tracker: str | None = None,
+    align: bool = False,
+    sync: bool = False,
+    tolerance_s: float | None = None,
+    force: bool = False,
+):
+    """Score an external tracker's pose log against the GT of the run in ``run_dir``,
+    matched by timestamp, into the run folder ``out`` (default ``<run>-<log name>``),
+    with its results and report; returns ``(the match, the scored results)``.
+
+    ``fmt`` one of ``trackers.pose_formats.READERS`` (default from the suffix, else
+    csv); ``sync`` finds a clock offset from the tooltip's speed; ``align`` registers
+    the log's frame to the lens frame (absorbing any constant error with it)."""
+    from trackers.pose_formats import READERS, PoseFormatError, read_log
+    from twin.bench.score import score_log
+    from twin.run_folder import make_out_dir, read_meta
+
+    log, run_dir = Path(pose_log), Path(run_dir)
+    fmt = fmt or LOG_FORMAT_BY_SUFFIX.get(log.suffix, "csv")
+    if fmt not in READERS:
+        raise UsageError(f"--format {fmt!r}: expected one of {', '.join(READERS)}")
+    if tolerance_s is not None and not tolerance_s > 0:
+        raise UsageError(f"--tolerance-ms {tolerance_s * 1e3:g}: expected a time > 0 ms")
+    read_meta(run_dir)  # a run folder, before anything is read or written
+    try:
+        t, T = read_log(log, fmt)
+    except PoseFormatError as e:
+        raise UsageError(str(e)) from None
+    folder = make_out_dir(out if out is not None else f"{run_dir}-{log.stem}", force)
+    scored = score_log(run_dir, t, T, folder, tracker, align, sync, tolerance_s,
+                       {"pose_log": str(log.resolve()), "format": fmt})  # fmt: skip
+    report(folder)
+    return scored, Results.load(folder)
+
+
+class StudyOutputs(NamedTuple):
+    """What a study wrote: its id, its units' count and its table and report."""
+
+    study: str
+    units: int
+    table: Path
+    parquet: Path
+    report: Path
+
+
+def sweep(
+    study: str | Path,
+    out: str | Path,
+    *,
+    workers: int | None = None,
+    ray: str | None = None,
+    resume: bool = False,
+    force: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> StudyOutputs:
+    """Run a study's units (each checked before anything is written) on a process
+    pool of ``workers`` (default every core) or on Ray (``ray``: "" for a local
+    cluster, else its address) into ``out``, resuming what a stopped study left with
+    ``resume``; write its tidy table and report. ``progress(units done, units in all)``."""
+    import json
+
+    from twin.bench.executors import LocalPool, RayExecutor, UnitFailed
+    from twin.bench.study import prepare, run_study, write_table
+    from twin.config import plain_values
+    from twin.report.study import write_study_report
+    from twin.run_folder import make_out_dir
+    from twin.study import read_study
+
+    workers = os.cpu_count() or 1 if workers is None else workers
+    if workers < 1:
+        raise UsageError(f"--workers {workers}: expected an integer >= 1")
+    spec, base = read_study(str(study))
+    units, scenarios = prepare(spec, base)  # every unit checked before --out is made
+    folder = Path(out)
+    if resume:
+        try:
+            held = json.loads((folder / "study.json").read_text())
+        except (OSError, ValueError):
+            raise UsageError(f"--resume: {folder} has no readable study.json") from None
+        if held.get("study") != plain_values(spec):
+            raise UsageError(f"--resume: {folder} ran another study (or this one changed)")
+    else:
+        folder = make_out_dir(folder, force)
+    (folder / "study.json").write_text(json.dumps({"study": plain_values(spec)}, indent=1))
+    try:
+        executor = LocalPool(workers) if ray is None else RayExecutor(ray or None, workers)
+    except UnitFailed as e:  # Ray not installed
+        raise UsageError(str(e)) from None
+    try:
+        rows = run_study(units, scenarios, folder, study_unit, executor, progress)
+    except UnitFailed as e:
+        raise UsageError(f"{e}; the units done so far are in {folder / 'units'}") from None
+    finally:
+        executor.close()
+    csv_path, parquet = write_table(rows, folder)
+    _, page = write_study_report(folder, spec, rows, [folder / "units" / u.name for u in units])
+    return StudyOutputs(spec.id, len(units), csv_path, parquet, page)
+
+
+def study_unit(scenario: BenchScenario, folder: str) -> str:
+    """One unit of a study in a worker process: its run and results.json (no report:
+    the study has its table). The folder is cleared first: a unit whose worker died,
+    or that a stopped study left half-way, runs again from its start."""
+    import shutil
+
+    shutil.rmtree(folder, ignore_errors=True)
+    run(scenario, Path(folder), report=False)
+    return folder
+
+
+__all__ = [
+    "Progress",
+    "bench",
+    "load",
+    "report",
+    "results",
+    "run",
+    "scenario_source",
+    "score",
+    "study_unit",
+    "sweep",
+]

@@ -31,22 +31,36 @@ if TYPE_CHECKING:  # the CLI reads the defaults at start-up: scipy and the scena
 
 @dataclass(frozen=True)
 class Magnitude:
-    """One fitted magnitude: ``realism.<source>.<key>`` or ``trackers.<name>.<setting>``,
-    with the bounds of its documented range (SI units, as in the scenario file)."""
+    """One fitted magnitude: ``realism.<source>.<key>`` or ``trackers.<name>.settings.<key>``
+    (the dotted keys of a study's factors), with the bounds of its documented range
+    (SI units, as in the scenario file)."""
 
     path: str
     low: float
     high: float
 
     def __post_init__(self) -> None:
+        if self.path.startswith("trackers."):
+            tracker_setting(self.path)
         if not self.low < self.high:
             raise ConfigError(f"{self.path}: bounds {self.low}, {self.high} must rise")
+
+
+def tracker_setting(path: str) -> tuple[str, str]:
+    """(tracker, setting) of ``trackers.<name>.settings.<key>``; ConfigError for any other
+    spelling, naming the right one."""
+    parts = path.split(".")
+    if len(parts) == 4 and parts[2] == "settings":
+        return parts[1], parts[3]
+    hint = f"; write trackers.{parts[1]}.settings.{parts[2]}" if len(parts) == 3 else ""
+    raise ConfigError(f"{path}: a tracker's setting is trackers.<name>.settings.<key>, as in a "
+                      f"study{hint}")  # fmt: skip
 
 
 #: The documented range of each tracker setting a fit may move (an SDK's own camera
 #: model: Vuforia's field of view about the D435i colour camera's 69.4 deg).
 TRACKER_RANGES: dict[str, tuple[float, float]] = {
-    "trackers.image-target.assumed_hfov_deg": (60.0, 75.0),
+    "trackers.image-target.settings.assumed_hfov_deg": (60.0, 75.0),
 }
 
 #: The default magnitudes for a fit on the static tables: those the paper's
@@ -57,7 +71,7 @@ STATIC_DEFAULT = (
     "realism.camera.lens_rotation_sd",
     "realism.depth.bias_sd",
     "realism.gt.common_share",
-    "trackers.image-target.assumed_hfov_deg",
+    "trackers.image-target.settings.assumed_hfov_deg",
 )
 
 
@@ -107,15 +121,17 @@ STATIC_MAGNITUDES = tuple(parse_magnitudes(",".join(STATIC_DEFAULT)))
 
 def get(scenario: BenchScenario, path: str) -> float:
     """The current value of a magnitude in ``scenario``."""
-    head, name, key = path.split(".", 2)
-    if head == "realism":
+    head = path.split(".", 1)[0]
+    if head == "realism" and path.count(".") == 2:
+        _, name, key = path.split(".")
         return float(getattr(getattr(scenario.realism, name), key))
     if head == "trackers":
+        name, key = tracker_setting(path)
         run = next((r for r in scenario.trackers if r.name == name), None)
         if run is None:
             raise ConfigError(f"{path}: the scenario runs no tracker {name!r}")
         return float(run.settings.get(key, np.nan))
-    raise ConfigError(f"{path}: expected realism.<source>.<key> or trackers.<name>.<setting>")
+    raise ConfigError(f"{path}: expected realism.<source>.<key> or trackers.<name>.settings.<key>")
 
 
 def apply(scenario: BenchScenario, values: dict[str, float]) -> BenchScenario:
@@ -123,6 +139,8 @@ def apply(scenario: BenchScenario, values: dict[str, float]) -> BenchScenario:
     realism, runs = scenario.realism, list(scenario.trackers)
     for path, value in values.items():
         head, name, key = path.split(".", 2)
+        if head == "trackers":
+            name, key = tracker_setting(path)
         if head == "realism":
             group = getattr(realism, name)
             if key not in {f.name for f in fields(group)}:

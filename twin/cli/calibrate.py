@@ -33,6 +33,7 @@ def _reference(name: str):
 def cmd_calibrate(args: argparse.Namespace) -> int:
     import tomli_w
 
+    import twin.api
     from twin.bench.calibrate import (
         STATIC_MAGNITUDES,
         STATIC_METRICS,
@@ -47,10 +48,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         values_at,
     )
     from twin.bench.plan import load_bench, tracker_config, validate
-    from twin.bench.runner import run_bench
     from twin.config import ConfigError
     from twin.report import paper
-    from twin.report.analysis import analyse
     from twin.report.rigs import aggregate, lookup_of
     from twin.sim.rig import joint_limits
 
@@ -104,9 +103,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         runs = []
         for seed in seeds:
             run = here / f"rig-{seed:03d}"
-            run_bench(replace(short, realism=short.realism.with_rig_seed(seed)), run,
-                      executor=executor)  # fmt: skip
-            analyse(run)
+            twin.api.run(replace(short, realism=short.realism.with_rig_seed(seed)), run,
+                         executor=executor, report=False)  # fmt: skip
             runs.append(run)
         cells = paper.cells(reference, lookup_of(aggregate(runs)))
         shutil.rmtree(here)
@@ -182,7 +180,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--magnitudes",
         help="the magnitudes to fit, a comma list of realism.<source>.<key> or "
-        "trackers.<name>.<setting>, each within its documented range or PATH=LOW:HIGH "
+        "trackers.<name>.settings.<key> (a study's keys), each within its documented range "
+        "or PATH=LOW:HIGH "
         "(default: " + ", ".join(STATIC_DEFAULT) + ")",
     )
     p.add_argument("--rigs", type=int, default=2, help="rig instances per evaluation")

@@ -5,40 +5,18 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from twin.cli.common import UsageError, out_dir
-
-#: A log's format from its file name when --format is not given.
-BY_SUFFIX = {".tum": "tum", ".txt": "tum"}
-
 
 def cmd_score(args: argparse.Namespace) -> int:
-    from trackers.pose_formats import READERS, PoseFormatError, read_log
-    from twin.bench.score import score_log
-    from twin.report.analysis import analyse
-    from twin.report.document import write_report
-    from twin.run_folder import read_meta
+    import twin.api
 
-    log = Path(args.pose_log)
-    fmt = args.format or BY_SUFFIX.get(log.suffix, "csv")
-    if fmt not in READERS:
-        raise UsageError(f"--format {fmt!r}: expected one of {', '.join(READERS)}")
-    if args.tolerance_ms is not None and not args.tolerance_ms > 0:
-        raise UsageError(f"--tolerance-ms {args.tolerance_ms}: expected a time > 0 ms")
-    read_meta(Path(args.run))  # a run folder, before anything is read or written
-    try:
-        t, T = read_log(log, fmt)
-    except PoseFormatError as e:
-        raise UsageError(str(e)) from None
-    out = out_dir(args.out or f"{Path(args.run)}-{log.stem}", args.force)
-    scored = score_log(
-        Path(args.run), t, T, out, args.tracker, args.align, args.sync,
-        None if args.tolerance_ms is None else args.tolerance_ms * 1e-3,
-        {"pose_log": str(log.resolve()), "format": fmt},
+    tolerance = None if args.tolerance_ms is None else args.tolerance_ms * 1e-3
+    scored, results = twin.api.score(
+        args.pose_log, args.run, fmt=args.format, out=args.out, tracker=args.tracker,
+        align=args.align, sync=args.sync, tolerance_s=tolerance, force=args.force,
     )  # fmt: skip
-    results = analyse(out)
-    write_report(out)
-    static = results["trackers"].get("external", {}).get("static", {}).get("overall", {})
-    tre = static.get("tre", {}).get("norm", {}).get("mean")
+    out = Path(args.out or f"{Path(args.run)}-{Path(args.pose_log).stem}")
+    external = results.static().get("external")
+    tre = external.overall.get("tre", {}).get("norm", {}).get("mean") if external else None
     line = f"scored {scored.matched} of {scored.frames} frames of {args.run}"
     if args.sync:
         line += f"; clock offset {scored.offset_s * 1e3:+.1f} ms"
