@@ -221,4 +221,7 @@ def read_log(path: str | Path, fmt: str) -> tuple[np.ndarray, np.ndarray]:
         raise PoseFormatError(f"pose log {path} is a folder: expected a file")
     if not path.exists():
         raise PoseFormatError(f"pose log {path}: no such file")
-    return READERS[fmt](path)
+    try:
+        return READERS[fmt](path)
+    except UnicodeDecodeError as e:  # any reader, whatever it reads the text with
+        raise PoseFormatError(f"pose log {path}: not UTF-8 text (byte at {e.start})") from None

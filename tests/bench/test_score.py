@@ -171,3 +171,98 @@ def test_a_bad_log_is_one_line(run, tmp_path, capsys):
     assert main(["score", str(log), "--run", str(run), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "line 1: 7 values, expected 8 (TUM)" in err and not (tmp_path / "o").exists()
+
+
+# Real-world clocks: each case scores to the injected error or is refused in one line.
+INJECTED = np.array([0.0015, -0.0005, 0.0])  # 1.58 mm at the tip, the same in every frame
+
+
+def refused(run, log, fmt, tmp_path, capsys, *extra) -> str:
+    out = tmp_path / "refused"
+    code = main(["score", str(log), "--run", str(run), "--format", fmt, "--out", str(out), *extra])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    assert not out.exists()  # nothing left behind
+    return err
+
+
+def test_a_log_stamped_on_the_unix_epoch_is_synced_without_a_large_allocation(
+    run, tmp_path, capsys
+):
+    import tracemalloc
+
+    t, T = truth(run)
+    log = write("tum", tmp_path / "epoch.tum", t + 1_734_500_000.0, with_error(T, INJECTED, 5e-5))
+    tracemalloc.start()
+    out, r = score(run, log, "tum", tmp_path, capsys, "--sync")
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 200e6, f"{peak / 1e6:.0f} MB"  # was an attempt at 2.47 TiB
+    tre = r["static"]["overall"]["tre"]["norm"]["mean"]
+    assert abs(tre - np.linalg.norm(INJECTED)) < 0.25e-3
+    info = json.loads((out / "run.json").read_text())["score"]
+    assert info["clock_offset_s"] == pytest.approx(-1_734_500_000.0, abs=1 / 30)
+    assert info["speed_correlation"]["peak"] > 0.9
+    assert "speed correlation" in capsys.readouterr().out
+
+
+def test_a_hololens_log_in_net_ticks_is_synced_and_aligned(run, tmp_path, capsys):
+    t, T = truth(run)
+    ticks_s = 63_870_000_000.0  # .NET DateTime ticks of late 2024, as seconds
+    log = write("mrtk", tmp_path / "holo.csv", t + ticks_s, with_error(T, sd=3e-4, seed=2))
+    out, r = score(run, log, "mrtk", tmp_path, capsys, "--sync", "--align")
+    assert r["static"]["overall"]["tre"]["norm"]["mean"] < 0.25e-3 + 1.596 * 3e-4
+    assert r["static"]["overall"]["detection_rate"] == 1.0
+    report = (out / "report.md").read_text()
+    assert "## The scored log" in report and "absorbs any constant error" in report
+
+
+@pytest.mark.parametrize("late_s", [37.3, 2.5])
+def test_a_late_log_without_sync_is_refused_naming_the_offset(run, tmp_path, capsys, late_s):
+    t, T = truth(run)
+    log = write("tum", tmp_path / "late.tum", t - late_s, with_error(T, INJECTED, 5e-5))
+    err = refused(run, log, "tum", tmp_path, capsys)
+    assert f"lines up +{late_s:.3f} s later" in err and "--sync" in err
+    out, r = score(run, log, "tum", tmp_path, capsys, "--t-offset", f"{late_s}")
+    tre = r["static"]["overall"]["tre"]["norm"]["mean"]
+    assert abs(tre - np.linalg.norm(INJECTED)) < 0.25e-3
+    assert "(given)" in capsys.readouterr().out
+    assert "as given (--t-offset)" in (out / "report.md").read_text()
+
+
+def test_a_motive_take_started_12_s_early_is_found_over_the_whole_overlap(run, tmp_path, capsys):
+    """The search was limited to +-5 s and locked onto a wrong peak (RMS 84.6 mm)."""
+    t, T = truth(run)
+    log = write("motive", tmp_path / "take.csv", t + 12.0, with_error(T, sd=3e-4, seed=5))
+    out, r = score(run, log, "motive", tmp_path, capsys, "--align", "--sync")
+    info = json.loads((out / "run.json").read_text())["score"]
+    assert info["clock_offset_s"] == pytest.approx(-12.0, abs=1 / 30)
+    assert info["align_rms_m"] < 1e-3
+    assert r["static"]["overall"]["tre"]["norm"]["mean"] < 0.25e-3 + 1.596 * 3e-4
+
+
+def test_a_log_that_covers_too_little_of_the_run_is_refused(run, tmp_path, capsys):
+    t, T = truth(run)
+    keep = slice(0, len(t) // 5)  # a fifth of the run
+    log = write("tum", tmp_path / "short.tum", t[keep], with_error(T[keep], INJECTED, 5e-5))
+    err = refused(run, log, "tum", tmp_path, capsys)
+    assert f"of {len(t)} frames have a logged pose" in err and "need 50%" in err
+
+
+def test_sync_without_evidence_is_refused_and_two_offsets_are_one_too_many(run, tmp_path, capsys):
+    t, T = truth(run)
+    still = np.repeat(T[:1], len(t), axis=0)  # a log of a tool that never moves
+    log = write("tum", tmp_path / "still.tum", t + 100.0, still)
+    err = refused(run, log, "tum", tmp_path, capsys, "--sync")
+    assert "gives no clear clock offset" in err and "--t-offset" in err
+    log = write("tum", tmp_path / "ok.tum", t, with_error(T, INJECTED, 5e-5))
+    err = refused(run, log, "tum", tmp_path, capsys, "--sync", "--t-offset", "0")
+    assert "use one" in err
+
+
+def test_random_bytes_are_refused_in_one_line_by_every_reader(run, tmp_path, capsys):
+    log = tmp_path / "random.bin"
+    log.write_bytes(np.random.default_rng(1).integers(0, 256, 3000, dtype=np.uint8).tobytes())
+    for fmt in ("csv", "tum", "unity", "mrtk", "ndi", "motive"):
+        err = refused(run, log, fmt, tmp_path, capsys)
+        assert "random.bin" in err

@@ -174,6 +174,7 @@ def score(
     align: bool = False,
     sync: bool = False,
     tolerance_s: float | None = None,
+    t_offset: float | None = None,
     force: bool = False,
 ):
     """Score an external tracker's pose log against the GT of the run in ``run_dir``,
@@ -181,8 +182,16 @@ def score(
     with its results and report; returns ``(the match, the scored results)``.
 
     ``fmt`` one of ``trackers.pose_formats.READERS`` (default from the suffix, else
-    csv); ``sync`` finds a clock offset from the tooltip's speed; ``align`` registers
-    the log's frame to the lens frame (absorbing any constant error with it)."""
+    csv); ``sync`` finds a clock offset from the tooltip's speed (refused when the
+    evidence is weak or ambiguous), ``t_offset`` (s, added to the log's times) gives a
+    known one; ``align`` registers the log's frame to the lens frame (absorbing any
+    constant error with it). A log that matches too few of the run's frames, or whose
+    clock visibly disagrees with the run's, is refused (ScoreError) before ``out``
+    is made."""
+    import shutil
+
+    import numpy as np
+
     from trackers.pose_formats import READERS, PoseFormatError, read_log
     from twin.bench.score import score_log
     from twin.run_folder import make_out_dir, read_meta
@@ -198,9 +207,18 @@ def score(
         t, T = read_log(log, fmt)
     except PoseFormatError as e:
         raise UsageError(str(e)) from None
-    folder = make_out_dir(out if out is not None else f"{run_dir}-{log.stem}", force)
-    scored = score_log(run_dir, t, T, folder, tracker, align, sync, tolerance_s,
-                       {"pose_log": str(log.resolve()), "format": fmt})  # fmt: skip
+    if t_offset is not None and not np.isfinite(t_offset):
+        raise UsageError(f"--t-offset {t_offset}: expected a finite number of seconds")
+    folder = Path(out if out is not None else f"{run_dir}-{log.stem}")
+    new = not folder.exists()
+    make_out_dir(folder, force)
+    try:
+        scored = score_log(run_dir, t, T, folder, tracker, align, sync, tolerance_s,
+                           {"pose_log": str(log.resolve()), "format": fmt}, t_offset)  # fmt: skip
+    except TwinError:
+        if new:  # refused before anything was written into it: leave no empty --out
+            shutil.rmtree(folder, ignore_errors=True)
+        raise
     report(folder)
     return scored, Results.load(folder)
 

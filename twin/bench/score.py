@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from twin.errors import TwinError
 from twin.run_folder import (
     FRAME_COLUMNS,
     GT_POSE,
@@ -33,61 +34,138 @@ from twin.tools import ToolModel
 
 #: The name of the scored tracker in the new run folder.
 EXTERNAL = "external"
-#: Offsets the speed cross-correlation searches (s).
-MAX_OFFSET_S = 5.0
+#: The rate of the speed series the clock search correlates (Hz), and the longest
+#: log it takes (s): a day at 200 Hz is 17 million samples.
 SYNC_RATE_HZ = 200.0
+MAX_SPAN_S = 86_400.0
+#: A clock offset is accepted when its correlation peak is at least this strong
+#: (a normalised cross-correlation, 1 for identical speeds) ...
+MIN_PEAK = 0.5
+#: ... and the strongest other peak (a local maximum outside the main peak's lobe,
+#: where the correlation stays above half the peak) is at most this share of it
+#: (else two offsets fit about as well, as a motion that repeats would: refused).
+MAX_SECOND_PEAK = 0.8
+#: The speed is smoothed over this window (s) before the correlation: a tracker's
+#: jitter differentiated at its frame rate would swamp the motion's speed.
+SMOOTH_S = 0.2
+#: A log must have a pose in time (logged, or logged as lost) for at least this
+#: share of the run's frames, or the score is refused: a result from a few
+#: matched frames would look like a result and not be one.
+MIN_MATCHED_SHARE = 0.5
 #: The axis points of a pose the alignment fits, beside its origin and tooltip (m).
 AXIS_M = 0.1
+
+
+class ScoreError(TwinError, ValueError):
+    """A log that cannot be scored against the run as given; the message says what
+    was found and what to try."""
 
 
 @dataclass(frozen=True)
 class Scored:
     """What scoring did: frames matched, the clock offset (s, added to the log's
-    times), the alignment ``T_L_log`` (or None) and its RMS (m)."""
+    times) and how it was found, the evidence of the speed correlation (its peak and
+    the next best one, each normalised to 1), the alignment ``T_L_log`` (or None)
+    and its RMS (m)."""
 
     frames: int
     matched: int
     offset_s: float
     T_L_log: np.ndarray | None
     align_rms: float | None
+    offset_from: str = "none"
+    peak: float | None = None
+    second_peak: float | None = None
+
+
+@dataclass(frozen=True)
+class ClockMatch:
+    """The speed cross-correlation's answer: the offset (s, added to the log's times),
+    its peak's strength and the strongest other peak outside its lobe."""
+
+    offset_s: float
+    peak: float
+    second_peak: float
+
+    @property
+    def trustworthy(self) -> bool:
+        return self.peak >= MIN_PEAK and self.second_peak <= MAX_SECOND_PEAK * self.peak
 
 
 def _speed(t: np.ndarray, p: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """The speed |dp/dt| of the finite samples, on ``grid`` (0 outside them)."""
-    ok = np.isfinite(p).all(axis=1)
+    """The tooltip's speed on ``grid`` (0 where there are no samples): the distance it
+    moved over ``SMOOTH_S`` (positions interpolated onto the grid), over that time.
+    A difference over a fixed baseline, not per frame: a tracker's jitter
+    differentiated at its frame rate would swamp the motion's speed."""
+    ok = np.isfinite(p).all(axis=1) & np.isfinite(t)
     t, p = t[ok], p[ok]
+    order = np.argsort(t, kind="stable")
+    t, p = t[order], p[order]
+    keep = np.concatenate([[True], np.diff(t) > 0])  # repeated stamps: one sample each
+    t, p = t[keep], p[keep]
     if len(t) < 3:
         return np.zeros_like(grid)
-    v = np.linalg.norm(np.gradient(p, t, axis=0), axis=1)
-    return np.interp(grid, t, v, left=0.0, right=0.0)
+    inside = (grid >= t[0]) & (grid <= t[-1])
+    pos = np.column_stack([np.interp(grid, t, p[:, k]) for k in range(3)])
+    h = max(1, int(round(0.5 * SMOOTH_S * SYNC_RATE_HZ)))
+    v = np.zeros_like(grid)
+    ends = inside[: -2 * h] & inside[2 * h :]
+    moved = np.linalg.norm(pos[2 * h :] - pos[: -2 * h], axis=1)
+    v[h:-h] = np.where(ends, moved * SYNC_RATE_HZ / (2 * h), 0.0)
+    return v
 
 
 def clock_offset(
     t_run: np.ndarray, p_run: np.ndarray, t_log: np.ndarray, p_log: np.ndarray
-) -> float:
+) -> ClockMatch:
     """The offset (s) that, added to the log's times, best lines up the tooltip's speed
-    with the run's (speed needs no common frame); sub-sample by a parabola."""
-    lo, hi = (
-        min(t_run.min(), t_log.min()) - MAX_OFFSET_S,
-        max(t_run.max(), t_log.max()) + MAX_OFFSET_S,
-    )
-    grid = np.arange(lo, hi, 1.0 / SYNC_RATE_HZ)
-    a, b = _speed(t_run, p_run, grid), _speed(t_log, p_log, grid)
+    with the run's (speed needs no common frame), over every offset at which the two
+    overlap at all; sub-sample by a parabola.
+
+    Each clock is made relative to its first sample before anything else, so a log
+    stamped on the Unix epoch or in .NET ticks costs what any other does; the
+    correlation is an FFT's, normalised by the two series' energies."""
+    t_run, t_log = np.asarray(t_run, float), np.asarray(t_log, float)
+    run0, log0 = float(np.min(t_run)), float(np.min(t_log[np.isfinite(t_log)]))
+    rel_run, rel_log = t_run - run0, t_log - log0
+    span = max(float(np.max(rel_run)), float(np.nanmax(rel_log)))
+    if span > MAX_SPAN_S:
+        raise ScoreError(
+            f"the log spans {np.nanmax(rel_log) / 3600:.1f} h: expected at most "
+            f"{MAX_SPAN_S / 3600:.0f} h beside a run of {np.max(rel_run):.0f} s"
+        )
+    grid = np.arange(0.0, span + 1.0 / SYNC_RATE_HZ, 1.0 / SYNC_RATE_HZ)
+    a, b = _speed(rel_run, p_run, grid), _speed(rel_log, p_log, grid)
     a, b = a - a.mean(), b - b.mean()
-    lags = np.arange(-int(MAX_OFFSET_S * SYNC_RATE_HZ), int(MAX_OFFSET_S * SYNC_RATE_HZ) + 1)
-    corr = np.array(
-        [
-            np.dot(a[max(k, 0) : len(a) + min(k, 0)], b[max(-k, 0) : len(b) - max(k, 0)])
-            for k in lags
-        ]
-    )
+    energy = float(np.sqrt(np.dot(a, a) * np.dot(b, b)))
+    if energy == 0:
+        return ClockMatch(run0 - log0, 0.0, 0.0)
+    n = 1 << int(np.ceil(np.log2(2 * len(grid))))
+    corr = np.fft.irfft(np.fft.rfft(a, n) * np.conj(np.fft.rfft(b, n)), n) / energy
+    lags = np.concatenate([np.arange(0, len(grid)), np.arange(-len(grid) + 1, 0)])
+    corr = np.concatenate([corr[: len(grid)], corr[n - len(grid) + 1 :]])
     i = int(np.argmax(corr))
     shift = float(lags[i])
-    if 0 < i < len(lags) - 1:
+    if 0 < i < len(corr) - 1 and abs(lags[i + 1] - lags[i - 1]) == 2:
         y0, y1, y2 = corr[i - 1], corr[i], corr[i + 1]
         if y0 - 2 * y1 + y2 != 0:
             shift += 0.5 * (y0 - y2) / (y0 - 2 * y1 + y2)
-    return shift / SYNC_RATE_HZ
+    second = _second_peak(corr[np.argsort(lags)], int(np.searchsorted(np.sort(lags), lags[i])))
+    # the log's time + offset = the run's: relative lag, then the clocks' own origins
+    return ClockMatch(shift / SYNC_RATE_HZ + run0 - log0, float(corr[i]), second)
+
+
+def _second_peak(corr: np.ndarray, i: int) -> float:
+    """The highest local maximum of ``corr`` (ordered by lag) outside the lobe around
+    its peak ``i``: the stretch where it stays above half the peak."""
+    half = 0.5 * corr[i]
+    below = np.flatnonzero(corr < half)
+    lo = below[below < i].max() if (below < i).any() else 0
+    hi = below[below > i].min() if (below > i).any() else len(corr) - 1
+    inner = np.arange(1, len(corr) - 1)
+    peaks = inner[(corr[inner] > corr[inner - 1]) & (corr[inner] >= corr[inner + 1])]
+    others = peaks[(peaks < lo) | (peaks > hi)]
+    return float(corr[others].max()) if len(others) else 0.0
 
 
 def rigid_alignment(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
@@ -121,9 +199,18 @@ def score_log(
     sync: bool = False,
     tolerance_s: float | None = None,
     source: dict | None = None,
+    t_offset: float | None = None,
 ) -> Scored:
     """Write ``out`` (a run folder): the GT rows of ``tracker`` (default the run's first)
-    in ``run_dir`` with the log's poses as the estimate of tracker ``external``."""
+    in ``run_dir`` with the log's poses as the estimate of tracker ``external``.
+
+    The log's times are taken as they are, plus ``t_offset`` (s) when known, or the
+    offset ``sync`` finds (refused when its evidence is weak or ambiguous).  Without
+    either, a log whose tooltip speed lines up with the run's only at another offset
+    is refused, and so is one that has a pose in time for fewer than
+    ``MIN_MATCHED_SHARE`` of the run's frames: ScoreError says what was found."""
+    if sync and t_offset is not None:
+        raise ScoreError("--sync finds the clock offset and --t-offset gives it: use one")
     meta = read_meta(run_dir)
     tracker = tracker or next(iter(meta["trackers"]))
     if tracker not in meta["trackers"]:
@@ -138,13 +225,38 @@ def score_log(
     model = ToolModel.named(meta["trackers"][tracker]["tool"])
     tip_gt = gt[:, :3, :3] @ model.tip + gt[:, :3, 3]
     tip_log = T_log[:, :3, :3] @ model.tip + T_log[:, :3, 3]
-    offset = clock_offset(t, tip_gt, t_log, tip_log) if sync else 0.0
-    t_log = t_log + offset
     if tolerance_s is None:  # half the run's frame period
         tolerance_s = 0.5 * float(np.median(np.diff(np.unique(t)))) if len(t) > 1 else 0.02
+    match = clock_offset(t, tip_gt, t_log, tip_log)
+    if t_offset is not None:
+        offset, how = float(t_offset), "given"
+    elif sync:
+        if not match.trustworthy:
+            raise ScoreError(_weak(match))
+        offset, how = match.offset_s, "found"
+    else:
+        offset, how = 0.0, "none"
+        if match.trustworthy and abs(match.offset_s) > tolerance_s:
+            raise ScoreError(
+                f"the log's clock disagrees with the run's: its tooltip speed lines up "
+                f"{match.offset_s:+.3f} s later (correlation {match.peak:.2f}, next "
+                f"{match.second_peak:.2f}); pass --sync, or --t-offset {match.offset_s:.3f} "
+                "if that is the known offset"
+            )
+    t_log = t_log + offset
     j, dt = _nearest(t_log, t)
+    in_time = dt <= tolerance_s
+    if in_time.mean() < MIN_MATCHED_SHARE:
+        raise ScoreError(
+            f"{int(in_time.sum())} of {len(t)} frames have a logged pose within "
+            f"{tolerance_s * 1e3:.0f} ms (need {MIN_MATCHED_SHARE:.0%}): the log covers "
+            f"{np.nanmin(t_log):.6g} to {np.nanmax(t_log):.6g} s after the offset "
+            f"({offset:+.6g} s, {how}), the run {t.min():.6g} to {t.max():.6g} s; "
+            + ("check the log's format and units" if sync or t_offset is not None
+               else "pass --sync, or --t-offset S for a known offset")
+        )  # fmt: skip
     est = T_log[j].copy()
-    est[dt > tolerance_s] = np.nan
+    est[~in_time] = np.nan
     T_L_log, align_rms = None, None
     if align:
         both = np.isfinite(est[:, 0, 0]) & np.isfinite(gt[:, 0, 0])
@@ -162,14 +274,28 @@ def score_log(
         align_rms = float(
             np.sqrt(np.mean(np.sum((est[both, :3, 3] - gt[both, :3, 3]) ** 2, axis=1)))
         )
-    scored = Scored(len(t), int(np.isfinite(est[:, 0, 0]).sum()), offset, T_L_log, align_rms)
+    scored = Scored(len(t), int(np.isfinite(est[:, 0, 0]).sum()), offset, T_L_log, align_rms,
+                    how, match.peak, match.second_peak)  # fmt: skip
     info = {"scored_from": str(run_dir), "tracker_gt": tracker, "frames": scored.frames,
-            "matched": scored.matched, "clock_offset_s": offset,
+            "matched": scored.matched, "in_time": int(in_time.sum()),
+            "clock_offset_s": offset, "clock_offset_from": how,
+            "speed_correlation": {"peak": match.peak, "second_peak": match.second_peak,
+                                  "best_offset_s": match.offset_s},
             "T_L_log": None if T_L_log is None else T_L_log.tolist(), "align_rms_m": align_rms,
             "tolerance_s": tolerance_s, **(source or {})}  # fmt: skip
     _write(out, Path(run_dir), meta, tracker, header, rows, est, dt, tolerance_s, model,
            source or {}, info)  # fmt: skip
     return scored
+
+
+def _weak(match: ClockMatch) -> str:
+    why = (
+        f"its peak is weak ({match.peak:.2f}, need {MIN_PEAK})" if match.peak < MIN_PEAK
+        else f"two offsets fit about as well (peak {match.peak:.2f}, another "
+             f"{match.second_peak:.2f}: a motion that repeats?)"
+    )  # fmt: skip
+    return (f"--sync: the tooltip's speed gives no clear clock offset: {why}; the best is "
+            f"{match.offset_s:+.3f} s. Give a known offset with --t-offset S")  # fmt: skip
 
 
 def _cells(names: tuple[str, ...], values: np.ndarray) -> dict[str, str]:

@@ -12,16 +12,21 @@ def cmd_score(args: argparse.Namespace) -> int:
     tolerance = None if args.tolerance_ms is None else args.tolerance_ms * 1e-3
     scored, results = twin.api.score(
         args.pose_log, args.run, fmt=args.format, out=args.out, tracker=args.tracker,
-        align=args.align, sync=args.sync, tolerance_s=tolerance, force=args.force,
+        align=args.align, sync=args.sync, tolerance_s=tolerance, t_offset=args.t_offset,
+        force=args.force,
     )  # fmt: skip
     out = Path(args.out or f"{Path(args.run)}-{Path(args.pose_log).stem}")
     external = results.static().get("external")
     tre = external.overall.get("tre", {}).get("norm", {}).get("mean") if external else None
     line = f"scored {scored.matched} of {scored.frames} frames of {args.run}"
-    if args.sync:
-        line += f"; clock offset {scored.offset_s * 1e3:+.1f} ms"
+    if scored.offset_from != "none":
+        line += f"; clock offset {scored.offset_s * 1e3:+.1f} ms ({scored.offset_from}"
+        if scored.offset_from == "found":
+            line += f", speed correlation {scored.peak:.2f}, next peak {scored.second_peak:.2f}"
+        line += ")"
     if scored.align_rms is not None:
-        line += f"; aligned, RMS {scored.align_rms * 1e3:.3f} mm"
+        line += (f"; aligned, RMS {scored.align_rms * 1e3:.3f} mm (the alignment absorbs any "
+                 "constant error)")  # fmt: skip
     if tre is not None:
         line += f"; static TRE {tre * 1e3:.3f} mm"
     print(f"{line}; report {out / 'report.md'}")
@@ -42,6 +47,10 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--tracker", help="whose GT rows of the run (default: its first tracker)")
     p.add_argument("--align", action="store_true", help="align the log's frame to L (rigid)")
     p.add_argument("--sync", action="store_true", help="find the clock offset from the speed")
+    p.add_argument(
+        "--t-offset", type=float, metavar="S",
+        help="a known clock offset (s), added to the log's times (instead of --sync)",
+    )  # fmt: skip
     p.add_argument("--tolerance-ms", type=float, help="match within (default: half a frame)")
     p.add_argument("--out", help="the scored run folder (default RUN-<log name>)")
     p.add_argument("--force", action="store_true", help="write into a non-empty --out")

@@ -51,6 +51,8 @@ def render_markdown(run_dir: Path) -> str:
     every_cell = reference is not None and "rankings" in reference
     compared = paper.cells(reference, results.lookup) if every_cell else None
     lines = tables.run_summary(meta, results)
+    if meta.get("score"):  # a scored external log: what was scored, and how
+        lines += tables.scored_log(meta["score"])
     lines += findings(results, compared, realistic=bool(meta.get("realism")))
     lines += tables.rig_as_built(meta)
     if static:

@@ -408,3 +408,35 @@ def beside_paper(results: Results, reference: dict, reference_name: str) -> Line
             for k in ("thd_s", "thd_t", "thd_h"):
                 rows.append([n, k.upper(), _num(t.dynamic.get(k), MM), _paper(pv("thd", k))])
     return lines + table(["tracker", "metric", "this run", "paper"], rows)
+
+
+def scored_log(info: dict) -> Lines:
+    """A scored run's first section: the log, its format, the clock offset and its
+    evidence, the alignment and its RMS, and what was not matched (run.json's score)."""
+    lines = ["## The scored log", ""]
+    lines.append(f"`{info.get('pose_log', '?')}` (format `{info.get('format', '?')}`), scored "
+                 f"against the GT of `{info.get('tracker_gt', '?')}` in "
+                 f"`{info.get('scored_from', '?')}`.")  # fmt: skip
+    offset, how = info.get("clock_offset_s", 0.0), info.get("clock_offset_from", "none")
+    corr = info.get("speed_correlation") or {}
+    if how == "found":
+        clock = (f"Clock offset {offset * 1e3:+.1f} ms, found by the tooltip speed's "
+                 f"cross-correlation (peak {corr.get('peak', float('nan')):.2f}, the next "
+                 f"peak {corr.get('second_peak', float('nan')):.2f}).")  # fmt: skip
+    elif how == "given":
+        clock = f"Clock offset {offset * 1e3:+.1f} ms, as given (--t-offset)."
+    else:
+        clock = "No clock offset: the log's times are the run's."
+    lines += ["", clock]
+    if info.get("T_L_log") is not None:
+        lines += ["", f"Aligned to the lens frame by a rigid fit (RMS "
+                  f"{info['align_rms_m'] * MM:.3f} mm). The alignment absorbs any constant "
+                  "error of the tracker along with the change of frame: the TRE below is what "
+                  "remains after the best rigid registration, not the absolute error."]  # fmt: skip
+    frames, in_time, matched = info.get("frames"), info.get("in_time"), info.get("matched")
+    if frames:
+        lines += ["", f"{in_time if in_time is not None else matched} of {frames} frames have "
+                  f"a logged pose within {info.get('tolerance_s', 0) * 1e3:.0f} ms; "
+                  f"{matched} with a pose (the rest logged as lost or not logged), left "
+                  "out of the error figures."]  # fmt: skip
+    return lines + [""]
