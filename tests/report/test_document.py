@@ -2,6 +2,9 @@
 
 import re
 
+from needs import program
+
+from twin.cli import main
 from twin.report.document import html_page
 
 
@@ -54,3 +57,62 @@ def test_the_report_names_the_rig_as_built_and_what_is_off():
     ideal = "\n".join(rig_as_built({"backend": "sim", "realism": None}))
     assert "No error source of `[realism]` is on" in ideal
     assert rig_as_built({"backend": "hardware", "realism": plain_values(realism)}) == []
+
+
+HOSTILE = (
+    "A description that tries it on: <script>document.body.dataset.pwned = 'script'</script> "
+    "<img src=x onerror=\"document.body.dataset.pwned='onerror'\"> "
+    "![secret](figures/../../secret.png) [click me](javascript:document.body.dataset.pwned=1)"
+)
+
+
+def hostile_report(tmp_path):
+    """A run whose scenario's description and configuration name carry markup, and a
+    PNG beside the run that a description's image points at."""
+    from small_bench import bench_toml
+
+    (tmp_path / "runs").mkdir()
+    (tmp_path / "runs" / "secret.png").write_bytes(b"\\x89PNG not to be embedded")
+    text = bench_toml("hostile", seed=2, frames=2, duration=0.5)
+    text = text.replace('id = "hostile"', f"id = \"hostile\"\ndescription = '''{HOSTILE}'''")
+    text = text.replace('name = "C1"', 'name = "C1<b onmouseover=alert(1)>x"')
+    (tmp_path / "s.toml").write_text(text)
+    out = tmp_path / "runs" / "run"
+    assert main(["-q", "bench", "--scenario", str(tmp_path / "s.toml"), "--out", str(out)]) == 0
+    return out / "report.html"
+
+
+def test_a_report_shows_a_scenarios_markup_as_text_and_embeds_nothing_from_outside(tmp_path):
+    from html.parser import HTMLParser
+
+    page = hostile_report(tmp_path).read_text()
+    tags, attrs = [], []
+
+    class Collect(HTMLParser):
+        def handle_starttag(self, tag, attributes):
+            tags.append(tag)
+            attrs.extend(attributes)
+
+    Collect().feed(page)
+    assert "script" not in tags
+    assert not [a for a, _ in attrs if a.lower().startswith("on")]  # no handler attribute
+    hrefs = [v for a, v in attrs if a == "href"]
+    assert hrefs and not [h for h in hrefs if h.lower().startswith("javascript:")]
+    images = [v for a, v in attrs if a == "src"]
+    assert all(v.startswith("data:image/png;base64,") for v in images)
+    assert "not to be embedded" not in page and "bm90IHRvIGJl" not in page  # nor its base64
+    assert "&lt;script&gt;" in page and "C1&lt;b onmouseover=alert(1)&gt;x" in page
+
+
+def test_a_hostile_report_runs_no_script_in_a_browser(tmp_path):
+    import subprocess
+
+    chromium = program("chromium")
+    page = hostile_report(tmp_path)
+    dom = subprocess.run(
+        [chromium, "--headless", "--no-sandbox", "--disable-gpu", "--dump-dom",
+         page.resolve().as_uri()],
+        capture_output=True, text=True, timeout=120,
+    ).stdout  # fmt: skip
+    assert "<body" in dom and "Benchmark run: hostile" in dom  # the page did load
+    assert "data-pwned" not in dom  # neither the script nor the onerror handler ran

@@ -94,21 +94,47 @@ STYLE = (
     "table{border-collapse:collapse;margin:0.5em 0}"
     "td,th{border:1px solid #bbb;padding:2px 6px;text-align:right}img{max-width:100%}"
 )
-_FIGURE = re.compile(r'<img alt="([^"]*)" src="(figures/[^"]+\.png)"\s*/?>')
+_FIGURE = re.compile(r'<img alt="([^"]*)" src="([^"]*)"\s*/?>')
+_HREF = re.compile(r'href="([^"]*)"')
+#: Link targets a report keeps: the web, and paths within the run (no scheme).
+SAFE_SCHEMES = ("http:", "https:")
+
+
+def _markdown(md: str) -> str:
+    """Markdown to HTML with raw HTML off: a scenario's description or a configuration's
+    name is text, never markup (``<script>`` shows as written and runs nothing)."""
+    import markdown
+
+    converter = markdown.Markdown(extensions=["tables"], output_format="html")
+    converter.preprocessors.deregister("html_block")
+    converter.inlinePatterns.deregister("html")
+    return converter.convert(md)
 
 
 def html_page(md: str, run_dir: Path) -> str:
-    """report.md as one HTML page through Python-Markdown (tables): figures inlined
-    and sized to the page, links to a run's report.md pointed at its report.html."""
-    import markdown
-
-    body = markdown.markdown(md, extensions=["tables"], output_format="html")
+    """report.md as one HTML page through Python-Markdown (tables), raw HTML off:
+    figures inlined from the run's own ``figures/`` only (any other image is dropped,
+    so a report embeds no file from outside its run), links kept for http(s) and
+    paths within the run, a run's report.md pointed at its report.html."""
+    body = _markdown(md)
+    figures = (run_dir / "figures").resolve()
 
     def inline(m: re.Match) -> str:
-        data = base64.b64encode((run_dir / m[2]).read_bytes()).decode()
+        path = (run_dir / m[2]).resolve()
+        if path.parent != figures or path.suffix != ".png" or not path.is_file():
+            return html.escape(f"[image {m[2]} not shown: not one of this run's figures]")
+        data = base64.b64encode(path.read_bytes()).decode()
         return f'<img alt="{m[1]}" src="data:image/png;base64,{data}">'
 
+    def link(m: re.Match) -> str:
+        target = html.unescape(m[1]).strip().lower()
+        scheme = re.match(r"[a-z][a-z0-9+.-]*:", target)
+        if scheme and not target.startswith(SAFE_SCHEMES):
+            return 'href="#"'  # javascript:, data:, file: ... lead nowhere
+        return m[0]
+
     body = _FIGURE.sub(inline, body)
+    body = _HREF.sub(link, body)
     body = re.sub(r'href="([^"]*)report\.md"', r'href="\1report.html"', body)
     title = html.escape(run_dir.name)
     return (
