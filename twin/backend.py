@@ -38,6 +38,16 @@ class CaptureGroup:
     def label(self) -> str:
         return "+".join(self.trackers)
 
+    @property
+    def seed_key(self) -> int:
+        """A number for this capture's random draws that depends on what is captured
+        (tool, frame rate, emitter, modes), never on which trackers share it or which
+        other groups a run has: common random numbers across tracker sets."""
+        import hashlib
+
+        what = repr((self.tool, self.fps, self.emitter, sorted(self.sizes.items())))
+        return int.from_bytes(hashlib.sha256(what.encode()).digest()[:8], "little")
+
 
 class Session(Protocol):
     """What the runner needs of a backend for one capture group: an Arm, a

@@ -152,3 +152,31 @@ def test_a_plan_travels_to_a_worker_without_its_built_trackers(tmp_path):
     assert image_target.tracker() is first and first.report_stream == "color"
     assert [t.name for t in copy.trackers] == [t.name for t in plan.trackers]
     assert copy.unit_keys() == plan.unit_keys() and len(plan.unit_keys()) == 3 * 6
+
+
+ALL_FIVE = ("image-target", "aruco", "rgbd-spheres", "ir-pnp", "ir-stereo")
+FIVE = bench_toml("crn", seed=4, frames=3, configurations=("C1", "C4"), duration=0.5,
+                  trackers=ALL_FIVE)  # fmt: skip
+
+
+def test_a_trackers_rows_are_the_same_alone_and_among_five(tmp_path):
+    """Common random numbers: ir-pnp's frames and their noise depend on the scenario,
+    seed, stream and unit only. Alone it renders ir1; beside ir-stereo its capture
+    renders ir2 too, and its group was the third of three (it was 0.271 mm among five
+    and 0.277 mm alone in quick-v1, per frame up to 0.28 mm apart)."""
+    from twin.cli import main
+
+    scenario = write(tmp_path, FIVE)
+    for name, extra in (("five", []), ("alone", ["--trackers", "ir-pnp"])):
+        argv = ["-q", "bench", "--scenario", scenario, "--out", str(tmp_path / name), *extra]
+        assert main(argv) == 0
+
+    def rows(run: str) -> list[dict]:
+        with open(tmp_path / run / "frames.csv", newline="") as f:
+            return [{k: v for k, v in r.items() if k != "track_ms"}  # the wall time is no draw
+                    for r in csv.DictReader(f) if r["tracker"] == "ir-pnp"]  # fmt: skip
+
+    five, alone = rows("five"), rows("alone")
+    assert len(five) == len(alone) >= 6 + 15
+    assert five == alone
+    assert len({r["x"] for r in five if r["phase"] == "static" and r["config"] == "C1"}) == 3

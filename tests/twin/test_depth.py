@@ -154,9 +154,12 @@ def test_depth_matched_from_the_ir_pair_is_the_plates_depth_where_the_dots_fall(
     """``source = "matcher"``: SGBM on the rendered IR pair, brought to the depth
     mode's pixels.  On the passive tool's front plate (0.6 m, eroded clear of its
     edges) it finds depth on most of the plate, its disparity within a fifth of a
-    px of the rendered depth's (median; half a px at the 95th percentile).  A wrong
-    f * B (the IR mode's focal in place of the depth mode's) would put it 17 px
-    off, a wrong map to the depth mode would put the plate's pixels on the wall."""
+    px of the rendered depth's (median; half a px at the 95th percentile, to the
+    matcher's 1/16 px step: the errors fall on levels 1/8 px apart, and by the noise's
+    draw the 95th percentile is 0.37 or 0.50 px, 0.5005 on 2 of 8 draws before and
+    after the streams drew their noise apart).  A wrong f * B (the IR mode's focal in
+    place of the depth mode's) would put it 17 px off, a wrong map to the depth mode
+    would put the plate's pixels on the wall."""
     rig = SimRig("passive")
     rig.set_configuration([0.1, 0.0, 0.0])
     z_true, labels, _ = depth_and_labels(rig, SensorModel.exact())
@@ -172,7 +175,7 @@ def test_depth_matched_from_the_ir_pair_is_the_plates_depth_where_the_dots_fall(
     disparity_error = fb / z[found] - fb / z_true[found]  # px
     assert found.sum() > 0.6 * plate.sum()
     assert abs(np.median(disparity_error)) < 0.2  # SGBM's subpixel bias: about 1/8 px
-    assert np.percentile(np.abs(disparity_error), 95) < 0.5
+    assert np.percentile(np.abs(disparity_error), 95) < 0.5 + 1 / 16
 
 
 def test_matched_depth_carries_the_d4s_noise_or_the_matchers_own():

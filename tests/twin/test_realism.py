@@ -138,7 +138,8 @@ def _led_frame(leds: LedErrors, dies: np.ndarray, q) -> tuple[SimRig, np.ndarray
     rig = SimRig("active", instance=instance)
     rig.set_configuration(q)
     with SimCamera(rig, ("ir1",)) as cam:
-        cam._noiser.noise = replace(cam._noiser.noise, enabled=False)
+        for noiser in cam._noisers.values():  # every stream's imager noise off
+            noiser.noise = replace(noiser.noise, enabled=False)
         image = cam.read().image("ir1")
     return rig, image, cam
 

@@ -53,7 +53,8 @@ def _moving_led_frames(motion: MotionErrors, n: int = 4):
     cam = SimCamera(rig, ("ir1",), fps=30)
     out = []
     with cam:
-        cam._noiser.noise = cam._noiser.noise.__class__(enabled=False)
+        for noiser in cam._noisers.values():  # every stream's imager noise off
+            noiser.noise = noiser.noise.__class__(enabled=False)
         for _ in range(n):
             frames = cam.read()
             gt = cam.ground_truth("ir1")

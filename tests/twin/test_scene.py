@@ -39,7 +39,8 @@ def _blob_count(image: np.ndarray) -> int:
 
 def _ir1(scene: Scene | None) -> np.ndarray:
     with SimCamera(_rig(scene), ("ir1",)) as cam:
-        cam._noiser.noise = cam._noiser.noise.__class__(enabled=False)
+        for noiser in cam._noisers.values():  # every stream's imager noise off
+            noiser.noise = noiser.noise.__class__(enabled=False)
         return cam.read().image("ir1")
 
 
@@ -55,7 +56,8 @@ def test_covered_markers_vanish_from_the_image():
 
 def _frames(scene: Scene) -> dict:
     with SimCamera(_rig(scene), ("color", "ir1")) as cam:
-        cam._noiser.noise = cam._noiser.noise.__class__(enabled=False)
+        for noiser in cam._noisers.values():  # every stream's imager noise off
+            noiser.noise = noiser.noise.__class__(enabled=False)
         f = cam.read()
         return {s: f.image(s).astype(float) for s in ("color", "ir1")}
 

@@ -120,10 +120,10 @@ def test_same_scenario_and_seed_give_byte_identical_frames():
     for a, b in zip(*runs, strict=True):
         for s in a.streams:
             assert a.image(s).tobytes() == b.image(s).tobytes(), s
-    # and a different seed gives different noise
-    other = build_sim(load_scenario("render-v1").with_overrides(frames=1))
-    other.rng = np.random.default_rng(99)
-    other.camera.rng = other.rng
+    # and a different seed gives different noise (the scenario's, as a user sets it)
+    from dataclasses import replace
+
+    other = build_sim(replace(load_scenario("render-v1").with_overrides(frames=1), seed=99))
     with other.camera:
         other.arm.move_to(scenario.configurations[1].q)
         c = other.camera.read()

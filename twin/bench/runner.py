@@ -156,7 +156,9 @@ class GroupRun:
 
     def __post_init__(self) -> None:
         self.trackers = {t.name: t.tracker() for t in self.plan.trackers}
-        self.seeds = np.random.SeedSequence(self.scenario.seed, spawn_key=(self.plan.index,)).spawn(
+        # keyed by what the group captures, not by its place among the run's groups
+        key = (self.plan.group.seed_key,)
+        self.seeds = np.random.SeedSequence(self.scenario.seed, spawn_key=key).spawn(
             len(self.plan.units)
         )
 

@@ -186,6 +186,11 @@ class RendererPool:
         self._idle, self._lent = {}, []
 
 
+def _values(intrinsics, stream: str) -> int:
+    """How many uint8 values an image of ``stream`` holds (colour has three a pixel)."""
+    return intrinsics.width * intrinsics.height * (3 if stream == "color" else 1)
+
+
 class SimCamera(CameraContext):
     """Renders ``streams`` of the rig's D435i at ``fps`` frames per second
     (its renderers from ``pool`` when one is given, else its own)."""
@@ -224,8 +229,15 @@ class SimCamera(CameraContext):
         self._matched = self.sensor.depth.source == "matcher" and "depth" in self.streams
         pair = ("ir1", "ir2") if self._matched else ()
         self._rendered = tuple(dict.fromkeys(self.streams + pair))  # every stream rendered
-        largest = max(rig.intrinsics[s].width * rig.intrinsics[s].height * 3 for s in self.streams)
-        self._noiser = ImageNoiser(self.sensor.image, largest, self.rng)
+        # Each stream draws from a generator of its own, seeded from one draw of the
+        # camera's and the stream's fixed place in STREAMS, with a noise bank of its own:
+        # a stream's noise is the same whichever other streams the capture renders.
+        base = int(self.rng.integers(0, 2**63))
+        self._rngs = {s: np.random.default_rng([base, STREAMS.index(s)]) for s in STREAMS}
+        self._noisers = {
+            s: ImageNoiser(self.sensor.image, _values(rig.intrinsics[s], s), self._rngs[s])
+            for s in self._rendered if s != "depth"
+        }  # fmt: skip
         realism = rig.instance.realism if rig.instance is not None else None
         pattern = realism.leds if realism and realism.leds.enabled else None
         self._infrared = _InfraredLook(rig.model, pattern, IR_AMBIENT * rig.scene.ir_light)
@@ -289,7 +301,7 @@ class SimCamera(CameraContext):
         """Render one stream of the current state, sensor model applied."""
         if stream == "depth":
             return self._depth()
-        return self._noiser.apply(self._clean(stream, dots), self.rng)
+        return self._noisers[stream].apply(self._clean(stream, dots), self._rngs[stream])
 
     def _scene_pose(self) -> np.ndarray:
         """What the renderer draws from the state: every body, geom, site, camera and
@@ -320,7 +332,7 @@ class SimCamera(CameraContext):
         z = np.where(z < 0.999 * self._zfar, z, 0).astype(np.float32)
         return depth_model(
             z, rig.render_intrinsics["depth"], spec.baseline, self.depth_scale,
-            spec.disparity_search, self.sensor.depth, self.rng,
+            spec.disparity_search, self.sensor.depth, self._rngs["depth"],
             instance.realism.depth if instance is not None else None,
             instance.depth_scale if instance is not None else 1.0,
         )  # fmt: skip
@@ -339,7 +351,7 @@ class SimCamera(CameraContext):
 
         def match(noisy: bool) -> np.ndarray:
             left, right = (
-                to_mode(self._noiser.apply(self._clean(s, dots), self.rng) if noisy
+                to_mode(self._noisers[s].apply(self._clean(s, dots), self._rngs[s]) if noisy
                         else self._clean(s, dots), rig.render_intrinsics[s], target)
                 for s in ("ir1", "ir2")
             )  # fmt: skip
@@ -350,7 +362,7 @@ class SimCamera(CameraContext):
         else:
             errors = rig.instance.realism.depth if rig.instance is not None else None
             z = d4_noise(self._unless_still("matched", lambda: match(noisy=False)), fb, depth,
-                         errors, self.rng)  # fmt: skip
+                         errors, self._rngs["depth"])  # fmt: skip
         if rig.instance is not None:
             z = z * np.float32(rig.instance.depth_scale)
         return z16(z, self.depth_scale)
@@ -439,7 +451,7 @@ class SimCamera(CameraContext):
             events += [(t0 + t, 0, "ir") for t in ir.times()]
         colour = None
         if "color" in self.streams:
-            start = color_start(m, self._color_delay, self.rng) if paired else 0.0
+            start = color_start(m, self._color_delay, self._rngs["color"]) if paired else 0.0
             span = m.color_readout_s + m.color_exposure_s
             colour = RollingExposure(
                 t0 + start, m.color_readout_s, m.color_exposure_s,
@@ -468,9 +480,9 @@ class SimCamera(CameraContext):
         self._remember_points()
         for s in stereo:
             mean = np.clip(np.rint(sums[s] / ir.n), 0, 255).astype(np.uint8)
-            images[s] = self._noiser.apply(mean, self.rng)
+            images[s] = self._noisers[s].apply(mean, self._rngs[s])
         if colour is not None:
-            images["color"] = self._noiser.apply(colour.blend(shots), self.rng)
+            images["color"] = self._noisers["color"].apply(colour.blend(shots), self._rngs["color"])
         return stamp, images
 
     def _speed(self, stream: str) -> float:
