@@ -23,36 +23,44 @@ from twin.bench_scenario import BenchScenario
 from twin.errors import TwinError, UsageError
 from twin.results import Results
 
-if TYPE_CHECKING:  # the plan brings the trackers and the twin's arm: not at import
+if TYPE_CHECKING:  # the plan and the runner bring the trackers and the twin: not at import
     from twin.bench.plan import RunPlan
+    from twin.bench.runner import Progress
+    from twin.interfaces import JointLimits
 
-#: ``progress(label, frames done, frames in all, frames/s)``, as the runner calls it.
-Progress = Callable[[str, int, int, float], None]
 
-
-def load(
-    scenario: str | Path | BenchScenario = "paper",
+def scenario(
+    name: str | Path | BenchScenario = "paper",
     trackers: Sequence[str] | None = None,
     seed: int | None = None,
-) -> RunPlan:
-    """A scenario's run plan on the twin: the scenario read (a shipped id, a family
-    name or a file; its lineage resolved), ``trackers`` picked (the scenario's own
-    with their settings, any other registered one with its defaults), ``seed``
-    applied, its trackers built and grouped into captures, and every unit checked
-    against the twin's arm and the camera's modes."""
-    from twin.bench.plan import load_bench, make_plan, resolve_all, select_trackers
-    from twin.sim.rig import joint_limits
+) -> BenchScenario:
+    """A bench scenario ready to plan: read (a shipped id, a family name or a file; its
+    lineage resolved) or taken as given, ``trackers`` picked (the scenario's own with
+    their settings, any other registered one with its defaults), ``seed`` applied."""
+    from twin.bench.plan import load_bench, resolve_all, select_trackers
 
-    if isinstance(scenario, BenchScenario):
-        s = resolve_all(scenario)
-    else:
-        s = load_bench(str(scenario))
+    s = resolve_all(name) if isinstance(name, BenchScenario) else load_bench(str(name))
     s = select_trackers(s, list(trackers) if trackers else None)
     if seed is not None:
         if not 0 <= seed < 2**63:
-            raise UsageError(f"seed = {seed}: expected an integer >= 0")
+            raise UsageError(f"--seed {seed}: expected an integer >= 0")
         s = replace(s, seed=seed)
-    return make_plan(s, joint_limits())
+    return s
+
+
+def load(
+    name: str | Path | BenchScenario = "paper",
+    trackers: Sequence[str] | None = None,
+    seed: int | None = None,
+    limits: JointLimits | None = None,
+) -> RunPlan:
+    """The run plan of :func:`scenario` on an arm with ``limits`` (default the twin's):
+    its trackers built and grouped into captures, every unit checked against the arm
+    and the camera's modes."""
+    from twin.bench.plan import make_plan
+    from twin.sim.rig import joint_limits
+
+    return make_plan(scenario(name, trackers, seed), limits or joint_limits())
 
 
 def run(
@@ -287,24 +295,25 @@ def sweep(
     return StudyOutputs(spec.id, len(units), csv_path, parquet, page)
 
 
-def study_unit(scenario: BenchScenario, folder: str) -> str:
+def study_unit(unit: BenchScenario, folder: str) -> str:
     """One unit of a study in a worker process: its run and results.json (no report:
     the study has its table). The folder is cleared first: a unit whose worker died,
     or that a stopped study left half-way, runs again from its start."""
     import shutil
 
     shutil.rmtree(folder, ignore_errors=True)
-    run(scenario, Path(folder), report=False)
+    run(unit, Path(folder), report=False)
     return folder
 
 
 __all__ = [
-    "Progress",
+    "StudyOutputs",
     "bench",
     "load",
     "report",
     "results",
     "run",
+    "scenario",
     "scenario_source",
     "score",
     "study_unit",

@@ -27,8 +27,8 @@ def tracker_config(run: TrackerRun) -> object:
 
 
 def build_tracker(run: TrackerRun) -> Tracker:
-    """The tracker of ``run``, configured by its settings, on its tool's model."""
-    return create(run.name, tracker_config(run), get_tool(run.tool).model if run.tool else None)
+    """The tracker of ``run`` (resolved), configured by its settings, on its tool's model."""
+    return plan_tracker(run).tracker()
 
 
 def resolve(run: TrackerRun) -> TrackerRun:

@@ -42,11 +42,8 @@ def out_file(path: str) -> Path:
 def bench_scenario(args: argparse.Namespace):
     """The scenario (and its file) of a new run: name or --quick, --trackers, --seed.
 
-    Not yet checked against an arm: the caller validates it against its backend's
-    limits (``twin.bench.plan.validate``)."""
-    from dataclasses import replace
-
-    from twin.bench.plan import load_bench, select_trackers
+    Not yet planned: the caller plans it on its backend's arm (``make_plan``)."""
+    import twin.api
     from twin.scenario import find_scenario
 
     if args.quick and args.scenario not in (None, "quick", "quick-v1"):
@@ -56,11 +53,7 @@ def bench_scenario(args: argparse.Namespace):
     name = "paper" if args.scenario is None else args.scenario
     source = find_scenario("quick-v1" if args.quick else name)
     names = args.trackers.split(",") if args.trackers else None
-    scenario = select_trackers(load_bench(str(source)), names)
-    if args.seed is not None:
-        at_least(args.seed, 0, "--seed")
-        scenario = replace(scenario, seed=args.seed)
-    return scenario, source
+    return twin.api.scenario(source, names, args.seed), source
 
 
 #: ``-q/--quiet``: no progress and no notes on stderr (errors still print).
