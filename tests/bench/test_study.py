@@ -4,6 +4,7 @@ the tidy table is the same for one worker and two, and after a resume."""
 import csv
 import json
 
+import numpy as np
 import pytest
 
 from twin.bench.study import design_points
@@ -47,6 +48,13 @@ def test_the_smoke_study_on_one_and_two_workers_and_resumed(tmp_path, capsys):
     assert {(r["seed"], r["static.frames"]) for r in tre} == {("1", "3"), ("1", "5"),
                                                               ("2", "3"), ("2", "5")}  # fmt: skip
     assert all(0 < float(r["value"]) < 2e-3 for r in tre)  # m: ir-pnp on the ideal twin
+    # each mean with its 95 % interval over the unit's frames (they were NaN for TRE, TOE
+    # and TJM: the metric's path ended at the mean, past its interval)
+    for metric in ("tre", "toe", "tjm", "static_detection"):
+        for r in (r for r in rows if r["metric"] == metric):
+            low, value, high = float(r["ci_low"]), float(r["value"]), float(r["ci_high"])
+            assert np.isfinite([low, high]).all() and low <= value <= high, (metric, r)
+            assert high > low, (metric, r)  # an interval, not a point
     import pyarrow.parquet as pq
 
     assert pq.read_table(two / "study.parquet").num_rows == len(rows)

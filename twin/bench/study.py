@@ -23,10 +23,10 @@ from twin.config import ConfigError, from_table
 from twin.study import Study
 
 #: The tidy table's metrics: (name, path into a tracker's results.json, unit).
-METRICS = (
-    ("tre", ("static", "overall", "tre", "norm", "mean"), "m"),
-    ("toe", ("static", "overall", "toe", "angle", "mean"), "rad"),
-    ("tjm", ("static", "overall", "tjm", "norm", "mean"), "m"),
+METRICS = (  # a path to a summary (its mean and 95 % CI), or to a number (THD: a maximum)
+    ("tre", ("static", "overall", "tre", "norm"), "m"),
+    ("toe", ("static", "overall", "toe", "angle"), "rad"),
+    ("tjm", ("static", "overall", "tjm", "norm"), "m"),
     ("static_detection", ("static", "overall", "detection_rate"), "1"),
     ("thd_s", ("dynamic", "thd_s"), "m"),
     ("thd_h", ("dynamic", "thd_h"), "m"),
