@@ -12,7 +12,9 @@ they finish.  A worker that dies takes its task with it: the task runs again
 from __future__ import annotations
 
 import multiprocessing
+import os
 import signal
+import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -47,10 +49,23 @@ class Executor(Protocol):
     def close(self) -> None: ...
 
 
-def _ignore_sigint() -> None:
-    """A worker leaves Ctrl-C to the parent, which ends the workers itself (a
-    worker that took it would report it as its task's result and take the next)."""
+#: Linux's prctl option that has the kernel signal a process when its parent dies.
+PR_SET_PDEATHSIG = 1
+
+
+def _worker_start(parent: int) -> None:
+    """A worker leaves Ctrl-C to the parent, which ends the workers itself (a worker
+    that took it would report it as its task's result and take the next); and it dies
+    with its parent: a parent killed outright (SIGKILL, an out-of-memory kill) cannot
+    end its workers, and orphans would finish their units, then idle for ever
+    holding the caller's stdout and stderr."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    if os.getppid() != parent:  # the parent died before the request took hold
+        os._exit(1)
 
 
 class LocalPool:
@@ -68,7 +83,10 @@ class LocalPool:
         deaths = dict.fromkeys(left, 0)
         while left:
             with ProcessPoolExecutor(
-                max_workers=self.workers, mp_context=context, initializer=_ignore_sigint
+                max_workers=self.workers,
+                mp_context=context,
+                initializer=_worker_start,
+                initargs=(os.getpid(),),
             ) as pool:
                 futures = {pool.submit(t.fn, *t.args): k for k, t in left.items()}
                 try:

@@ -61,10 +61,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _terminated(signum: int, frame: object) -> None:
+    """SIGTERM (a ``kill``, a CI step's timeout, a job scheduler) stops a command as
+    Ctrl-C does: what was recorded is kept and the run marked ``interrupted``."""
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     common.QUIET = args.quiet
+    import signal
+    import threading
+
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminated) if in_main else None
     try:
         return args.func(args)
     except (TwinError, FileNotFoundError) as e:
@@ -78,6 +89,9 @@ def main(argv: list[str] | None = None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    finally:
+        if in_main:  # main() called from Python (a test, a notebook) leaves it as it was
+            signal.signal(signal.SIGTERM, previous)
 
 
 __all__ = ["TwinError", "UsageError", "build_parser", "main"]
