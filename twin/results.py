@@ -71,9 +71,9 @@ class TrackerResults:
     static: StaticResults | None = None
     dynamic: DynamicResults | None = None
 
-    def value(self, *path: str) -> float | None:
-        """A number by its path below the tracker (``"static", "overall", "tre",
-        "norm", "mean"``), or None where the file has none."""
+    def node(self, *path: str) -> Any:
+        """What the file holds at a path below the tracker (``"static", "overall", "tre",
+        "norm"``: a summary; ``..., "mean"``: a number), or None where it has nothing."""
         node: Any = {
             "static": None
             if self.static is None
@@ -84,6 +84,12 @@ class TrackerResults:
             if not isinstance(node, Mapping) or key not in node:
                 return None
             node = node[key]
+        return node
+
+    def value(self, *path: str) -> float | None:
+        """A number by its path below the tracker (``"static", "overall", "tre",
+        "norm", "mean"``), or None where the file has none."""
+        node = self.node(*path)
         return node if isinstance(node, int | float) and not isinstance(node, bool) else None
 
 

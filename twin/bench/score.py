@@ -45,8 +45,8 @@ MIN_PEAK = 0.5
 #: where the correlation stays above half the peak) is at most this share of it
 #: (else two offsets fit about as well, as a motion that repeats would: refused).
 MAX_SECOND_PEAK = 0.8
-#: The speed is smoothed over this window (s) before the correlation: a tracker's
-#: jitter differentiated at its frame rate would swamp the motion's speed.
+#: The speed is the distance moved over this baseline (s), not frame to frame: a
+#: tracker's jitter differentiated at its frame rate would swamp the motion's speed.
 SMOOTH_S = 0.2
 #: A log must have a pose in time (logged, or logged as lost) for at least this
 #: share of the run's frames, or the score is refused: a result from a few

@@ -193,7 +193,7 @@ def bench_rigs(args: argparse.Namespace) -> int:
     a run folder ``rig-<seed>``, then every cell's median and 5-95 % band across them."""
     from dataclasses import replace
 
-    from twin.bench.plan import validate
+    from twin.bench.plan import make_plan
     from twin.report.rigs import write_rigs_report
     from twin.sim.rig import joint_limits
 
@@ -209,7 +209,11 @@ def bench_rigs(args: argparse.Namespace) -> int:
             f"--rigs: scenario {scenario.id} has no error source on ([realism] table), so every "
             "rig would be the same; try --scenario paper-rig"
         )
-    validate(scenario, joint_limits())
+    first = scenario.realism.rig_seed
+    # the first rig planned (and so checked) before anything is written; the rigs differ
+    # only in their seed, and each of the others is planned as it runs
+    plan = make_plan(replace(scenario, realism=scenario.realism.with_rig_seed(first)),
+                     joint_limits())  # fmt: skip
     executor = bench_executor(args, True, [])  # before --out is made: --ray may be refused
     try:
         out = out_dir(args.out or f"runs/{scenario.id}-rigs", args.force)
@@ -217,11 +221,12 @@ def bench_rigs(args: argparse.Namespace) -> int:
         if executor is not None:
             executor.close()
         raise
-    first = scenario.realism.rig_seed
     runs = []
     try:
         for seed in range(first, first + args.rigs):
-            rig = replace(scenario, realism=scenario.realism.with_rig_seed(seed))
+            rig = plan if seed == first else replace(
+                scenario, realism=scenario.realism.with_rig_seed(seed)
+            )  # fmt: skip
             run = out / f"rig-{seed:03d}"
             note(f"rig {seed} ({seed - first + 1} of {args.rigs}) -> {run}")
             twin.api.run(rig, run, progress=progress_bar, source=scenario_source(source),

@@ -27,12 +27,6 @@ HEADLINES = (
 )
 
 
-def _at(tree: dict, path: str):
-    for key in path.split("/"):
-        tree = tree.get(key) if isinstance(tree, dict) else None
-    return tree
-
-
 def _value(summary) -> tuple[float | None, list | None]:
     """(mean, ci95) of a summary, or (number, None) of a plain number."""
     if isinstance(summary, dict):
@@ -64,8 +58,8 @@ def _test(comparisons: dict, a: str, b: str) -> str:
 def ranking(results: Results, path: str) -> list[tuple[str, float, list | None]]:
     """Trackers with a value at ``path``, best (smallest) first."""
     rows = []
-    for name, tree in results.raw["trackers"].items():
-        mean, ci = _value(_at(tree, path))
+    for name, tracker in results.trackers.items():
+        mean, ci = _value(tracker.node(*path.split("/")))
         if mean is not None and math.isfinite(mean):
             rows.append((name, mean, ci))
     return sorted(rows, key=lambda r: r[1])
@@ -111,9 +105,9 @@ def findings(
 
 def _detection(results: Results) -> Lines:
     rates = []
-    for name, tree in results.raw["trackers"].items():
+    for name, tracker in results.trackers.items():
         for phase in ("static", "dynamic"):
-            cell = _at(tree, f"{phase}/overall") if phase == "static" else tree.get("dynamic")
+            cell = tracker.node("static", "overall") if phase == "static" else tracker.node(phase)
             if isinstance(cell, dict) and cell.get("detection_rate") is not None:
                 if cell["detection_rate"] < 1.0:
                     rates.append(f"`{name}` {cell['detection_rate']:.0%} {phase}")
@@ -125,9 +119,9 @@ def _detection(results: Results) -> Lines:
 
 def _predicted(results: Results) -> Lines:
     out = []
-    for name, tree in results.raw["trackers"].items():
-        predicted = _at(tree, "static/overall/predicted_tre")
-        measured = _at(tree, "static/overall/tre/norm")
+    for name, tracker in results.trackers.items():
+        predicted = tracker.node("static", "overall", "predicted_tre")
+        measured = tracker.node("static", "overall", "tre", "norm")
         if not (isinstance(predicted, dict) and isinstance(measured, dict)):
             continue
         p, m = predicted.get("value"), measured.get("rms")
