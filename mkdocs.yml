@@ -46,6 +46,7 @@ nav:
       - Trackers: trackers.md
       - Ground truth from scans: ground-truth.md
       - Commands: commands.md
+      - Running on Ray: cluster.md
       - Python API: api.md
   - Project:
       - Architecture: ARCHITECTURE.md

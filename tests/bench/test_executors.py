@@ -1,6 +1,7 @@
 """Where a study's units run (twin/bench/executors.py): a worker that dies takes
 its task with it and the task runs again, once it succeeds nothing is counted
-twice; Ray gives the process pool's table; a study stopped by Ctrl-C resumes to
+twice; Ray (in tests/bench/ray_inside.py, run in a loopback-only namespace) gives the
+process pool's table; a study stopped by Ctrl-C resumes to
 the same table."""
 
 import csv
@@ -16,6 +17,7 @@ import pytest
 from tests import needs
 from tests.executor_units import always_die, die_once, wait_to_be_killed
 from twin.bench.executors import LocalPool, RayExecutor, Task, UnitFailed
+from twin.bench.loopback import run_confined
 
 
 def _tasks(tmp_path: Path, n: int = 4) -> list[Task]:
@@ -40,20 +42,6 @@ def test_the_pool_runs_again_the_tasks_a_dead_worker_took(tmp_path):
     _check(tmp_path, done)
     with pytest.raises(UnitFailed, match="unit-x: its worker died 4 times"):
         LocalPool(1).run([Task("unit-x", always_die, (str(tmp_path / "x"),))], done.append)
-
-
-@pytest.fixture(scope="module")
-def ray_executor():
-    needs.module("ray")
-    executor = RayExecutor(None, 2)
-    yield executor
-    executor.close()
-
-
-def test_ray_runs_again_a_task_whose_worker_died(tmp_path, ray_executor):
-    done: list[str] = []
-    ray_executor.run(_tasks(tmp_path), done.append)
-    _check(tmp_path, done)
 
 
 def _killed_mid_task(tmp_path: Path, executor) -> list[str]:
@@ -82,9 +70,11 @@ def _killed_mid_task(tmp_path: Path, executor) -> list[str]:
     return done
 
 
-@pytest.mark.parametrize("where", ["pool", "ray"])
-def test_a_worker_killed_from_outside_mid_unit_loses_and_doubles_nothing(tmp_path, where, request):
-    executor = LocalPool(2) if where == "pool" else request.getfixturevalue("ray_executor")
+def test_a_worker_killed_from_outside_mid_unit_loses_and_doubles_nothing(tmp_path):
+    check_killed_mid_task(tmp_path, LocalPool(2))
+
+
+def check_killed_mid_task(tmp_path: Path, executor) -> None:
     done = _killed_mid_task(tmp_path, executor)
     assert sorted(done) == [f"unit-{i}" for i in range(4)]  # each once
     assert [(tmp_path / f"out-{i}").read_text() for i in range(4)] == ["0", "1", "2", "3"]
@@ -95,13 +85,20 @@ def _table(folder: Path) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
-def test_ray_gives_the_pools_table(tmp_path, ray_executor):
-    from twin.cli import main
+def test_ray_inside_its_loopback_namespace():
+    """The Ray tests (tests/bench/ray_inside.py) run where a local cluster may start:
+    in a network namespace with loopback only, as ``twin ... --ray`` runs it."""
+    needs.module("ray")
+    here = Path(__file__).parent
+    cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+           str(here / "ray_inside.py")]  # fmt: skip
+    assert run_confined(cmd) == 0  # its report is in this test's captured output
 
-    pool, ray = tmp_path / "pool", tmp_path / "ray"
-    assert main(["sweep", "smoke-study", "--out", str(pool), "--workers", "2"]) == 0
-    assert main(["sweep", "smoke-study", "--out", str(ray), "--ray"]) == 0  # the running cluster
-    assert _table(ray) == _table(pool) and len(_table(pool)) == 4 * 7
+
+def test_a_local_ray_cluster_is_refused_outside_a_loopback_namespace():
+    needs.module("ray")
+    with pytest.raises(UnitFailed, match="binds every network interface"):
+        RayExecutor(None, 1)
 
 
 def test_a_study_stopped_by_ctrl_c_resumes_to_the_same_table(tmp_path):

@@ -14,39 +14,11 @@ import time
 from pathlib import Path
 
 import pytest
+from processes import alive, descendants
 from small_bench import bench_toml
 
 SCENARIO = bench_toml("orphans", seed=8, frames=40, configurations=("C1", "C2", "C4"),
                       duration=2.0, trackers=("ir-pnp", "ir-stereo", "image-target"))  # fmt: skip
-
-
-def descendants(pid: int) -> set[int]:
-    """Every live process below ``pid`` (from /proc: parent ids)."""
-    parents: dict[int, int] = {}
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        parents[int(stat.parent.name)] = int(fields[1])
-    out, frontier = set(), {pid}
-    while frontier:
-        frontier = {p for p, ppid in parents.items() if ppid in frontier} - out
-        out |= frontier
-    return out
-
-
-def alive(pids: set[int]) -> set[int]:
-    """Those of ``pids`` still running (a zombie has ended)."""
-    running = set()
-    for p in pids:
-        try:
-            state = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()[0]
-        except OSError:
-            continue
-        if state != "Z":
-            running.add(p)
-    return running
 
 
 def start(tmp_path: Path) -> tuple[subprocess.Popen, Path, set[int]]:

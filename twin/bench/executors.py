@@ -141,8 +141,17 @@ class RayExecutor:
                 ray.init(address=address, include_dashboard=False, log_to_driver=False)
                 self.workers = int(ray.cluster_resources().get("CPU", 1))
             else:
+                from twin.bench.loopback import only_loopback
+
+                if not only_loopback():
+                    raise UnitFailed(
+                        "a local Ray cluster binds every network interface, so it starts only "
+                        "in a loopback-only network namespace: run it with `twin ... --ray` "
+                        "(which starts one; twin.bench.loopback.run_confined from Python), "
+                        "or give the address of a cluster you run"
+                    )
                 ray.init(num_cpus=max(1, workers), include_dashboard=False,
-                         log_to_driver=False)  # fmt: skip
+                         log_to_driver=False, _node_ip_address="127.0.0.1")  # fmt: skip
 
     def run(self, tasks: Sequence[Task], done: Callable[[str], None]) -> None:
         ray = self.ray

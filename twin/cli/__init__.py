@@ -8,6 +8,7 @@ path) print one line and exit with status 2, without a traceback.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from importlib.util import find_spec
 
@@ -71,6 +72,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     common.QUIET = args.quiet
+    if getattr(args, "ray", None) == "":  # a local Ray cluster: only behind loopback
+        from twin.bench import loopback
+
+        if os.environ.get(loopback.ENV) != "1":
+            try:
+                return loopback.rerun_twin_confined(sys.argv[1:] if argv is None else argv)
+            except TwinError as e:
+                print(f"twin {args.command}: error: {e}", file=sys.stderr)
+                return 2
     import signal
     import threading
 
@@ -85,8 +95,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"twin {args.command}: interrupted; what was written is kept", file=sys.stderr)
         return 130
     except BrokenPipeError:  # `twin scenarios | head`: the reader has what it wanted
-        import os
-
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     finally:
