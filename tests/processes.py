@@ -53,10 +53,14 @@ def listeners(pids: set[int]) -> set[tuple[int, str, str, int]]:
     found = set()
     for pid in pids:
         try:
-            inodes = {
-                os.readlink(fd)[8:-1] for fd in Path(f"/proc/{pid}/fd").iterdir()
-                if os.readlink(fd).startswith("socket:[")
-            }  # fmt: skip
+            inodes = set()
+            for fd in Path(f"/proc/{pid}/fd").iterdir():
+                try:
+                    target = os.readlink(fd)
+                except OSError:  # closed meanwhile (the listing's own fd, for one)
+                    continue
+                if target.startswith("socket:["):
+                    inodes.add(target[8:-1])
             name = Path(f"/proc/{pid}/comm").read_text().strip()
             for table in ("tcp", "tcp6"):
                 for line in Path(f"/proc/{pid}/net/{table}").read_text().splitlines()[1:]:

@@ -5,6 +5,7 @@ OpenIGTLink server of ``--igtl``."""
 
 from __future__ import annotations
 
+import socket
 import subprocess
 import sys
 import time
@@ -39,3 +40,22 @@ def test_a_local_ray_cluster_listens_on_loopback_only(tmp_path):
     assert {"gcs_server", "raylet"} <= names and len(seen) >= 5, sorted(seen)
     wide = sorted(s for s in seen if not is_loopback(s[2]))
     assert not wide, f"listening beyond loopback: {wide}"
+
+
+def test_the_openigtlink_server_listens_on_loopback_only(tmp_path):
+    needs.module("pyigtl")
+    from small_bench import bench_toml
+
+    (tmp_path / "s.toml").write_text(bench_toml("ports-igtl", seed=3))
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "twin", "bench", "--scenario", str(tmp_path / "s.toml"),
+         "--igtl", str(port), "--out", str(tmp_path / "run")],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )  # fmt: skip
+    seen = listening_while(proc)
+    out = proc.communicate(timeout=60)[0]
+    assert proc.returncode == 0, out
+    assert {(a, p) for _, _, a, p in seen} == {("127.0.0.1", port)}

@@ -55,7 +55,8 @@ def hardware_backend(args: argparse.Namespace, scenario):
 
 def live_observers(args: argparse.Namespace) -> list:
     """The viewers of --viewer rerun (--rrd FILE or --viewer-url) and --igtl PORT."""
-    from twin.report.live import IgtlServer, RerunView
+    from twin.report.igtl import IgtlServer
+    from twin.report.live import RerunView
 
     if (args.rrd or args.viewer_url) and args.viewer != "rerun":
         raise UsageError("--rrd and --viewer-url are for --viewer rerun")
@@ -71,7 +72,7 @@ def live_observers(args: argparse.Namespace) -> list:
             observers.append(RerunView(args.rrd, args.viewer_url))
         if args.igtl is not None:
             observers.append(IgtlServer(args.igtl, args.igtl_iface))
-    except ImportError as e:
+    except (ImportError, ValueError) as e:
         raise UsageError(str(e)) from None
     except OSError as e:
         raise UsageError(f"--igtl {args.igtl}: cannot serve ({e.strerror})") from None

@@ -9,12 +9,10 @@
 - OpenIGTLink (pyigtl, the ``igtl`` extra): every tracked pose as a TRANSFORM
   message in millimetres, device ``<tracker>``, its lens frame L, as PLUS
   serves a tracker to 3D Slicer; on the loopback address unless a network
-  interface is named.
+  interface is named (the server: ``twin.report.igtl``).
 """
 
 from __future__ import annotations
-
-import sys
 
 import numpy as np
 
@@ -80,32 +78,3 @@ class RerunView:
 
     def close(self) -> None:
         self.rr.disconnect()
-
-
-class IgtlServer:
-    """Serves each tracked pose as an OpenIGTLink TRANSFORM (mm) on ``port``."""
-
-    def __init__(self, port: int, iface: str | None = None) -> None:
-        try:
-            import pyigtl
-        except ImportError:
-            raise ImportError('--igtl needs pyigtl: pip install ".[igtl]"') from None
-        self.pyigtl = pyigtl
-        self.server = pyigtl.OpenIGTLinkServer(port=port, local_server=iface is None, iface=iface)
-        self.where = f"{self.server.host}:{port}"
-        print(f"OpenIGTLink: serving each tracker's TRANSFORM (mm) on {self.where}",
-              file=sys.stderr)  # fmt: skip
-
-    def frame(self, frames, record) -> None:
-        e = record.estimate
-        if not e.detected or not self.server.is_connected():
-            return  # nobody listens: nothing is queued
-        T = e.T_L_T.copy()
-        T[:3, 3] *= MM
-        message = self.pyigtl.TransformMessage(
-            T, timestamp=float(frames.timestamp), device_name=record.tracker
-        )
-        self.server.send_message(message, wait=False)
-
-    def close(self) -> None:
-        self.server.stop()

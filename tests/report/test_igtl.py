@@ -1,0 +1,128 @@
+"""The OpenIGTLink server (twin/report/igtl.py) serves each client on its own: a
+client that connects and never reads blocks no other (pyigtl's server took one
+connection at a time: the second client got nothing), one that sends garbage or
+resets prints nothing into the run, one that never reads is dropped; it listens on
+loopback, or on the named interface (which crashed before: pyigtl packed a str)."""
+
+from __future__ import annotations
+
+import os
+import socket
+import struct
+import time
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from processes import listeners
+
+from tests import needs
+from twin.cli import main
+from twin.report import igtl
+from twin.report.igtl import IgtlServer
+
+
+def _port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _record(i: int):
+    T = np.eye(4)
+    T[:3, 3] = [0.01 * i, 0.02, 0.3]
+    estimate = SimpleNamespace(detected=True, T_L_T=T)
+    return SimpleNamespace(timestamp=0.1 * i), SimpleNamespace(estimate=estimate, tracker="ir-pnp")
+
+
+def _wait(condition, timeout: float = 10.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(0.02)
+
+
+def _serve(server: IgtlServer, frames: range) -> None:
+    for i in frames:
+        server.frame(*_record(i))
+
+
+@pytest.fixture
+def server():
+    needs.module("pyigtl")
+    s = IgtlServer(_port())
+    yield s
+    s.close()
+
+
+def _client(server: IgtlServer):
+    import pyigtl
+
+    host, port = server.where.rsplit(":", 1)
+    return pyigtl.OpenIGTLinkClient(host=host, port=int(port))
+
+
+def test_an_idle_client_blocks_no_other(server):
+    idle = socket.create_connection(server.listener.getsockname())  # connects, says nothing
+    client = _client(server)
+    try:
+        _wait(lambda: server.connected == 2)
+        _serve(server, range(50))
+        last, deadline = None, time.monotonic() + 10
+        while (last is None or last.timestamp < 4.9 - 1e-9) and time.monotonic() < deadline:
+            last = client.wait_for_message("ir-pnp", timeout=0.5) or last
+        assert last is not None and abs(last.timestamp - 4.9) < 1e-9  # the 50th pose
+        np.testing.assert_allclose(np.array(last.matrix)[:3, 3], [490.0, 20.0, 300.0])
+    finally:
+        client.stop()
+        idle.close()
+
+
+def test_a_client_sending_garbage_or_resetting_prints_nothing(server, capfd):
+    capfd.readouterr()
+    good = _client(server)
+    try:
+        bad = socket.create_connection(server.listener.getsockname())
+        bad.sendall(b"\x00\x01not an OpenIGTLink header" * 40)
+        bad.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+        bad.close()  # a reset, not a goodbye
+        _wait(lambda: server.connected == 1)  # the reset one forgotten, the good one kept
+        _serve(server, range(10))
+        assert good.wait_for_message("ir-pnp", timeout=5) is not None
+    finally:
+        good.stop()
+    out = capfd.readouterr()
+    assert out.err == "" and out.out == ""
+
+
+def test_a_client_that_never_reads_is_dropped(server, monkeypatch):
+    monkeypatch.setattr(igtl, "MAX_BACKLOG", 4096)
+    idle = socket.socket()
+    idle.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    idle.connect(server.listener.getsockname())
+    try:
+        _wait(lambda: server.connected == 1)
+        i = 0
+        while server.connected and i < 200_000:  # a few MB at most fill the kernel's buffers
+            server.frame(*_record(i))
+            i += 1
+        assert server.connected == 0 and i < 200_000
+    finally:
+        idle.close()
+
+
+def test_it_listens_on_loopback_or_the_named_interface(capsys):
+    needs.module("pyigtl")
+    for iface in (None, "lo"):
+        port = _port()
+        s = IgtlServer(port, iface)
+        try:
+            mine = {(a, p) for pid, _, a, p in listeners({os.getpid()}) if p == port}
+            assert mine == {("127.0.0.1", port)}
+        finally:
+            s.close()
+    capsys.readouterr()
+    assert main(["bench", "--quick", "--igtl", "18999", "--igtl-iface", "nosuch"]) == 2
+    err = capsys.readouterr().err
+    assert "--igtl-iface nosuch: no such network interface (there are: lo" in err
+    assert len(err.strip().splitlines()) == 1

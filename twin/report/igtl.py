@@ -1,0 +1,160 @@
+"""The OpenIGTLink server of ``twin bench --igtl PORT``: every tracked pose as a
+TRANSFORM message (pyigtl packs it) to every connected client, as PLUS serves a
+tracker to 3D Slicer.
+
+Each client is served on its own: a client that connects and never reads is
+dropped once :data:`MAX_BACKLOG` bytes wait for it, and one that sends anything,
+resets or leaves is read, ignored or forgotten without a word on the run's stderr.
+(pyigtl's own server takes one connection at a time, so one idle client blocked
+every other, and a client's error printed a traceback into the run.)  The server
+binds the loopback address unless a network interface is named.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import selectors
+import socket
+import struct
+import sys
+import threading
+
+MM = 1e3
+#: bytes queued for one client before it counts as not reading and is dropped
+#: (a TRANSFORM is 106 bytes: about 10,000 poses, minutes of a run)
+MAX_BACKLOG = 1 << 20
+_SIOCGIFADDR = 0x8915
+
+
+def interface_address(name: str) -> str:
+    """The IPv4 address of network interface ``name`` (``lo``, ``eth0``), or a
+    ValueError naming the interfaces there are."""
+    names = [n for _, n in socket.if_nameindex()]
+    if name not in names:
+        raise ValueError(f"--igtl-iface {name}: no such network interface (there are: "
+                         f"{', '.join(names)})")  # fmt: skip
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            ifreq = fcntl.ioctl(s, _SIOCGIFADDR, struct.pack("256s", name.encode()[:15]))
+        except OSError:
+            raise ValueError(f"--igtl-iface {name}: the interface has no IPv4 address") from None
+    return socket.inet_ntoa(ifreq[20:24])
+
+
+class IgtlServer:
+    """Serves each tracked pose as an OpenIGTLink TRANSFORM (mm, device
+    ``<tracker>``, the tracker's lens frame L) on ``port`` of loopback, or of the
+    interface ``iface``."""
+
+    def __init__(self, port: int, iface: str | None = None) -> None:
+        try:
+            import pyigtl
+        except ImportError:
+            raise ImportError('--igtl needs pyigtl: pip install ".[igtl]"') from None
+        self.pyigtl = pyigtl
+        host = "127.0.0.1" if iface is None else interface_address(iface)
+        self.listener = socket.create_server((host, port))
+        self.listener.setblocking(False)
+        self.where = f"{host}:{port}"
+        self.clients: dict[socket.socket, bytearray] = {}
+        self.lock = threading.Lock()
+        self.selector = selectors.DefaultSelector()
+        self.selector.register(self.listener, selectors.EVENT_READ)
+        self.stopping = threading.Event()
+        self.thread = threading.Thread(target=self._serve, name="igtl", daemon=True)
+        self.thread.start()
+        print(f"OpenIGTLink: serving each tracker's TRANSFORM (mm) on {self.where}",
+              file=sys.stderr)  # fmt: skip
+
+    def _serve(self) -> None:
+        """Accept clients, read and ignore what they send, forget those that leave."""
+        while not self.stopping.is_set():
+            for key, _ in self.selector.select(timeout=0.1):
+                sock = key.fileobj
+                if sock is self.listener:
+                    try:
+                        client, _ = self.listener.accept()
+                    except OSError:
+                        continue
+                    client.setblocking(False)
+                    with self.lock:
+                        self.clients[client] = bytearray()
+                    self.selector.register(client, selectors.EVENT_READ)
+                    continue
+                try:
+                    data = sock.recv(65536)  # a client's queries and status: not served
+                except (BlockingIOError, InterruptedError):
+                    continue
+                except OSError:
+                    data = b""
+                if not data:
+                    self._drop(sock)
+            self._flush()
+
+    def _drop(self, sock: socket.socket) -> None:
+        """Forget and close a client (the serving thread, the selector's owner)."""
+        with self.lock:
+            self.clients.pop(sock, None)
+        try:
+            self.selector.unregister(sock)
+        except (KeyError, ValueError):
+            pass
+        sock.close()
+
+    def _shut(self, sock: socket.socket) -> None:
+        """End a client from any thread: no more is queued for it, and the serving
+        thread, reading its end of file, closes it."""
+        with self.lock:
+            self.clients.pop(sock, None)
+        try:
+            sock.shutdown(socket.SHUT_RDWR)
+        except OSError:
+            pass
+
+    def _flush(self) -> None:
+        """Send what waits for each client, as much as it takes now."""
+        with self.lock:
+            clients = list(self.clients.items())
+        for sock, backlog in clients:
+            try:
+                with self.lock:
+                    if backlog:
+                        del backlog[: sock.send(backlog)]
+            except (BlockingIOError, InterruptedError):
+                pass
+            except OSError:
+                self._shut(sock)
+                continue
+            if len(backlog) > MAX_BACKLOG:  # connected but not reading
+                self._shut(sock)
+
+    @property
+    def connected(self) -> int:
+        """How many clients are connected now."""
+        with self.lock:
+            return len(self.clients)
+
+    def frame(self, frames, record) -> None:
+        e = record.estimate
+        if not e.detected or not self.connected:
+            return  # nobody listens: nothing is queued
+        T = e.T_L_T.copy()
+        T[:3, 3] *= MM
+        message = self.pyigtl.TransformMessage(
+            T, timestamp=float(frames.timestamp), device_name=record.tracker
+        )
+        packed = message.pack()
+        with self.lock:
+            for backlog in self.clients.values():
+                backlog += packed
+        self._flush()
+
+    def close(self) -> None:
+        self._flush()
+        self.stopping.set()
+        self.thread.join()
+        for key in list(self.selector.get_map().values()):
+            if key.fileobj is not self.listener:
+                self._drop(key.fileobj)
+        self.selector.close()
+        self.listener.close()
