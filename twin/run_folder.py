@@ -13,6 +13,7 @@ import platform
 import shutil
 import subprocess
 import sys
+from collections.abc import Iterable
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -20,6 +21,16 @@ import numpy as np
 
 from twin.config import plain_values
 from twin.errors import TwinError, UsageError
+from twin.output import (
+    LOCK,
+    lock_folder,
+    not_an_input,
+    open_append,
+    replacing,
+    replacing_file,
+    sync,
+    write_text,
+)
 from twin.transforms import matrix_from_quat, quat_from_matrix
 
 #: Markers with their own columns in frames.csv (p0..p3, uv0..uv3, gt_uv0..gt_uv3).
@@ -124,19 +135,22 @@ class RunWriter:
     def __init__(self, out: Path, metadata: dict, append: bool = False) -> None:
         self.out = Path(out)
         (self.out / "trajectories").mkdir(parents=True, exist_ok=True)
+        lock_folder(self.out)
         self.metadata = metadata if append else {**metadata, "start": now(), "status": "running"}
         self.metadata["status"] = "running"
         self._write_meta()
-        self._file = open(self.out / "frames.csv", "a" if append else "w", newline="")
-        self._csv = csv.writer(self._file)
         if not append:
-            self._csv.writerow(FRAME_COLUMNS)
+            write_text(self.out / "frames.csv", ",".join(FRAME_COLUMNS) + "\r\n", self.out)
+        self._file = open_append(self.out / "frames.csv", self.out)
+        self._csv = csv.writer(self._file)
+        self._rows: dict[str, int] = {}  # rows written by this process, per unit
         shutil.rmtree(self.out / PARTS, ignore_errors=True)  # a stopped run's cut units
 
     @classmethod
     def resume(cls, out: Path, scenario_id: str) -> RunWriter:
         """Reopen a stopped run: keep the rows of its completed units, drop the rest."""
         out = Path(out)
+        lock_folder(out)
         try:
             meta = read_meta(out)
         except RunFolderError:
@@ -158,28 +172,38 @@ class RunWriter:
             for r in body
             if len(r) == len(header)
         ]
-        done = [u for u in meta.get("completed_units", []) if u in units]
+        done = [u for u in meta.get("completed_units", []) if _whole(meta, u, units.count(u))]
         kept = [r for r, u in zip((r for r in body if len(r) == len(header)), units, strict=True)
                 if u in done]  # fmt: skip
-        with open(out / "frames.csv", "w", newline="") as f:
+        with replacing_file(out / "frames.csv", out, durable=True, newline="") as f:
             w = csv.writer(f)
             w.writerow(FRAME_COLUMNS)
             w.writerows([[r[header.index(c)] for c in FRAME_COLUMNS] for r in kept])
         meta["completed_units"] = done
+        meta["unit_rows"] = {u: n for u, n in meta.get("unit_rows", {}).items() if u in done}
         meta.setdefault("resumed", []).append(now())
         return cls(out, meta, append=True)
 
     def unit_done(self, key: str) -> None:
-        """Flush and record a completed unit (a configuration, or the dynamic loop)."""
-        self._file.flush()
+        """Record a completed unit (a configuration, or the dynamic loop) and its row
+        count, once its rows are on disk."""
+        sync(self._file)
         self.metadata.setdefault("completed_units", []).append(key)
+        self.metadata.setdefault("unit_rows", {})[key] = self._rows.get(key, 0)
         self._write_meta()
 
     def _write_meta(self) -> None:
-        (self.out / "run.json").write_text(json.dumps(self.metadata, indent=1))
+        write_text(self.out / "run.json", json.dumps(self.metadata, indent=1), self.out,
+                   durable=True)  # fmt: skip
+
+    def _count(self, row: list) -> None:
+        unit = _unit_of(self.metadata, *(row[i] for i in _UNIT_COLUMNS))
+        self._rows[unit] = self._rows.get(unit, 0) + 1
 
     def row(self, values: dict) -> None:
-        self._csv.writerow(frame_row(values))
+        row = frame_row(values)
+        self._count(row)
+        self._csv.writerow(row)
 
     def flush(self) -> None:
         self._file.flush()
@@ -195,7 +219,9 @@ class RunWriter:
         its part removed; its ``protocol_s`` and ``warnings``."""
         csv_path, json_path = part_paths(self.out, key)
         with open(csv_path, newline="") as f:
-            self._csv.writerows(csv.reader(f))
+            for row in csv.reader(f):
+                self._count(row)
+                self._csv.writerow(row)
         summary = json.loads(json_path.read_text())
         self.unit_done(key)
         csv_path.unlink()
@@ -221,14 +247,15 @@ class RunWriter:
         rank = {u: i for i, u in enumerate(units)}
         body.sort(key=lambda r: rank.get(
             _unit_of(self.metadata, r[i_tracker], r[i_phase], r[i_config]), len(rank)))  # fmt: skip
-        with open(self.out / "frames.csv", "w", newline="") as f:
+        with replacing_file(self.out / "frames.csv", self.out, durable=True, newline="") as f:
             w = csv.writer(f)
             w.writerow(header)
             w.writerows(body)
-        self._file = open(self.out / "frames.csv", "a", newline="")
+        self._file = open_append(self.out / "frames.csv", self.out)
         self._csv = csv.writer(self._file)
 
     def close(self, status: str, **extra: object) -> None:
+        sync(self._file)
         self._file.close()
         self.metadata.update(status=status, end=now(), **extra)
         self._write_meta()
@@ -250,14 +277,9 @@ def frame_row(values: dict) -> list:
 
 def save_programmed_path(out: Path, name: str, points: np.ndarray) -> None:
     """The programmed tooltip path of one tracker's dynamic phase (CSV, m)."""
-    np.savetxt(
-        Path(out) / "trajectories" / f"{name}_dynamic_programmed.csv",
-        points,
-        delimiter=",",
-        header="x,y,z",
-        comments="",
-        fmt="%.9f",
-    )
+    path = Path(out) / "trajectories" / f"{name}_dynamic_programmed.csv"
+    with replacing(path, out) as tmp:
+        np.savetxt(tmp, points, delimiter=",", header="x,y,z", comments="", fmt="%.9f")
 
 
 class PartWriter:
@@ -270,7 +292,8 @@ class PartWriter:
         self.csv_path, self.json_path = part_paths(out, key)
         self.csv_path.parent.mkdir(exist_ok=True)
         self.json_path.unlink(missing_ok=True)
-        self._file = open(self.csv_path, "w", newline="")
+        self.csv_path.unlink(missing_ok=True)
+        self._file = open_append(self.csv_path, self.out)
         self._csv = csv.writer(self._file)
 
     def row(self, values: dict) -> None:
@@ -290,7 +313,22 @@ class PartWriter:
         self._file.close()
         if kind is None:  # the unit finished: its seconds say so
             summary = {"protocol_s": self.protocol_s, "warnings": self.warnings}
-            self.json_path.write_text(json.dumps(summary))
+            write_text(self.json_path, json.dumps(summary), self.out)
+
+
+_UNIT_COLUMNS = tuple(FRAME_COLUMNS.index(c) for c in ("tracker", "phase", "config"))
+
+
+def _whole(meta: dict, unit: str, rows: int) -> bool:
+    """Whether a unit recorded as done still has every row it was recorded with (a
+    folder written before the counts were kept: any row)."""
+    expected = meta.get("unit_rows", {}).get(unit)
+    if expected is None:
+        return rows > 0
+    if rows != expected:
+        print(f"--resume: unit {unit} has {rows} of its {expected} rows on disk; it runs "
+              "again", file=sys.stderr)  # fmt: skip
+    return rows == expected
 
 
 def _unit_of(meta: dict, tracker: str, phase: str, config: str) -> str:
@@ -384,7 +422,7 @@ def read_frames(run_dir: Path) -> dict[str, np.ndarray]:
     }
 
 
-def write_tum(path: Path, t: np.ndarray, poses: np.ndarray) -> int:
+def write_tum(path: Path, t: np.ndarray, poses: np.ndarray, root: Path | None = None) -> int:
     """TUM trajectory (``timestamp tx ty tz qx qy qz qw``) of the finite poses; the count."""
     ok = np.isfinite(poses[:, 0, 0])
     t, poses = np.asarray(t)[ok], poses[ok]
@@ -394,17 +432,20 @@ def write_tum(path: Path, t: np.ndarray, poses: np.ndarray) -> int:
         rows.append(
             f"{ti:.6f} " + " ".join(f"{v:.9f}" for v in (T[0, 3], T[1, 3], T[2, 3], x, y, z, w))
         )
-    Path(path).write_text("\n".join(rows) + ("\n" if rows else ""))
+    write_text(path, "\n".join(rows) + ("\n" if rows else ""), root)
     return len(rows)
 
 
-def make_out_dir(path: str | Path, force: bool) -> Path:
-    """The output folder of a new run, made: UsageError for a file, a non-empty folder
-    without ``force``, or a place that is not writable (nothing is written then)."""
+def make_out_dir(path: str | Path, force: bool, inputs: Iterable[str | Path] = ()) -> Path:
+    """The output folder of a new run, made and locked for this process: UsageError for
+    a file, a non-empty folder without ``force``, one of the command's ``inputs`` or a
+    folder holding one, a folder another process writes, or a place that is not
+    writable (nothing is written then)."""
     out = Path(path)
+    not_an_input(out, inputs)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out} is a file: expected a folder")
-    if out.is_dir() and any(out.iterdir()) and not force:
+    if _holds_files(out) and not force:
         raise UsageError(
             f"--out {out} exists and is not empty: choose a new folder or pass --force"
         )
@@ -417,4 +458,15 @@ def make_out_dir(path: str | Path, force: bool) -> Path:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise UsageError(f"--out {out}: not writable ({e.strerror})") from None
+    lock_folder(out)
+    # again, now that it is ours: a run started at the same instant may have written
+    if _holds_files(out) and not force:
+        raise UsageError(
+            f"--out {out} exists and is not empty: choose a new folder or pass --force"
+        )
     return out
+
+
+def _holds_files(folder: Path) -> bool:
+    """Whether ``folder`` exists and holds anything but its lock file."""
+    return folder.is_dir() and any(p.name != LOCK for p in folder.iterdir())

@@ -40,6 +40,30 @@ def _run_folder(small_run: Path, case: dict, data: Path, dest: Path) -> Path:
             status="interrupted", completed_units=meta["completed_units"][: case["interrupt_after"]]
         )
         (dest / "run.json").write_text(json.dumps(meta))
+    if "cut_unit" in case:  # a unit recorded as done, its last rows lost (a cut mid-rewrite)
+        meta = json.loads((dest / "run.json").read_text())
+        unit = meta["completed_units"][case["cut_unit"]]
+        with open(dest / "frames.csv", newline="") as f:
+            table = list(csv.reader(f))
+        t, p, c = (table[0].index(k) for k in ("tracker", "phase", "config"))
+        unit_of = lambda r: f"{r[t]}/{r[p]}" + ("" if r[p] == "dynamic" else f"/{r[c]}")  # noqa: E731
+        mine = [i for i, r in enumerate(table[1:], 1) if unit_of(r) == unit]
+        drop = set(mine[len(mine) // 2 :])
+        with open(dest / "frames.csv", "w", newline="") as f:
+            csv.writer(f).writerows(r for i, r in enumerate(table) if i not in drop)
+        meta["status"] = "interrupted"
+        (dest / "run.json").write_text(json.dumps(meta))
+    for name, kind in case.get("symlink", {}).items():  # the name, a link out of the run
+        outside = dest.parent / "outside" / name
+        outside.parent.mkdir(parents=True, exist_ok=True)
+        if kind == "dir":
+            outside.mkdir()
+            (outside / "kept.png").write_bytes(b"not a figure of this run")
+        else:
+            outside.write_text("a file outside the run")
+        target = dest / name
+        shutil.rmtree(target) if target.is_dir() else target.unlink(missing_ok=True)
+        target.symlink_to(outside, target_is_directory=kind == "dir")
     for name, source in case.get("replace", {}).items():
         shutil.copyfile(data / source, dest / name)
     for name in case.get("remove", []):
@@ -84,6 +108,8 @@ def test_case(kind, case, tmp_path, capsys, request, monkeypatch):
         values["run"] = str(run)
         values["run2"] = str(shutil.copytree(small_run, tmp_path / "run2"))
     before = _digest(run) if run else {}
+    outside = tmp_path / "outside"
+    kept = _digest(outside) if outside.is_dir() else {}
     argv = [a.format(**values) for a in case["argv"]]
     try:
         code = main(argv)
@@ -103,6 +129,8 @@ def test_case(kind, case, tmp_path, capsys, request, monkeypatch):
                 return sorted(tuple(r[:4]) for r in csv.reader(f))
 
         assert rows(run) == rows(request.getfixturevalue("small_run"))
+    if kept:  # nothing was written through a symlink out of the run
+        assert _digest(outside) == kept, "a write followed a symlink out of the run folder"
     if not case.get("writes"):
         assert not (tmp_path / "out").exists(), "an input error wrote its --out"
         if run is not None:

@@ -84,6 +84,7 @@ def run(
     evaluation). If the run stops (Ctrl-C, or the real rig fails mid-run) what was
     recorded is analysed and reported before the exception goes on."""
     from twin.bench.runner import run_bench
+    from twin.output import release_lock
     from twin.report.analysis import analyse
     from twin.report.document import write_report
     from twin.run_folder import ResumeError
@@ -102,9 +103,12 @@ def run(
         except TwinError:
             pass
         raise
-    analyse(out)
-    if report:
-        write_report(out)
+    else:
+        analyse(out)
+        if report:
+            write_report(out)
+    finally:
+        release_lock(out)  # the run folder, locked by its writer, is free again
     return meta
 
 
@@ -202,6 +206,7 @@ def score(
 
     from trackers.pose_formats import READERS, PoseFormatError, read_log
     from twin.bench.score import score_log
+    from twin.output import not_an_input, release_lock
     from twin.run_folder import make_out_dir, read_meta
 
     log, run_dir = Path(pose_log), Path(run_dir)
@@ -211,13 +216,14 @@ def score(
     if tolerance_s is not None and not tolerance_s > 0:
         raise UsageError(f"--tolerance-ms {tolerance_s * 1e3:g}: expected a time > 0 ms")
     read_meta(run_dir)  # a run folder, before anything is read or written
+    folder = Path(out if out is not None else f"{run_dir}-{log.stem}")
+    not_an_input(folder, [run_dir, log])
     try:
         t, T = read_log(log, fmt)
     except PoseFormatError as e:
         raise UsageError(str(e)) from None
     if t_offset is not None and not np.isfinite(t_offset):
         raise UsageError(f"--t-offset {t_offset}: expected a finite number of seconds")
-    folder = Path(out if out is not None else f"{run_dir}-{log.stem}")
     new = not folder.exists()
     make_out_dir(folder, force)
     try:
@@ -227,6 +233,8 @@ def score(
         if new:  # refused before anything was written into it: leave no empty --out
             shutil.rmtree(folder, ignore_errors=True)
         raise
+    finally:
+        release_lock(folder)
     report(folder)
     return scored, Results.load(folder)
 
@@ -260,6 +268,7 @@ def sweep(
     from twin.bench.executors import LocalPool, RayExecutor, UnitFailed
     from twin.bench.study import prepare, run_study, write_table
     from twin.config import plain_values
+    from twin.output import lock_folder, release_lock, write_text
     from twin.report.study import write_study_report
     from twin.run_folder import make_out_dir
     from twin.study import read_study
@@ -277,21 +286,23 @@ def sweep(
             raise UsageError(f"--resume: {folder} has no readable study.json") from None
         if held.get("study") != plain_values(spec):
             raise UsageError(f"--resume: {folder} ran another study (or this one changed)")
+        lock_folder(folder)
     else:
         folder = make_out_dir(folder, force)
-    (folder / "study.json").write_text(json.dumps({"study": plain_values(spec)}, indent=1))
+    write_text(folder / "study.json", json.dumps({"study": plain_values(spec)}, indent=1), folder)
     try:
         executor = LocalPool(workers) if ray is None else RayExecutor(ray or None, workers)
     except UnitFailed as e:  # Ray not installed
         raise UsageError(str(e)) from None
     try:
         rows = run_study(units, scenarios, folder, study_unit, executor, progress)
+        csv_path, parquet = write_table(rows, folder)
+        _, page = write_study_report(folder, spec, rows, [folder / "units" / u.name for u in units])
     except UnitFailed as e:
         raise UsageError(f"{e}; the units done so far are in {folder / 'units'}") from None
     finally:
         executor.close()
-    csv_path, parquet = write_table(rows, folder)
-    _, page = write_study_report(folder, spec, rows, [folder / "units" / u.name for u in units])
+        release_lock(folder)
     return StudyOutputs(spec.id, len(units), csv_path, parquet, page)
 
 

@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 
 from twin.interfaces import GroundTruth, Intrinsics
+from twin.output import replacing, write_bytes, write_text
 
 IMAGE_FOLDER = {"color": "rgb", "ir1": "gray", "ir2": "gray", "depth": "depth"}
 TOOL_OBJ_ID = 1
@@ -30,12 +31,19 @@ def _mm(a: np.ndarray) -> list:
     return np.round(np.asarray(a, float) * 1000.0, 6).tolist()
 
 
+def _png(path: Path, image: np.ndarray, root: Path, params: list[int] = PNG_PARAMS) -> None:
+    """``image`` as the PNG ``path`` (whole or not at all) inside ``root``."""
+    with replacing(path, root) as tmp:
+        if not cv2.imwrite(str(tmp), image, params):
+            raise OSError(f"{path}: the PNG could not be written")
+
+
 class BopStreamWriter:
     """Writes one stream's scene folder under ``root/<stream>``."""
 
     def __init__(self, root: Path, stream: str, intr: Intrinsics, depth_scale_m: float) -> None:
         self.stream, self.intr = stream, intr
-        self.dir = Path(root) / stream
+        self.root, self.dir = Path(root), Path(root) / stream
         self.images = self.dir / IMAGE_FOLDER[stream]
         self.images.mkdir(parents=True, exist_ok=True)
         self.depth_scale_mm = depth_scale_m * 1000.0
@@ -49,7 +57,7 @@ class BopStreamWriter:
         """Write the image and remember its camera and GT records."""
         if image.ndim == 3:
             image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-        cv2.imwrite(str(self.images / f"{image_id:06d}.png"), image, PNG_PARAMS)
+        _png(self.images / f"{image_id:06d}.png", image, self.root)
         key = str(image_id)
         self.camera[key] = {
             "cam_K": self.intr.K.reshape(-1).tolist(),
@@ -75,7 +83,7 @@ class BopStreamWriter:
             ("scene_gt.json", self.gt),
             ("scene_markers.json", self.markers),
         ):
-            (self.dir / name).write_text(json.dumps(data, indent=1))
+            write_text(self.dir / name, json.dumps(data, indent=1), self.root)
 
 
 #: A stream of the D435i as a BOP sensor and the modality it carries.
@@ -124,14 +132,15 @@ class BopDatasetWriter:
             camera = {"cx": intr.cx, "cy": intr.cy, "fx": intr.fx, "fy": intr.fy,
                       "width": intr.width, "height": intr.height,
                       "depth_scale": self.depth_scale_mm}  # fmt: skip
-            (self.root / f"camera_{SENSORS[s][0]}.json").write_text(json.dumps(camera, indent=1))
+            write_text(self.root / f"camera_{SENSORS[s][0]}.json", json.dumps(camera, indent=1),
+                       self.root)  # fmt: skip
 
     def _write_models(self) -> None:
         models = self.root / "models"
         models.mkdir(parents=True, exist_ok=True)
         mesh = self.mesh.copy()
         mesh.apply_scale(1000.0)  # BOP models are in mm
-        (models / f"obj_{TOOL_OBJ_ID:06d}.ply").write_bytes(_ascii_ply(mesh))
+        write_bytes(models / f"obj_{TOOL_OBJ_ID:06d}.ply", _ascii_ply(mesh), self.root)
         lo, hi = mesh.bounds
         hull = mesh.convex_hull.vertices
         diameter = float(np.max(np.linalg.norm(hull[:, None] - hull[None], axis=2)))
@@ -139,7 +148,8 @@ class BopDatasetWriter:
                                    "min_x": lo[0], "min_y": lo[1], "min_z": lo[2],
                                    "size_x": hi[0] - lo[0], "size_y": hi[1] - lo[1],
                                    "size_z": hi[2] - lo[2]}}  # fmt: skip
-        (models / "models_info.json").write_text(json.dumps(info, indent=1, default=float))
+        text = json.dumps(info, indent=1, default=float)
+        write_text(models / "models_info.json", text, self.root)
 
     def begin_scene(self, scene_id: int, config: str) -> None:
         self.close_scene()
@@ -164,15 +174,15 @@ class BopDatasetWriter:
             image = frames.image(s)
             if image.ndim == 3:
                 image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-            cv2.imwrite(str(folder / f"{modality}_{sensor}" / f"{image_id:06d}.png"), image,
-                        PNG_PARAMS)  # fmt: skip
+            _png(folder / f"{modality}_{sensor}" / f"{image_id:06d}.png", image, self.root)
             gt = rig.ground_truth(s)
             intr = rig.intrinsics[s]
             visib = self.masks.visible(s)
             full = self.masks.full(s, gt.T_L_T) | visib
             name = f"{image_id:06d}_{0:06d}.png"
-            cv2.imwrite(str(folder / f"mask_{sensor}" / name), full.astype(np.uint8) * 255)
-            cv2.imwrite(str(folder / f"mask_visib_{sensor}" / name), visib.astype(np.uint8) * 255)
+            _png(folder / f"mask_{sensor}" / name, full.astype(np.uint8) * 255, self.root, [])
+            _png(folder / f"mask_visib_{sensor}" / name, visib.astype(np.uint8) * 255, self.root,
+                 [])  # fmt: skip
             key = str(image_id)
             T_L_W = gt.T_L_W  # the world frame W (the paper's world triplet)
             scene["camera"][sensor][key] = {
@@ -206,7 +216,7 @@ class BopDatasetWriter:
             for table, name in (("camera", "scene_camera"), ("gt", "scene_gt"),
                                 ("info", "scene_gt_info")):  # fmt: skip
                 path = scene["dir"] / f"{name}_{sensor}.json"
-                path.write_text(json.dumps(scene[table][sensor], indent=1))
+                write_text(path, json.dumps(scene[table][sensor], indent=1), self.root)
 
     def close(self, provenance: dict) -> None:
         self.close_scene()
@@ -218,7 +228,7 @@ class BopDatasetWriter:
             str(TOOL_OBJ_ID): {"name": self.rig.tool, "model": f"models/obj_{TOOL_OBJ_ID:06d}.ply",
                                "frame": "the tool frame T (tool.toml), mm"}},
                 "units": "mm (models, translations); depth PNG x depth_scale = mm"}  # fmt: skip
-        (self.root / "dataset_info.json").write_text(json.dumps(info, indent=1))
+        write_text(self.root / "dataset_info.json", json.dumps(info, indent=1), self.root)
 
 
 def _ascii_ply(mesh) -> bytes:

@@ -23,6 +23,7 @@ from twin.bench_scenario import BenchScenario
 from twin.config import ConfigError
 from twin.gt_file import entry, new_gt_file
 from twin.interfaces import STREAMS, CameraContext, FrameSet
+from twin.output import write_text
 from twin.sim.backend import SimBackend, SimSession
 
 
@@ -132,5 +133,5 @@ def rehearse(
         meta = run_bench(plan, out / "sim", progress, source=source, backend=backend)
     finally:
         count = backend.close()
-        (out / "gt.json").write_text(json.dumps(backend.gt_file, indent=1))
+        write_text(out / "gt.json", json.dumps(backend.gt_file, indent=1), out)
     return {**meta, "recording": str(backend.recording), "framesets": count}

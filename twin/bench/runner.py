@@ -30,6 +30,7 @@ from twin.bench_scenario import BenchScenario
 from twin.camera_spec import load_camera_spec
 from twin.config import plain_values
 from twin.interfaces import Camera, FrameSet, GroundTruth, Intrinsics, StreamEnded
+from twin.output import write_text
 from twin.run_folder import (
     GT_POSE,
     N_MARKERS,
@@ -347,7 +348,7 @@ def run_bench(
     else:
         meta = run_metadata(plan, backend)
         writer = RunWriter(out, {"scenario": meta.pop("scenario"), **(source or {}), **meta})
-        (Path(out) / RESOLVED_SCENARIO).write_text(resolved_toml(scenario))
+        write_text(Path(out) / RESOLVED_SCENARIO, resolved_toml(scenario), out)
     if executor is not None:
         writer.metadata["executor"] = {"name": executor.name, "workers": executor.workers}
     done = set(writer.metadata.get("completed_units", []))

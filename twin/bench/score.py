@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import csv
 import json
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from twin.errors import TwinError
+from twin.output import replacing_file, write_bytes, write_text
 from twin.run_folder import (
     FRAME_COLUMNS,
     GT_POSE,
@@ -313,7 +313,7 @@ def _write(
     index = {c: header.index(c) for c in FRAME_COLUMNS}
     (out / "trajectories").mkdir(parents=True, exist_ok=True)
     units: list[str] = []
-    with open(out / "frames.csv", "w", newline="") as f:
+    with replacing_file(out / "frames.csv", out, durable=True, newline="") as f:
         w = csv.writer(f)
         w.writerow(FRAME_COLUMNS)
         for row, T, d in zip(rows, est, dt, strict=True):
@@ -334,7 +334,8 @@ def _write(
     entry = {**meta["trackers"][tracker], "settings": source}
     new_meta = {**meta, "trackers": {EXTERNAL: entry}, "groups": {EXTERNAL: EXTERNAL},
                 "status": "complete", "completed_units": units, "score": info}  # fmt: skip
-    (out / "run.json").write_text(json.dumps(new_meta, indent=1))
+    write_text(out / "run.json", json.dumps(new_meta, indent=1), out, durable=True)
     programmed = source_dir / "trajectories" / f"{tracker}_dynamic_programmed.csv"
     if programmed.is_file():  # the dynamic phase's GT path, for THD
-        shutil.copyfile(programmed, out / "trajectories" / f"{EXTERNAL}_dynamic_programmed.csv")
+        target = out / "trajectories" / f"{EXTERNAL}_dynamic_programmed.csv"
+        write_bytes(target, programmed.read_bytes(), out)

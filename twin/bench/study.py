@@ -20,6 +20,7 @@ import numpy as np
 from twin.bench.executors import LocalPool, RayExecutor, Task
 from twin.bench_scenario import BenchScenario
 from twin.config import ConfigError, from_table
+from twin.output import replacing, replacing_file
 from twin.study import Study
 
 #: The tidy table's metrics: (name, path into a tracker's results.json, unit).
@@ -201,10 +202,11 @@ def write_table(rows: list[dict], out: Path) -> tuple[Path, Path]:
     import pyarrow.parquet as pq
 
     columns = list(dict.fromkeys(k for r in rows for k in r))
-    with open(out / "study.csv", "w", newline="") as f:
+    with replacing_file(out / "study.csv", out, newline="") as f:
         w = csv.DictWriter(f, columns)
         w.writeheader()
         w.writerows(rows)
     table = pa.Table.from_pylist(rows)
-    pq.write_table(table, out / "study.parquet")
+    with replacing(out / "study.parquet", out) as tmp:
+        pq.write_table(table, tmp)
     return out / "study.csv", out / "study.parquet"

@@ -43,6 +43,7 @@ from twin.cli import (  # noqa: E402
     sweep,
 )
 from twin.errors import TwinError, UsageError  # noqa: E402
+from twin.output import release_locks  # noqa: E402
 
 COMMAND_GROUPS = (render, bench, report, score, sweep, info, gt, hw, characterise, calibrate)
 
@@ -98,6 +99,7 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     finally:
+        release_locks()  # the folders this command wrote are free for the next
         if in_main:  # main() called from Python (a test, a notebook) leaves it as it was
             signal.signal(signal.SIGTERM, previous)
 

@@ -147,7 +147,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     try:
         executor = bench_executor(args, backend is None, observers)
         if not args.resume:
-            out = out_dir(args.out or f"runs/{scenario.id}", args.force)
+            out = out_dir(args.out or f"runs/{scenario.id}", args.force, inputs=[source])
     except UsageError:
         if backend is not None:
             backend.close()  # the arm was connected and homed: release its port
@@ -217,7 +217,7 @@ def bench_rigs(args: argparse.Namespace) -> int:
                      joint_limits())  # fmt: skip
     executor = bench_executor(args, True, [])  # before --out is made: --ray may be refused
     try:
-        out = out_dir(args.out or f"runs/{scenario.id}-rigs", args.force)
+        out = out_dir(args.out or f"runs/{scenario.id}-rigs", args.force, inputs=[source])
     except UsageError:
         if executor is not None:
             executor.close()

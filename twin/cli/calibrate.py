@@ -9,7 +9,15 @@ import tempfile
 from dataclasses import replace
 from pathlib import Path
 
-from twin.cli.common import UsageError, add_executor_arguments, at_least, executor_unless_one, note
+from twin.cli.common import (
+    UsageError,
+    add_executor_arguments,
+    at_least,
+    executor_unless_one,
+    note,
+    out_file,
+)
+from twin.output import write_text
 
 
 def _reference(name: str):
@@ -64,7 +72,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         raise UsageError(
             f"--metrics {args.metrics!r}: expected a comma list of {', '.join(STATIC_METRICS)}"
         )
-    out = Path(args.out)
+    out = out_file(args.out, [args.scenario] if Path(args.scenario).is_file() else [])
     if out.exists() and not args.force:
         raise UsageError(f"--out {out} exists: choose a new file or pass --force")
     reference = _reference(args.reference)
@@ -133,7 +141,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     fitted = apply(base, result.values)
     fitted = replace(fitted, id=out.stem, description=f"{base.description} Fitted by twin "
                      f"calibrate to {args.reference} (static tables).")  # fmt: skip
-    out.write_text(tomli_w.dumps(scenario_table(fitted)))
+    write_text(out, tomli_w.dumps(scenario_table(fitted)))
     print(f"objective (mean soft-L1 of the static cells' log ratios): "
           f"{result.start_objective:.4f} -> {result.objective:.4f} in {len(result.history)} "
           f"evaluations")  # fmt: skip

@@ -7,6 +7,7 @@ import argparse
 import hashlib
 import os
 import sys
+from collections.abc import Iterable
 from pathlib import Path
 
 from twin.errors import UsageError
@@ -29,13 +30,17 @@ def finite_nonneg(values: float | list[float], flag: str, what: str = "a finite 
         raise UsageError(f"{flag} {shown}: expected {what} >= 0")
 
 
-def out_file(path: str) -> Path:
-    """A file to write: UsageError for a folder or a missing parent folder."""
+def out_file(path: str, inputs: Iterable[str | Path] = (), option: str = "--out") -> Path:
+    """A file to write: UsageError for a folder, a missing parent folder, or one of the
+    command's ``inputs`` (or a folder holding one)."""
+    from twin.output import not_an_input
+
     p = Path(path)
     if p.is_dir():
-        raise UsageError(f"--out {p} is a folder: expected a file name")
+        raise UsageError(f"{option} {p} is a folder: expected a file name")
     if not p.parent.is_dir():
-        raise UsageError(f"--out {p}: its folder {p.parent} does not exist")
+        raise UsageError(f"{option} {p}: its folder {p.parent} does not exist")
+    not_an_input(p, inputs, option)
     return p
 
 

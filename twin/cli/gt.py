@@ -7,6 +7,7 @@ import argparse
 import json
 
 from twin.cli.common import UsageError, at_least, finite_nonneg, out_file
+from twin.output import write_text
 
 
 def cmd_gt_fit(args: argparse.Namespace) -> int:
@@ -23,14 +24,14 @@ def cmd_gt_fit(args: argparse.Namespace) -> int:
         if config in scans:
             raise UsageError(f"--scan {config} is given twice ({scans[config]}, {path})")
         scans[config] = path
-    out = out_file(args.out)
+    out = out_file(args.out, [args.camera_scan, *scans.values()])
     rig = SimRig("active")  # the CAD: each lens on the camera support
     T_C_L = {s: invert(rig.T_M_C()) @ rig.T_M_lens(s) for s in ("color", "ir1", "ir2", "depth")}
     try:
         gt = gt_from_scans(args.camera_scan, scans, T_C_L)
     except ScanError as e:
         raise UsageError(str(e)) from None
-    out.write_text(json.dumps(gt, indent=1))
+    write_text(out, json.dumps(gt, indent=1))
     print(f"wrote the GT of {len(scans)} configurations to {args.out}")
     return 0
 
@@ -55,7 +56,7 @@ def cmd_gt_qualify(args: argparse.Namespace) -> int:
     )
     b = q.budget
     if out:
-        out.write_text(json.dumps(json_safe(b.to_dict()), indent=1))
+        write_text(out, json.dumps(json_safe(b.to_dict()), indent=1))
     if args.json:
         print(json.dumps(json_safe(b.to_dict()), indent=1))
         return 0

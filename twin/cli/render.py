@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from twin.cli.common import at_least, out_dir, progress_bar
+from twin.output import write_bytes
 
 
 def cmd_render(args: argparse.Namespace) -> int:
@@ -24,13 +26,11 @@ def cmd_render(args: argparse.Namespace) -> int:
 
     provenance = {}
     if args.format == "bop":
-        import shutil
-
         import twin
         from twin.run_folder import git_revision
 
         source = find_scenario(args.scenario)
-        shutil.copyfile(source, out / "scenario.toml")
+        write_bytes(out / "scenario.toml", Path(source).read_bytes(), out)
         provenance = {
             "twin": twin.__version__,
             "git": git_revision(),

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from twin.cli.common import UsageError, out_file
+from twin.output import write_text
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -31,12 +32,14 @@ def cmd_compare(args: argparse.Namespace) -> int:
         read_meta(Path(run))
         if not (Path(run) / "results.json").is_file():
             raise UsageError(f"{run}: no results.json; `twin report {run}` makes it")
-    outs = [out_file(p) for p in (args.out, args.figure) if p]
+    inputs = [Path(r) / name for r in args.runs for name in ("run.json", "results.json")]
+    given = ((args.out, "--out"), (args.figure, "--figure"))
+    outs = [out_file(p, inputs, flag) for p, flag in given if p]
     data = compare_data([Path(r) for r in args.runs])
     text = json.dumps(plain_json(data), indent=1) + "\n" if args.json else render_markdown(data)
     print(text, end="")
     if args.out:
-        outs[0].write_text(text)
+        write_text(outs[0], text)
     if args.figure:
         write_figure(data, outs[-1])
     return 0

@@ -17,6 +17,7 @@ from metrics.results import across_configurations, json_safe, metric_summary, st
 from metrics.statistics import kruskal, pairwise
 from metrics.trajectory import PATH_SPACING, thd
 from twin.camera_spec import load_camera_spec
+from twin.output import write_text
 from twin.results import SCHEMA
 from twin.run_folder import (
     GT_POSE,
@@ -265,7 +266,7 @@ def analyse(run_dir: Path) -> dict:
             )
     out["comparisons"] = {"tre_norm": comparisons, "distinguishable_given_U3d": flags}
     out = json_safe(out)
-    (run_dir / "results.json").write_text(json.dumps(out, indent=1, allow_nan=False))
+    write_text(run_dir / "results.json", json.dumps(out, indent=1, allow_nan=False), run_dir)
     return out
 
 
@@ -286,9 +287,9 @@ def _export_tum(
     t = cols["t"][mask]
     for suffix, names in (("est", POSE), ("gt", GT_POSE)):
         poses = pose_from_values(_columns(cols, mask, names))
-        write_tum(run_dir / "trajectories" / f"{name}_{phase}_{suffix}.tum", t, poses)
+        write_tum(run_dir / "trajectories" / f"{name}_{phase}_{suffix}.tum", t, poses, run_dir)
         poses[:, :3, 3] = poses[:, :3, :3] @ tip + poses[:, :3, 3]
-        write_tum(run_dir / "trajectories" / f"{name}_{phase}_tip_{suffix}.tum", t, poses)
+        write_tum(run_dir / "trajectories" / f"{name}_{phase}_tip_{suffix}.tum", t, poses, run_dir)
 
 
 def _reasons(reasons: np.ndarray) -> dict[str, int]:

@@ -92,7 +92,7 @@ def write_figure(data: dict, path: Path, metrics: tuple[str, ...] = ("TRE", "TOE
     """Grouped bars: each metric per tracker, a bar per run."""
     import numpy as np
 
-    from twin.report.figures import subplots
+    from twin.report.figures import save_figure, subplots
 
     runs = [Path(r["path"]).name for r in data["runs"]]
     fig, axes = subplots(1, len(metrics), figsize=(4.2 * len(metrics), 3.4), squeeze=False)
@@ -108,9 +108,7 @@ def write_figure(data: dict, path: Path, metrics: tuple[str, ...] = ("TRE", "TOE
         ax.set_xticks(x, [r["tracker"] for r in rows], rotation=30, ha="right", fontsize=8)
         ax.set_title(f"{metric} ({rows[0]['unit']})" if rows else metric)
     axes[0][0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    return Path(path)
+    return save_figure(fig, path)
 
 
 def compare_runs(a: Path, b: Path) -> str:

@@ -10,6 +10,7 @@ import re
 from pathlib import Path
 
 from twin.config import read_toml
+from twin.output import write_text
 from twin.report import paper, tables
 from twin.report.findings import findings
 from twin.results import Results
@@ -154,6 +155,6 @@ def write_report(run_dir: Path) -> tuple[Path, Path]:
         md += "\n## Figures\n\n" + "\n".join(
             f"![{f.stem}](figures/{f.name})\n\n*{CAPTIONS.get(f.stem, f.stem)}*\n" for f in figures
         )
-    (run_dir / "report.md").write_text(md)
-    (run_dir / "report.html").write_text(html_page(md, run_dir))
+    write_text(run_dir / "report.md", md, run_dir)
+    write_text(run_dir / "report.html", html_page(md, run_dir), run_dir)
     return run_dir / "report.md", run_dir / "report.html"

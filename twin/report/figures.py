@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from twin.output import replacing
 from twin.results import Results
 from twin.run_folder import read_frames
 
@@ -176,6 +177,13 @@ def write_figures(run_dir: Path) -> list[Path]:
 
 
 def _save(fig, path: Path) -> Path:
+    return save_figure(fig, path, path.parent.parent)
+
+
+def save_figure(fig, path: Path, root: Path | None = None) -> Path:
+    """``fig`` laid out and written as ``path`` (PNG, 110 dpi), whole or not at all;
+    ``root``: the folder it must lie in (a run's, for its ``figures/``)."""
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    return path
+    with replacing(path, root) as tmp:
+        fig.savefig(tmp, dpi=110)
+    return Path(path)

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from twin.output import write_text
 from twin.results import Results
 
 SCHEMA = "tracking-twin/rigs/1"
@@ -59,7 +60,7 @@ def aggregate(run_dirs: list[Path]) -> dict:
 def write_rigs(out: Path, run_dirs: list[Path]) -> dict:
     """``out/rigs.json`` of the runs in ``run_dirs``."""
     summary = aggregate(run_dirs)
-    (Path(out) / "rigs.json").write_text(json.dumps(summary, indent=1, allow_nan=False))
+    write_text(Path(out) / "rigs.json", json.dumps(summary, indent=1, allow_nan=False), out)
     return summary
 
 
@@ -107,9 +108,9 @@ def write_rigs_report(out: Path, run_dirs: list[Path], reference_name: str | Non
             "summary": paper.summary(found),
             "rankings": paper.rankings(reference, lookup),
         }
-        (out / "rigs.json").write_text(json.dumps(summary, indent=1, allow_nan=False))
+        write_text(out / "rigs.json", json.dumps(summary, indent=1, allow_nan=False), out)
         lines += paper.markdown(found, summary["paper"]["rankings"], band=True)
     md = "\n".join(lines) + "\n"
-    (out / "report.md").write_text(md)
-    (out / "report.html").write_text(html_page(md, out))
+    write_text(out / "report.md", md, out)
+    write_text(out / "report.html", html_page(md, out), out)
     return out / "report.md"

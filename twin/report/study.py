@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.report.figures import subplots
+from twin.output import write_text
+from twin.report.figures import save_figure, subplots
 from twin.study import Study
 
 #: What the report plots per factor: (metric, label, scale to the shown unit).
@@ -60,9 +61,7 @@ def factor_figure(rows: Sequence[dict], study: Study, key: str, path: Path) -> P
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    return path
+    return save_figure(fig, path, path.parent.parent)  # in the study's figures/
 
 
 def heat_map(rows: Sequence[dict], study: Study, a: str, b: str, path: Path) -> Path:
@@ -87,9 +86,7 @@ def heat_map(rows: Sequence[dict], study: Study, a: str, b: str, path: Path) -> 
         ax.set_ylabel(b)
         ax.set_title(f"{t}: TRE, mm", fontsize=9)
         fig.colorbar(im, ax=ax, shrink=0.8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    return path
+    return save_figure(fig, path, path.parent.parent)  # in the study's figures/
 
 
 def tip_detections(unit_folders: Sequence[Path]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -152,9 +149,7 @@ def loss_map(tips: dict[str, tuple[np.ndarray, np.ndarray]], path: Path) -> Path
                          fontsize=9)  # fmt: skip
         row[1].set_title("from above (z: away from the camera)", fontsize=9)
         fig.colorbar(mesh, ax=row[1], shrink=0.8, label="detection rate")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    return path
+    return save_figure(fig, path, path.parent.parent)  # in the study's figures/
 
 
 def _loss_lines(tips: dict[str, tuple[np.ndarray, np.ndarray]]) -> list[str]:
@@ -267,6 +262,6 @@ def write_study_report(
         lines.append(f"| {i} | {d['tracker']} | {chosen} | {d['worst_tre'] * 1e3:.2f} | "
                      f"{d['worst_detection'] * 100:.1f} | {fail} |")  # fmt: skip
     md = "\n".join(lines) + "\n"
-    (out / "study.md").write_text(md)
-    (out / "study.html").write_text(html_page(md, out))
+    write_text(out / "study.md", md, out)
+    write_text(out / "study.html", html_page(md, out), out)
     return out / "study.md", out / "study.html"

@@ -1,0 +1,110 @@
+"""Every write through twin/output.py: whole or not at all, never through a symlink
+or out of its folder, never over an input; a folder locked for its writer, a stale
+lock (its process killed) taken over; two benches on one --out: one runs, the other
+is refused in one line (before: interleaved rows and raw errno messages)."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+from small_bench import bench_toml
+
+from twin.output import (
+    LOCK,
+    UnsafeWrite,
+    lock_folder,
+    not_an_input,
+    open_append,
+    release_lock,
+    replacing,
+    write_text,
+)
+
+
+def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
+    path = write_text(tmp_path / "results.json", "old")
+    with pytest.raises(RuntimeError), replacing(path) as tmp:
+        tmp.write_text("half of the new")
+        raise RuntimeError("cut")
+    assert path.read_text() == "old" and sorted(p.name for p in tmp_path.iterdir()) == [
+        "results.json"
+    ]
+
+
+def test_a_symlink_is_replaced_never_written_through(tmp_path):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("kept")
+    run = tmp_path / "run"
+    (run / "figures").mkdir(parents=True)
+    (run / "report.md").symlink_to(victim)
+    write_text(run / "report.md", "# the report", run)
+    assert victim.read_text() == "kept" and not (run / "report.md").is_symlink()
+    (run / "frames.csv").symlink_to(victim)
+    with pytest.raises(UnsafeWrite, match="frames.csv is a symlink"):
+        open_append(run / "frames.csv", run)
+    (run / "figures").rmdir()
+    (run / "figures").symlink_to(tmp_path, target_is_directory=True)
+    with pytest.raises(UnsafeWrite, match="its folder leads out of"):
+        write_text(run / "figures" / "tre.png", "x", run)
+    assert victim.read_text() == "kept" and not (tmp_path / "tre.png").exists()
+
+
+def test_an_output_over_an_input_is_refused(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    with pytest.raises(UnsafeWrite, match="would overwrite the input"):
+        not_an_input(run, [run])
+    with pytest.raises(UnsafeWrite, match="would overwrite the input"):
+        not_an_input(tmp_path, [run / "results.json"])  # a folder holding an input
+    not_an_input(run / "scored", [run])  # beside, or inside, an input is fine
+
+
+def test_a_live_holder_keeps_its_lock_and_a_killed_ones_is_taken_over(tmp_path):
+    folder = tmp_path / "run"
+    folder.mkdir()
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time; from twin.output import lock_folder; "
+         "lock_folder(sys.argv[1]); print('held', flush=True); time.sleep(600)", str(folder)],
+        stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(UnsafeWrite, match=f"is being written by process {holder.pid}"):
+            lock_folder(folder)
+    finally:
+        holder.send_signal(signal.SIGKILL)
+        holder.wait()
+    assert (folder / LOCK).exists()  # left by the killed process: stale
+    lock_folder(folder)
+    assert f"process {os.getpid()}" in (folder / LOCK).read_text()
+    release_lock(folder)
+    assert not (folder / LOCK).exists()
+
+
+def test_two_benches_started_together_on_one_out(tmp_path):
+    (tmp_path / "s.toml").write_text(bench_toml("two-at-once", seed=5))
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "twin", "bench", "--scenario", str(tmp_path / "s.toml"),
+           "--out", str(out), "--workers", "1"]  # fmt: skip
+    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for _ in range(2)]  # fmt: skip
+    results = [(p.wait(timeout=600), p.stderr.read()) for p in procs]
+    codes = sorted(code for code, _ in results)
+    assert codes == [0, 2], results
+    refused = next(err for code, err in results if code == 2)
+    lines = refused.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("twin bench: error: "), refused
+    assert "is being written by process" in lines[0] or "is not empty" in lines[0]
+    with open(out / "frames.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    fresh = tmp_path / "fresh"
+    subprocess.run([*cmd[:-4], "--out", str(fresh), "--workers", "1"], check=True,
+                   capture_output=True)  # fmt: skip
+    with open(fresh / "frames.csv", newline="") as f:
+        assert len(rows) == len(list(csv.reader(f)))  # one run's rows, none interleaved
+    assert not (out / LOCK).exists()

@@ -1,0 +1,195 @@
+"""Every file the twin writes goes through here: whole or not at all, never through
+a symlink, never out of the folder it belongs to, never over a command's inputs.
+
+- A file is written to a temporary name beside it and renamed over it
+  (:func:`replacing`, :func:`write_text`): a reader, or a power cut, sees the old
+  file or the new one, never half of one.  The rename replaces a symlink standing
+  at the name; it never writes into what the link points to.
+- ``root`` is the folder a write belongs to (the run folder): a write whose folder
+  resolves outside it (``figures/`` a symlink to elsewhere) is refused.
+- ``durable`` writes are fsynced, with their folder, before they count: run.json
+  and a rewritten frames.csv, whose loss would lose recorded frames.
+- :func:`open_append` appends (frames.csv while a run records) without following
+  a symlink; :func:`not_an_input` refuses an output that is one of the command's
+  inputs or holds one.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import IO
+
+from twin.errors import UsageError
+
+
+class UnsafeWrite(UsageError):
+    """A write that would leave its folder, follow a symlink or replace an input."""
+
+
+def _inside(path: Path, root: Path) -> bool:
+    return path == root or root in path.parents
+
+
+def check_inside(path: str | Path, root: str | Path | None) -> Path:
+    """``path``, refused when its folder resolves outside ``root`` (its own folder
+    when ``root`` is None, so only the last name is then checked)."""
+    path = Path(path)
+    if root is None:
+        return path
+    folder, base = path.parent.resolve(), Path(root).resolve()
+    if not _inside(folder, base):
+        raise UnsafeWrite(f"{path}: its folder leads out of {root} (to {folder}); not written")
+    return path
+
+
+def _temporary(path: Path) -> Path:
+    # the suffix kept: savefig, cv2.imwrite and pyarrow choose the format by it
+    return path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
+
+
+def _sync_folder(folder: Path) -> None:
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def replacing(
+    path: str | Path, root: str | Path | None = None, durable: bool = False
+) -> Iterator[Path]:
+    """A temporary path to write ``path``'s new content to (by a library that takes
+    a path); renamed over ``path`` when the block ends without error, else removed."""
+    path = check_inside(path, root)
+    tmp = _temporary(path)
+    tmp.unlink(missing_ok=True)  # a leftover of this process id's earlier cut run
+    try:
+        yield tmp
+        if durable:
+            fd = os.open(tmp, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+        os.replace(tmp, path)
+        if durable:
+            _sync_folder(path.parent)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def replacing_file(
+    path: str | Path, root: str | Path | None = None, durable: bool = False,
+    mode: str = "w", newline: str | None = None,
+) -> Iterator[IO]:  # fmt: skip
+    """An open temporary file whose content replaces ``path`` when the block ends."""
+    with replacing(path, root, durable) as tmp:
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
+        with open(fd, mode, newline=newline) as f:
+            yield f
+
+
+def write_text(
+    path: str | Path, text: str, root: str | Path | None = None, durable: bool = False
+) -> Path:
+    """``text`` as the whole of ``path``, replaced at once."""
+    with replacing_file(path, root, durable) as f:
+        f.write(text)
+    return Path(path)
+
+
+def write_bytes(path: str | Path, data: bytes, root: str | Path | None = None) -> Path:
+    """``data`` as the whole of ``path``, replaced at once."""
+    with replacing_file(path, root, mode="wb") as f:
+        f.write(data)
+    return Path(path)
+
+
+def open_append(path: str | Path, root: str | Path | None = None) -> IO:
+    """``path`` open to append text rows to (created if missing), refused when it
+    is a symlink."""
+    path = check_inside(path, root)
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    except OSError as e:
+        if path.is_symlink():
+            raise UnsafeWrite(f"{path} is a symlink: not written through") from None
+        raise e
+    return open(fd, "a", newline="")
+
+
+def sync(f: IO) -> None:
+    """What was written to ``f`` on disk (flushed and fsynced)."""
+    f.flush()
+    os.fsync(f.fileno())
+
+
+def not_an_input(out: str | Path, inputs: Iterable[str | Path], option: str = "--out") -> None:
+    """Refuse an output that is one of ``inputs``, or a folder holding one."""
+    target = Path(out).resolve()
+    for given in inputs:
+        source = Path(given).resolve()
+        if source == target or _inside(source, target):
+            raise UnsafeWrite(f"{option} {out} would overwrite the input {given}: "
+                              "choose another place")  # fmt: skip
+
+
+#: the lock file of a folder being written (hidden: not part of what the run holds)
+LOCK = ".twin-lock"
+_held: dict[Path, int] = {}
+
+
+def lock_folder(folder: str | Path) -> None:
+    """Take ``folder`` for this process's writes: refused in one line while another
+    live process holds it.  An flock on :data:`LOCK`, so the kernel ends it with its
+    process: a lock left by a killed run is stale and taken over.  Taking it again in
+    the same process is a no-op; :func:`release_locks` lets go."""
+    import fcntl
+    import sys
+
+    key = Path(folder).resolve()
+    if key in _held:
+        return
+    path = key / LOCK
+    while True:
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        except OSError as e:
+            raise UnsafeWrite(f"{folder}: cannot lock it for writing ({e.strerror})") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 200, 0).decode(errors="replace").strip() or "another process"
+            os.close(fd)
+            raise UnsafeWrite(f"{folder} is being written by {holder}: wait for it to end, "
+                              "or choose another folder") from None  # fmt: skip
+        try:
+            if os.stat(path).st_ino == os.fstat(fd).st_ino:
+                break
+        except FileNotFoundError:
+            pass
+        os.close(fd)  # its holder let go and removed it as we took it: take the new one
+    os.ftruncate(fd, 0)
+    command = " ".join([Path(sys.argv[0]).name, *sys.argv[1:2]])
+    os.pwrite(fd, f"process {os.getpid()} ({command})\n".encode(), 0)
+    _held[key] = fd
+
+
+def release_lock(folder: str | Path) -> None:
+    """Let go of ``folder`` if this process locked it (its lock file removed)."""
+    key = Path(folder).resolve()
+    fd = _held.pop(key, None)
+    if fd is not None:
+        (key / LOCK).unlink(missing_ok=True)
+        os.close(fd)
+
+
+def release_locks() -> None:
+    """Let go of every folder this process locked."""
+    for key in list(_held):
+        release_lock(key)
