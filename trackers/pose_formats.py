@@ -30,6 +30,7 @@ import numpy as np
 
 from trackers.pose_log import QUATERNION_TOLERANCE, read_pose_log
 from twin.errors import TwinError
+from twin.limits import MAX_LOG_BYTES
 from twin.transforms import make_T, matrix_from_quat
 
 #: Unity's left-handed axes (y up) to OpenCV's (y down): a mirror in y.
@@ -221,7 +222,15 @@ def read_log(path: str | Path, fmt: str) -> tuple[np.ndarray, np.ndarray]:
         raise PoseFormatError(f"pose log {path} is a folder: expected a file")
     if not path.exists():
         raise PoseFormatError(f"pose log {path}: no such file")
+    if not path.is_file():  # a FIFO would block for ever, /dev/zero fill the memory
+        raise PoseFormatError(f"pose log {path}: not a regular file (a device, FIFO or socket)")
+    size = path.stat().st_size
+    if size > MAX_LOG_BYTES:
+        raise PoseFormatError(f"pose log {path}: {size / 2**20:.0f} MiB, more than the "
+                              f"{MAX_LOG_BYTES >> 20} MiB a log may have; split it")  # fmt: skip
     try:
         return READERS[fmt](path)
     except UnicodeDecodeError as e:  # any reader, whatever it reads the text with
         raise PoseFormatError(f"pose log {path}: not UTF-8 text (byte at {e.start})") from None
+    except csv.Error as e:  # a field past the csv module's limit (128 KiB), a NUL byte
+        raise PoseFormatError(f"pose log {path}: not a CSV table ({e})") from None

@@ -14,8 +14,9 @@ import numpy as np
 
 from twin.config import ConfigError, check_distinct, load_file, read_toml
 from twin.interfaces import ImagerSettings, JointTrajectory
+from twin.limits import MAX_FRAMES
 from twin.realism import Realism
-from twin.scenario import MAX_FRAMES, Configuration, find_scenario
+from twin.scenario import Configuration, find_scenario
 from twin.scene import Scene
 from twin.sensor_model import SensorModel
 

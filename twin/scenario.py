@@ -12,12 +12,10 @@ from pathlib import Path
 
 from twin.config import ConfigError, check_distinct, load_file
 from twin.interfaces import STREAMS
+from twin.limits import MAX_FRAMES
 from twin.paths import scenarios_dir
 from twin.sensor_model import SensorModel
 from twin.tools import tool_names
-
-#: Frames per configuration a run may ask for (an hour at 30 fps is 108,000).
-MAX_FRAMES = 100_000
 
 
 @dataclass(frozen=True)

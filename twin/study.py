@@ -13,10 +13,12 @@ scipy's Latin hypercube, ``seed``d).  Documented in ``docs/scenarios.md``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from twin.bench_scenario import bench_table
 from twin.config import ConfigError, check_distinct, load_file, read_toml
+from twin.limits import MAX_UNITS
 from twin.scenario import find_scenario
 
 DESIGNS = ("full", "oat", "lhs")
@@ -76,8 +78,10 @@ class Study:
             raise ConfigError("factors: expected at least one [[factors]] table")
         check_distinct([f.key for f in self.factors], "factors")
         if self.design == "lhs":
-            if not 1 <= self.samples <= 10_000:
-                raise ConfigError(f"samples = {self.samples}: expected 1..10000 for design lhs")
+            if not 1 <= self.samples <= MAX_UNITS:
+                raise ConfigError(
+                    f"samples = {self.samples}: expected 1..{MAX_UNITS} for design lhs"
+                )
             for f in self.factors:
                 if f.range is None and not f.levels:
                     raise ConfigError(f"factors.{f.key}: lhs needs a range or levels")
@@ -86,6 +90,18 @@ class Study:
             raise ConfigError(f"factors.{bad}: design {self.design} needs levels")
         if not 0 <= self.seed < 2**63:
             raise ConfigError(f"seed = {self.seed}: expected an integer >= 0")
+        if self.unit_count() > MAX_UNITS:
+            raise ConfigError(f"design {self.design}: {self.unit_count()} units, at most "
+                              f"{MAX_UNITS} in one study (split it, or sample it: design "
+                              f"lhs)")  # fmt: skip
+
+    def unit_count(self) -> int:
+        """How many units the design makes, counted without making them."""
+        if self.design == "lhs":
+            return self.samples
+        if self.design == "oat":
+            return 1 + sum(len(f.levels) - 1 for f in self.factors)
+        return math.prod(len(f.levels) for f in self.factors)
 
 
 def read_study(name_or_path: str) -> tuple[Study, dict]:
@@ -94,5 +110,8 @@ def read_study(name_or_path: str) -> tuple[Study, dict]:
     table = read_toml(path)
     if table.pop("kind", None) != "study":
         raise ConfigError(f'{path}: not a study (expected kind = "study")')
+    if table.get("trackers", None) == []:
+        raise ConfigError(f"{path}: trackers = [] names no tracker; leave the key out to run "
+                          "every tracker of the base")  # fmt: skip
     study = load_file(Study, path, table)
     return study, bench_table(study.base)[1]

@@ -64,6 +64,12 @@ def _run_folder(small_run: Path, case: dict, data: Path, dest: Path) -> Path:
         target = dest / name
         shutil.rmtree(target) if target.is_dir() else target.unlink(missing_ok=True)
         target.symlink_to(outside, target_is_directory=kind == "dir")
+    for name, changes in case.get("json_set", {}).items():  # keys of a JSON file set or dropped
+        table = json.loads((dest / name).read_text())
+        table.update(changes)
+        for key in case.get("json_drop", {}).get(name, []):
+            table.pop(key)
+        (dest / name).write_text(json.dumps(table))
     for name, source in case.get("replace", {}).items():
         shutil.copyfile(data / source, dest / name)
     for name in case.get("remove", []):

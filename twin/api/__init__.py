@@ -258,11 +258,13 @@ def sweep(
     resume: bool = False,
     force: bool = False,
     progress: Callable[[int, int], None] | None = None,
+    checked: Callable[[int, int], None] | None = None,
 ) -> StudyOutputs:
     """Run a study's units (each checked before anything is written) on a process
     pool of ``workers`` (default every core) or on Ray (``ray``: "" for a local
     cluster, else its address) into ``out``, resuming what a stopped study left with
-    ``resume``; write its tidy table and report. ``progress(units done, units in all)``."""
+    ``resume``; write its tidy table and report. ``progress(units done, units in all)``;
+    ``checked(units checked, units in all)`` while the plan is checked."""
     import json
 
     from twin.bench.executors import LocalPool, RayExecutor, UnitFailed
@@ -277,7 +279,7 @@ def sweep(
     if workers < 1:
         raise UsageError(f"--workers {workers}: expected an integer >= 1")
     spec, base = read_study(str(study))
-    units, scenarios = prepare(spec, base)  # every unit checked before --out is made
+    units, scenarios = prepare(spec, base, checked)  # every unit checked before --out is made
     folder = Path(out)
     if resume:
         try:

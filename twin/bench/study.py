@@ -117,21 +117,28 @@ def _complete(folder: Path) -> bool:
     return meta.get("status") == "complete" and (folder / "results.json").is_file()
 
 
-def prepare(study: Study, base: dict) -> tuple[list[Unit], dict[int, BenchScenario]]:
+def prepare(
+    study: Study, base: dict, checked: Callable[[int, int], None] | None = None
+) -> tuple[list[Unit], dict[int, BenchScenario]]:
     """Every unit and its scenario, resolved and checked against the twin's arm before
-    anything runs or is written; ConfigError names the unit."""
+    anything runs or is written; ConfigError names the unit.  ``checked(units
+    checked, units in all)`` after each unit (a large study takes a while)."""
     from twin.bench.plan import resolve_all, validate
     from twin.sim.rig import joint_limits
 
     units = [Unit(i, v) for i, v in enumerate(design_points(study))]
     scenarios = {}
     for u in units:
+        if checked:
+            checked(u.index, len(units))
         s = resolve_all(unit_scenario(base, study, u))
         try:
             validate(s, joint_limits())
         except ConfigError as e:
             raise ConfigError(f"{u.name} ({u.values}): {e}") from None
         scenarios[u.index] = s
+    if checked:
+        checked(len(units), len(units))
     return units, scenarios
 
 

@@ -22,6 +22,7 @@ from twin.cli.common import (
     progress_bar,
     sha256,
 )
+from twin.limits import MAX_RIGS
 
 
 def hardware_backend(args: argparse.Namespace, scenario):
@@ -111,10 +112,22 @@ def cmd_bench(args: argparse.Namespace) -> int:
         )
     if args.resume:
         out = Path(args.resume)
+        ignored = [flag for flag, given in (
+            ("--scenario", args.scenario is not None), ("--quick", args.quick),
+            ("--seed", args.seed is not None), ("--trackers", args.trackers),
+            ("--out", args.out), ("--force", args.force)) if given]  # fmt: skip
+        if ignored:
+            raise UsageError(f"--resume {out} continues the run as it began (its scenario, "
+                             f"trackers, seed and folder): drop {', '.join(ignored)}")  # fmt: skip
         try:
             meta = json.loads((out / "run.json").read_text())
         except (OSError, ValueError):
             raise UsageError(f"--resume {out}: no readable run.json, not a run folder") from None
+        if not isinstance(meta, dict) or not isinstance(meta.get("scenario"), str):
+            raise UsageError(f"--resume {out}: run.json names no scenario, not a run folder")
+        if type(meta.get("seed", 0)) is not int:
+            raise UsageError(f"--resume {out}: run.json's seed = {meta['seed']!r} is not an "
+                             "integer")  # fmt: skip
         if meta.get("backend", "sim") != args.backend:
             raise UsageError(
                 f"--resume {out}: a {meta.get('backend')} run; "
@@ -199,6 +212,8 @@ def bench_rigs(args: argparse.Namespace) -> int:
     from twin.sim.rig import joint_limits
 
     at_least(args.rigs, 1, "--rigs")
+    if args.rigs > MAX_RIGS:
+        raise UsageError(f"--rigs {args.rigs}: at most {MAX_RIGS} rig instances in one run")
     if args.backend != "sim" or args.resume:
         raise UsageError("--rigs draws rig instances of the twin: not with --backend hardware "
                          "or --resume")  # fmt: skip

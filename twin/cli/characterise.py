@@ -6,7 +6,8 @@ from __future__ import annotations
 import argparse
 import json
 
-from twin.cli.common import UsageError
+from twin.cli.common import UsageError, at_least
+from twin.limits import MAX_FRAMES
 
 
 def _floats(text: str, what: str) -> list[float]:
@@ -35,8 +36,11 @@ def cmd_characterise_camera(args: argparse.Namespace) -> int:
         raise UsageError(f"--distances {args.distances}: expected distances in [0.1, 10] m")
     if any(not -80 <= t <= 80 for t in tilts):
         raise UsageError(f"--tilt {args.tilt}: expected angles in [-80, 80] deg")
-    if args.frames < 2:
-        raise UsageError(f"--frames {args.frames}: expected an integer >= 2 (temporal noise)")
+    if not 2 <= args.frames <= MAX_FRAMES:
+        raise UsageError(f"--frames {args.frames}: expected an integer in [2, {MAX_FRAMES}] "
+                         "(two at least: the temporal noise)")  # fmt: skip
+    at_least(args.seed, 0, "--seed")
+    at_least(args.rig_seed, 0, "--rig-seed")
     sources = [x.strip() for x in args.depth_from.split(",") if x.strip()]
     unknown = [x for x in sources if x not in SOURCES]
     if unknown or not sources:
@@ -61,6 +65,9 @@ def cmd_characterise_camera(args: argparse.Namespace) -> int:
     )
     instance = RigInstance.draw(realism, "passive") if realism.enabled else None
     reference = read_toml(find_scenario(args.reference))
+    if not isinstance(reference.get("plane_fit_rms_mm"), dict) or "id" not in reference:
+        raise UsageError(f"--reference {args.reference}: not a table of published depth "
+                         "figures (no plane_fit_rms_mm); try d435-depth-reference-v1")  # fmt: skip
     rng = np.random.default_rng(args.seed)
     rows = []
     for source in sources:
@@ -76,7 +83,8 @@ def cmd_characterise_camera(args: argparse.Namespace) -> int:
                           "reference": reference["id"], "tests": rows}, indent=1))  # fmt: skip
         return 0
     label = f"rig {realism.rig_seed}" if instance else "no [realism]: the ideal sensor"
-    print(f"{scenario.id} ({label}); published: {reference['id']} ({reference['source']})")
+    source = reference.get("source", "no source given")
+    print(f"{scenario.id} ({label}); published: {reference['id']} ({source})")
     print("depth    mode      Z/m  tilt  plane-fit RMS mm (%)   published  subpixel px  "
           "temporal mm  fill %  Z offset mm")  # fmt: skip
     for r in rows:

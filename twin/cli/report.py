@@ -8,6 +8,9 @@ from pathlib import Path
 from twin.cli.common import UsageError, out_file
 from twin.output import write_text
 
+#: the figure files `twin compare --figure` writes (matplotlib picks by the suffix)
+FIGURE_FORMATS = (".png", ".svg", ".pdf")
+
 
 def cmd_report(args: argparse.Namespace) -> int:
     from twin.report.analysis import analyse
@@ -35,6 +38,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     inputs = [Path(r) / name for r in args.runs for name in ("run.json", "results.json")]
     given = ((args.out, "--out"), (args.figure, "--figure"))
     outs = [out_file(p, inputs, flag) for p, flag in given if p]
+    if args.figure and Path(args.figure).suffix.lower() not in FIGURE_FORMATS:
+        raise UsageError(f"--figure {args.figure}: expected a {', '.join(FIGURE_FORMATS)} file")
     data = compare_data([Path(r) for r in args.runs])
     text = json.dumps(plain_json(data), indent=1) + "\n" if args.json else render_markdown(data)
     print(text, end="")

@@ -12,6 +12,9 @@ from twin.cli.common import (
     note,
 )
 
+#: studies of this many units say how their plan's check goes (about 20 ms a unit)
+CHECK_NOTE_FROM = 200
+
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     import time
@@ -30,10 +33,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         eta = f", ETA {elapsed / ran * (total - done):.0f} s" if ran and done < total else ""
         note(f"{args.study}: {done}/{total} units, {elapsed:.0f} s{eta}")
 
+    def checked(k: int, n: int) -> None:  # a large plan says it is being checked
+        if n >= CHECK_NOTE_FROM and (k == 0 or k == n or k % (n // 4 or 1) == 0):
+            note(f"{args.study}: checking the plan, {k}/{n} units")
+
     try:
         done = twin.api.sweep(
             args.study, args.out, workers=args.workers, ray=args.ray, resume=args.resume,
-            force=args.force, progress=progress,
+            force=args.force, progress=progress, checked=checked,
         )  # fmt: skip
     except KeyboardInterrupt:
         print(
