@@ -51,8 +51,13 @@ class GtFileError(TwinError, ValueError):
     """A GT file that is missing, unreadable, or lacks what the run needs."""
 
 
+def _numbers(rows: list) -> bool:
+    """Whether ``rows`` is a list of lists of JSON numbers ("1.0", true: not numbers)."""
+    return all(isinstance(r, list) and all(type(x) in (int, float) for x in r) for r in rows)
+
+
 def _pose(value: object, where: str) -> np.ndarray:
-    T = np.asarray(value, float) if isinstance(value, list) else None
+    T = np.asarray(value, float) if isinstance(value, list) and _numbers(value) else None
     if T is None or T.shape != (4, 4) or not np.isfinite(T).all():
         raise GtFileError(f"{where}: expected a 4x4 matrix of numbers")
     R = T[:3, :3]

@@ -128,6 +128,8 @@ def test_case(kind, case, tmp_path, capsys, request, monkeypatch):
         lines = err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith(f"twin {argv[0]}: error: "), err
     assert case["error"] in err, err
+    if "not_in_error" in case:  # what an input file holds is never quoted back
+        assert case["not_in_error"] not in err, err
     if case.get("same_rows"):  # a resumed run holds every frame once, as the whole run did
 
         def rows(folder):

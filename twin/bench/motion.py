@@ -14,6 +14,7 @@ from scipy.optimize import least_squares
 from twin.bench_scenario import DynamicPhase, Freehand, ImportedPath
 from twin.config import ConfigError
 from twin.interfaces import JointLimits, JointTrajectory
+from twin.limits import MAX_LOG_BYTES
 from twin.scene import Scene
 from twin.sim.rig import SimRig
 
@@ -145,6 +146,12 @@ def read_positions(path: ImportedPath) -> tuple[np.ndarray, np.ndarray, np.ndarr
     file = Path(path.file)
     if not file.is_file():
         raise ConfigError(f"dynamic.imported.file = {path.file!r}: no such file")
+    if file.suffix.lower() not in (".csv", ".tum", ".txt"):
+        raise ConfigError(f"dynamic.imported.file = {path.file!r}: expected a .csv (t,x,y,z) "
+                          "or a TUM trajectory (.tum, .txt)")  # fmt: skip
+    if file.stat().st_size > MAX_LOG_BYTES:
+        raise ConfigError(f"dynamic.imported.file = {path.file!r}: larger than "
+                          f"{MAX_LOG_BYTES >> 20} MiB")  # fmt: skip
     rows, quats = [], []
     csv = file.suffix.lower() == ".csv"
     for n, line in enumerate(file.read_text(errors="replace").splitlines(), 1):
@@ -155,7 +162,7 @@ def read_positions(path: ImportedPath) -> tuple[np.ndarray, np.ndarray, np.ndarr
         try:
             values = [float(v) for v in fields]
         except ValueError:
-            raise ConfigError(f"{file}:{n}: expected numbers, got {text[:40]!r}") from None
+            raise ConfigError(f"{file}:{n}: a field is not a number") from None
         if len(values) < 4 or (not csv and len(values) != 8):
             raise ConfigError(
                 f"{file}:{n}: {len(values)} values, expected "
