@@ -27,8 +27,15 @@ from twin.interfaces import CameraContext, FrameSet, ImagerSettings, Intrinsics,
 
 try:
     import pyrealsense2 as rs
-except ImportError:  # pragma: no cover - the hardware extra is missing
+
+    _MISSING = ""
+except ImportError as _e:  # pragma: no cover - the hardware extra, or its libusb, is missing
     rs = None
+    _MISSING = (
+        "pyrealsense2 is installed but its USB library is not: apt-get install libusb-1.0-0"
+        if "libusb" in str(_e)
+        else 'the RealSense backend needs pyrealsense2: pip install ".[hardware]"'
+    )
 
 STREAM_KIND = {
     "color": ("color", 0),
@@ -42,9 +49,14 @@ FORMAT = {"color": "rgb8", "ir1": "y8", "ir2": "y8", "depth": "z16"}
 OPTIONS = {"exposure_us": "exposure", "gain": "gain", "laser_power_mw": "laser_power"}
 
 
+def unavailable() -> str:
+    """Why the RealSense library cannot be used here, with its fix ("" when it can)."""
+    return _MISSING
+
+
 def _require() -> None:
     if rs is None:
-        raise ImportError('the RealSense backend needs pyrealsense2: pip install ".[hardware]"')
+        raise ImportError(_MISSING)
 
 
 def _stream_name(p) -> str:

@@ -264,3 +264,21 @@ def test_ctrl_c_in_the_loop_stops_the_arm_and_keeps_the_frames(
     cols = read_frames(out)
     assert (cols["phase"] == "static").sum() == 100 and (cols["phase"] == "dynamic").sum() == 9
     assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
+
+
+def test_rehearse_without_librealsense_is_refused_before_the_twin_runs(tmp_path, capsys,
+                                                                       monkeypatch):  # fmt: skip
+    """The libusb of pyrealsense2 missing (the case on a bare machine): one line with
+    the apt package, before anything runs or is written (it came after the twin's run,
+    with the pip hint printed twice though the package was installed)."""
+    import hardware.realsense
+
+    monkeypatch.setattr(hardware.realsense, "_MISSING", "pyrealsense2 is installed but its "
+                        "USB library is not: apt-get install libusb-1.0-0")  # fmt: skip
+    out = tmp_path / "rehearsal"
+    assert main(["hw", "rehearse", "--quick", "--trackers", TRACKER, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["twin hw: error: twin hw rehearse records a .db3 with librealsense: "
+                   "pyrealsense2 is installed but its USB library is not: apt-get install "
+                   "libusb-1.0-0"]  # fmt: skip
+    assert not out.exists()

@@ -26,6 +26,7 @@ def cmd_hw_emulate(args: argparse.Namespace) -> int:
 
 def cmd_hw_rehearse(args: argparse.Namespace) -> int:
     """A hardware run rehearsed on the twin: the twin's run, its frames as a .db3, its GT file."""
+    from hardware.realsense import unavailable
     from twin.bench.plan import validate
     from twin.bench.rehearsal import check_rehearsal, rehearse
     from twin.report.analysis import analyse
@@ -35,6 +36,8 @@ def cmd_hw_rehearse(args: argparse.Namespace) -> int:
     scenario, source = bench_scenario(args)
     validate(scenario, joint_limits())
     check_rehearsal(scenario)
+    if unavailable():  # the recording needs librealsense: known before the twin runs
+        raise UsageError(f"twin hw rehearse records a .db3 with librealsense: {unavailable()}")
     out = out_dir(args.out, args.force)
     try:
         meta = rehearse(
@@ -44,7 +47,7 @@ def cmd_hw_rehearse(args: argparse.Namespace) -> int:
             source=scenario_source(source),
         )
     except ImportError as e:
-        raise UsageError(f'{e}; pip install ".[hardware]"') from None
+        raise UsageError(str(e)) from None
     analyse(out / "sim")
     write_report(out / "sim")
     names = ",".join(r.name for r in scenario.trackers)
