@@ -84,3 +84,52 @@ def test_sigterm_stops_records_marks_interrupted_and_resumes(tmp_path):
     rows = (out / "frames.csv").read_text().splitlines()[1:]
     static = [r for r in rows if ",static," in r]
     assert len(static) == 3 * 40 * 3  # three trackers, three configurations, 40 frames each
+
+
+def start_sweep(tmp_path: Path) -> tuple[subprocess.Popen, Path, set[int]]:
+    """``twin sweep smoke-study`` on two pool workers, stopped once both run units."""
+    out = tmp_path / "study"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "twin.cli", "sweep", "smoke-study", "--out", str(out),
+         "--workers", "2"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=tmp_path,
+    )  # fmt: skip
+    deadline = time.monotonic() + 180
+    while time.monotonic() < deadline:
+        units = list((out / "units").glob("unit-*")) if (out / "units").is_dir() else []
+        if len(descendants(proc.pid)) >= 2 and units:
+            return proc, out, descendants(proc.pid)
+        if proc.poll() is not None:
+            pytest.fail(f"the sweep ended before it could be stopped: {proc.stdout.read()}")
+        time.sleep(0.1)
+    proc.kill()
+    pytest.fail("no worker started within 180 s")
+
+
+@pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGTERM], ids=["kill-9", "sigterm"])
+def test_a_stopped_sweep_leaves_no_process_and_resumes_to_the_whole_table(tmp_path, how):
+    proc, out, workers = start_sweep(tmp_path)
+    assert workers, "the pool's workers"
+    proc.send_signal(how)
+    try:
+        output = proc.communicate(timeout=60)[0].decode()
+        if how == signal.SIGTERM:
+            assert proc.returncode == 130 and "--resume runs the rest" in output, output[-2000:]
+        deadline = time.monotonic() + 10
+        while alive(workers) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not alive(workers), f"running 10 s after the signal: {sorted(alive(workers))}"
+    finally:
+        proc.kill()
+        for orphan in alive(workers):
+            os.kill(orphan, signal.SIGKILL)
+    resumed = subprocess.run([sys.executable, "-m", "twin.cli", "-q", "sweep", "smoke-study",
+                              "--out", str(out), "--resume", "--workers", "2"],
+                             capture_output=True, text=True, timeout=600, cwd=tmp_path)  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    fresh = tmp_path / "fresh"
+    subprocess.run([sys.executable, "-m", "twin.cli", "-q", "sweep", "smoke-study", "--out",
+                    str(fresh), "--workers", "2"], check=True, capture_output=True,
+                   timeout=600, cwd=tmp_path)  # fmt: skip
+    table = (out / "study.csv").read_text()
+    assert table == (fresh / "study.csv").read_text() and len(table.splitlines()) == 1 + 4 * 7
