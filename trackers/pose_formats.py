@@ -79,8 +79,13 @@ def _numbers(row: list[str], cols: list[int], where: str) -> np.ndarray | None:
         return None
     try:
         return np.array([float(c) for c in cells])
-    except ValueError:
-        raise PoseFormatError(f"{where}: not a number in {cells}") from None
+    except ValueError:  # named by its field; what the cell holds is not echoed
+        for field, c in zip(cols, cells, strict=True):
+            try:
+                float(c)
+            except ValueError:
+                raise PoseFormatError(f"{where}: field {field + 1} is not a number") from None
+        raise
 
 
 def _finish(path: Path, t: list[float], T: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:

@@ -144,17 +144,18 @@ LOCK = ".twin-lock"
 _held: dict[Path, int] = {}
 
 
-def lock_folder(folder: str | Path) -> None:
+def lock_folder(folder: str | Path) -> bool:
     """Take ``folder`` for this process's writes: refused in one line while another
     live process holds it.  An flock on :data:`LOCK`, so the kernel ends it with its
     process: a lock left by a killed run is stale and taken over.  Taking it again in
-    the same process is a no-op; :func:`release_locks` lets go."""
+    the same process is a no-op; :func:`release_locks` lets go.  Whether it was taken
+    now (False: this process held it already)."""
     import fcntl
     import sys
 
     key = Path(folder).resolve()
     if key in _held:
-        return
+        return False
     path = key / LOCK
     while True:
         try:
@@ -178,6 +179,7 @@ def lock_folder(folder: str | Path) -> None:
     command = " ".join([Path(sys.argv[0]).name, *sys.argv[1:2]])
     os.pwrite(fd, f"process {os.getpid()} ({command})\n".encode(), 0)
     _held[key] = fd
+    return True
 
 
 def release_lock(folder: str | Path) -> None:

@@ -102,6 +102,7 @@ def test_case(kind, case, tmp_path, capsys, request, monkeypatch):
         with pytest.raises(ValueError) as e:
             reader(data / case["file"])
         assert case["error"] in str(e.value) and "\n" not in str(e.value)
+        assert case.get("not_in_error", "\0") not in str(e.value)
         return
     values = {"dir": str(data), "out": str(tmp_path / "out"), "tmp": str(tmp_path)}
     if "file" in case:

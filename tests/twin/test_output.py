@@ -64,7 +64,7 @@ def test_an_output_over_an_input_is_refused(tmp_path):
     not_an_input(run / "scored", [run])  # beside, or inside, an input is fine
 
 
-def test_a_live_holder_keeps_its_lock_and_a_killed_ones_is_taken_over(tmp_path):
+def test_a_live_holder_keeps_its_lock_and_a_killed_ones_is_taken_over(tmp_path, capsys):
     folder = tmp_path / "run"
     folder.mkdir()
     holder = subprocess.Popen(
@@ -76,9 +76,13 @@ def test_a_live_holder_keeps_its_lock_and_a_killed_ones_is_taken_over(tmp_path):
         assert holder.stdout.readline().strip() == "held"
         with pytest.raises(UnsafeWrite, match=f"is being written by process {holder.pid}"):
             lock_folder(folder)
+        from twin.cli import main
+
+        assert main(["report", str(folder)]) == 2  # no report of a run still being written
     finally:
         holder.send_signal(signal.SIGKILL)
         holder.wait()
+    assert f"is being written by process {holder.pid}" in capsys.readouterr().err
     assert (folder / LOCK).exists()  # left by the killed process: stale
     lock_folder(folder)
     assert f"process {os.getpid()}" in (folder / LOCK).read_text()

@@ -145,12 +145,18 @@ def bench(
 def report(run_dir: str | Path) -> tuple[Path, Path]:
     """Recompute ``results.json`` and the report of a run folder; returns
     ``(report.md, report.html)``."""
+    from twin.output import lock_folder, release_lock
     from twin.report.analysis import analyse
     from twin.report.document import write_report
 
     run_dir = Path(run_dir)
-    analyse(run_dir)  # a damaged run folder is an error before results.json is touched
-    return write_report(run_dir)
+    taken = run_dir.is_dir() and lock_folder(run_dir)  # not while a run writes it
+    try:
+        analyse(run_dir)  # a damaged run folder is an error before results.json is touched
+        return write_report(run_dir)
+    finally:
+        if taken:
+            release_lock(run_dir)
 
 
 def results(run_dir: str | Path) -> Results:
