@@ -13,12 +13,9 @@ FIGURE_FORMATS = (".png", ".svg", ".pdf")
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from twin.report.analysis import analyse
-    from twin.report.document import write_report
+    import twin.api
 
-    run = Path(args.run_dir)
-    analyse(run)  # a damaged run folder is an error before results.json is touched
-    md, page = write_report(run)
+    md, page = twin.api.report(args.run_dir)  # a damaged folder: an error before any write
     print(f"wrote {md} and {page}")
     return 0
 
