@@ -47,6 +47,7 @@ nav:
       - Ground truth from scans: ground-truth.md
       - Commands: commands.md
       - Running on Ray: cluster.md
+      - Safety: safety.md
       - Python API: api.md
   - Project:
       - Architecture: ARCHITECTURE.md
