@@ -14,7 +14,7 @@ and from the runner (``run_bench``).
     python benchmarks/walk.py                    # this checkout
     PYTHONPATH=/path/to/other/checkout python benchmarks/walk.py   # another one
 
-Prints one line per entry: stays, files, returns, climbs.
+Prints one line per entry: stays, files, returns, climbs (``--show``: each stay).
 """
 
 from __future__ import annotations
@@ -67,7 +67,7 @@ def module_of(path: Path) -> str | None:
     return ".".join(parts)
 
 
-def walk(entry: str, argv: list[str], limit: int) -> dict:
+def walk(entry: str, argv: list[str], limit: int, show: bool = False) -> dict:
     """The stays of one ``twin`` command, from the first call of ``entry`` on."""
     from twin.cli import main
 
@@ -97,7 +97,7 @@ def walk(entry: str, argv: list[str], limit: int) -> dict:
             layers[filename] = row["layer"] if row else None
         if layers[filename] is None or not carries(frame):
             return
-        stays.append((filename, layers[filename]))
+        stays.append((filename, layers[filename], frame.f_code.co_name))
 
     sys.setprofile(hook)
     try:
@@ -106,7 +106,9 @@ def walk(entry: str, argv: list[str], limit: int) -> dict:
         sys.setprofile(None)
     files, left, returns, climbs = set(), set(), 0, 0
     previous = None
-    for filename, layer in stays:
+    for filename, layer, name in stays:
+        if show:
+            print(f"  L{layer} {module_of(Path(filename))}.{name}")
         if previous is not None and filename != previous[0]:
             left.add(previous[0])
             if filename in left:
@@ -121,6 +123,7 @@ def walk(entry: str, argv: list[str], limit: int) -> dict:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--limit", type=int, default=400, help="cut the walk off at this many stays")
+    p.add_argument("--show", action="store_true", help="print each stay (layer, function)")
     args = p.parse_args()
     folder = Path(tempfile.mkdtemp(prefix="twin-walk-"))
     scenario = folder / "walk.toml"
@@ -130,7 +133,7 @@ def main() -> None:
     for n, entry in enumerate(("cmd_bench", "run_bench")):
         argv = ["-q", "bench", "--scenario", str(scenario), "--out", str(folder / f"run{n}"),
                 "--workers", "1"]  # fmt: skip
-        w = walk(entry, argv, args.limit)
+        w = walk(entry, argv, args.limit, args.show)
         print(f"from {entry}: {w['stays']} stays in {w['files']} files, {w['returns']} returns, "
               f"{w['climbs']} climbs")  # fmt: skip
 

@@ -16,7 +16,7 @@ from trackers.plugins import plugin_problems
 from twin.backend import CaptureGroup
 from twin.bench_scenario import MAX_DURATION_S, BenchScenario, TrackerRun, read_bench
 from twin.camera_spec import CameraSpec, load_camera_spec
-from twin.config import ConfigError, check_distinct, from_table
+from twin.config import ConfigError, check_distinct, from_table, plain_values
 from twin.interfaces import Intrinsics, JointLimits
 from twin.tools import ToolModel, get_tool, tool_names
 
@@ -176,6 +176,20 @@ class RunPlan:
 
     scenario: BenchScenario
     groups: tuple[GroupPlan, ...]
+    #: the scenario as a self-contained bench scenario file (its run folder's copy)
+    resolved: str = ""
+
+    def reported_intrinsics(self) -> dict:
+        """Each tracker's reported intrinsics, of the stream it reports in (px)."""
+        out = {}
+        for g in self.groups:
+            for t in g.trackers:
+                i = g.intrinsics.get(t.report_stream) or load_camera_spec().mode(
+                    t.report_stream, g.group.sizes[t.report_stream]
+                ).intrinsics  # fmt: skip
+                out[t.name] = {"stream": t.report_stream, "width": i.width, "height": i.height,
+                               "fx": i.fx, "fy": i.fy, "cx": i.cx, "cy": i.cy}  # fmt: skip
+        return out
 
     @property
     def trackers(self) -> tuple[PlannedTracker, ...]:
@@ -264,7 +278,17 @@ def make_plan(
         )  # fmt: skip
         for i, (g, members) in enumerate(grouped)
     )
-    return RunPlan(scenario, groups)
+    return RunPlan(scenario, groups, resolved_toml(scenario))
+
+
+def resolved_toml(scenario: BenchScenario) -> str:
+    """``scenario`` as a self-contained bench scenario file: reading it back with
+    ``read_bench`` gives the same scenario (a test checks)."""
+    import tomli_w
+
+    table = {"kind": "bench", **plain_values(scenario, drop_none=True)}
+    head = f"# {scenario.id}, fully resolved as this run used it (no base, every key).\n"
+    return head + tomli_w.dumps(table)
 
 
 def validate(scenario: BenchScenario, limits: JointLimits, spec: CameraSpec | None = None) -> None:

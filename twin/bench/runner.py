@@ -27,7 +27,6 @@ from twin.bench.executors import Executor, Task
 from twin.bench.motion import dynamic_trajectory
 from twin.bench.plan import GroupPlan, RunPlan, UnitPlan, make_plan
 from twin.bench_scenario import BenchScenario
-from twin.camera_spec import load_camera_spec
 from twin.config import plain_values
 from twin.interfaces import Camera, FrameSet, GroundTruth, Intrinsics, StreamEnded
 from twin.output import write_text
@@ -251,35 +250,9 @@ class GroupRun:
         return trajectory.duration
 
 
-def report_intrinsics(plan: RunPlan) -> dict:
-    """Each tracker's reported intrinsics of the stream it reports in (px)."""
-    out = {}
-    for g in plan.groups:
-        for t in g.trackers:
-            i = (
-                g.intrinsics.get(t.report_stream)
-                or load_camera_spec()
-                .mode(t.report_stream, g.group.sizes[t.report_stream])
-                .intrinsics
-            )
-            out[t.name] = {"stream": t.report_stream, "width": i.width, "height": i.height,
-                           "fx": i.fx, "fy": i.fy, "cx": i.cx, "cy": i.cy}  # fmt: skip
-    return out
-
-
 #: The run folder's copy of its scenario, fully resolved (its bases merged, its
 #: trackers' tools and emitters filled in, --trackers and --seed applied).
 RESOLVED_SCENARIO = "scenario.toml"
-
-
-def resolved_toml(scenario: BenchScenario) -> str:
-    """``scenario`` as a self-contained bench scenario file: reading it back with
-    ``read_bench`` gives the same scenario (a test checks)."""
-    import tomli_w
-
-    table = {"kind": "bench", **plain_values(scenario, drop_none=True)}
-    head = f"# {scenario.id}, fully resolved as this run used it (no base, every key).\n"
-    return head + tomli_w.dumps(table)
 
 
 def run_metadata(plan: RunPlan, backend: Backend) -> dict:
@@ -314,7 +287,7 @@ def run_metadata(plan: RunPlan, backend: Backend) -> dict:
         "git": git_revision(),
         "machine": machine(),
         "groups": {t.name: g.group.label for g in plan.groups for t in g.trackers},
-        "intrinsics": report_intrinsics(plan),
+        "intrinsics": plan.reported_intrinsics(),
         "completed_units": [],
     }
 
@@ -348,7 +321,7 @@ def run_bench(
     else:
         meta = run_metadata(plan, backend)
         writer = RunWriter(out, {"scenario": meta.pop("scenario"), **(source or {}), **meta})
-        write_text(Path(out) / RESOLVED_SCENARIO, resolved_toml(scenario), out)
+        write_text(Path(out) / RESOLVED_SCENARIO, plan.resolved, out)
     if executor is not None:
         writer.metadata["executor"] = {"name": executor.name, "workers": executor.workers}
     done = set(writer.metadata.get("completed_units", []))
