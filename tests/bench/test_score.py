@@ -266,3 +266,11 @@ def test_random_bytes_are_refused_in_one_line_by_every_reader(run, tmp_path, cap
     for fmt in ("csv", "tum", "unity", "mrtk", "ndi", "motive"):
         err = refused(run, log, fmt, tmp_path, capsys)
         assert "random.bin" in err
+
+
+def test_a_wrong_tracker_leaves_no_out(run, tmp_path, capsys):
+    """Refused before anything is written (an --out made for it was left empty)."""
+    t, T = truth(run)
+    log = write("tum", tmp_path / "ok.tum", t, with_error(T, INJECTED, 5e-5))
+    err = refused(run, log, "tum", tmp_path, capsys, "--tracker", "no-such-tracker")
+    assert "--tracker 'no-such-tracker': the run has" in err
