@@ -150,7 +150,7 @@ def _joined(points: np.ndarray, per_segment: int = 50) -> np.ndarray:
     [
         ("0 0 0 0.5 0 0 0 1\n1 0 0\n", ":2: 3 values, expected 8"),
         ("0 0 0 0.5 0 0 0 1\n0 0 0 0.5 0 0 0 1\n", "time does not increase at pose 2"),
-        ("0 0 0 0.5 0 0 0 1\nx 0 0 0.5 0 0 0 1\n", ":2: expected numbers"),
+        ("0 0 0 0.5 0 0 0 1\nx 0 0 0.5 0 0 0 1\n", ":2: a field is not a number"),
     ],
 )
 def test_a_bad_imported_file_is_one_line(tmp_path, capsys, content, error):
