@@ -21,7 +21,7 @@ import numpy as np
 from hardware.calibration import DEFAULT_FILE, ArmCalibration
 from hardware.realsense import RealSenseCamera, connected_serials
 from hardware.serial_arm import LIMITS, ArmError, SerialArm
-from twin.backend import Backend, CaptureGroup, Session
+from twin.backend import Backend, CaptureGroup, Session, SessionSettings
 from twin.bench_scenario import BenchScenario
 from twin.camera_spec import load_camera_spec
 from twin.errors import TwinError
@@ -200,9 +200,9 @@ class HardwareBackend(Backend):
         self,
         group: CaptureGroup,
         intrinsics: Mapping[str, Intrinsics],
-        scenario: BenchScenario,
+        settings: SessionSettings,
     ) -> HardwareSession:
-        hw = scenario.hardware
+        hw = settings.hardware
         record = None
         if self.record_dir:
             Path(self.record_dir).mkdir(parents=True, exist_ok=True)

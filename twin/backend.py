@@ -18,7 +18,29 @@ import numpy as np
 from twin.interfaces import Arm, Camera, GroundTruth, Intrinsics, JointLimits
 
 if TYPE_CHECKING:
-    from twin.bench_scenario import BenchScenario
+    from twin.bench_scenario import BenchScenario, HardwareSettings
+    from twin.realism import Realism
+    from twin.scene import Scene
+    from twin.sensor_model import SensorModel
+
+
+@dataclass(frozen=True)
+class SessionSettings:
+    """What a backend's sessions take of a scenario, and nothing more: the twin's
+    sensor model, realistic rig and surroundings (``free_tool``: an imported path
+    the tool follows without the arm), the real rig's camera settings."""
+
+    sensor: SensorModel
+    realism: Realism
+    scene: Scene
+    hardware: HardwareSettings
+    free_tool: bool = False
+
+    @classmethod
+    def of(cls, scenario: BenchScenario) -> SessionSettings:
+        dyn = scenario.dynamic
+        free = dyn is not None and dyn.imported is not None and dyn.imported.free
+        return cls(scenario.sensor, scenario.realism, scenario.scene, scenario.hardware, free)
 
 
 @dataclass(frozen=True)
@@ -86,7 +108,7 @@ class Backend(Protocol):
         self,
         group: CaptureGroup,
         intrinsics: Mapping[str, Intrinsics],
-        scenario: BenchScenario,
+        settings: SessionSettings,
     ) -> Session: ...
 
     def describe(self) -> dict: ...

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field, replace
 
 from trackers.base import REGISTRY, Tracker, create
 from trackers.plugins import plugin_problems
-from twin.backend import CaptureGroup
+from twin.backend import CaptureGroup, SessionSettings
 from twin.bench_scenario import MAX_DURATION_S, BenchScenario, TrackerRun, read_bench
 from twin.camera_spec import CameraSpec, load_camera_spec
 from twin.config import ConfigError, check_distinct, from_table, plain_values
@@ -176,6 +176,8 @@ class RunPlan:
 
     scenario: BenchScenario
     groups: tuple[GroupPlan, ...]
+    #: what the backend's sessions take of the scenario
+    settings: SessionSettings | None = None
     #: the scenario as a self-contained bench scenario file (its run folder's copy)
     resolved: str = ""
 
@@ -278,7 +280,8 @@ def make_plan(
         )  # fmt: skip
         for i, (g, members) in enumerate(grouped)
     )
-    return RunPlan(scenario, groups, resolved_toml(scenario))
+    resolved = resolved_toml(scenario)
+    return RunPlan(scenario, groups, SessionSettings.of(scenario), resolved)
 
 
 def resolved_toml(scenario: BenchScenario) -> str:

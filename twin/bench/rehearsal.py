@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.backend import CaptureGroup
+from twin.backend import CaptureGroup, SessionSettings
 from twin.bench.plan import RunPlan, make_plan
 from twin.bench.runner import Progress, run_bench
 from twin.bench_scenario import BenchScenario
@@ -53,8 +53,9 @@ class _RecordedCamera(CameraContext):
 class _RecordingSession(SimSession):
     """The twin's session, recording frames and each static configuration's GT."""
 
-    def __init__(self, group: CaptureGroup, intrinsics: dict, scenario, backend: RecordingBackend):
-        super().__init__(group, intrinsics, backend.spec, scenario.sensor)
+    def __init__(self, group: CaptureGroup, intrinsics: dict, settings: SessionSettings,
+                 backend: RecordingBackend):  # fmt: skip
+        super().__init__(group, intrinsics, backend.spec, settings.sensor)
         self.backend = backend
         self._pending: str | None = None
 
@@ -93,8 +94,9 @@ class RecordingBackend(SimBackend):
             self._recorder = SoftwareRecorder(self.recording, group.streams, group.fps)
         return self._recorder
 
-    def session(self, group: CaptureGroup, intrinsics: dict, scenario) -> _RecordingSession:
-        return _RecordingSession(group, intrinsics, scenario, self)
+    def session(self, group: CaptureGroup, intrinsics: dict,
+                settings: SessionSettings) -> _RecordingSession:  # fmt: skip
+        return _RecordingSession(group, intrinsics, settings, self)
 
     def close(self) -> int:
         """Finish the recording; returns the framesets written."""

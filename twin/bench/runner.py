@@ -365,7 +365,7 @@ def _run_here(
         units = [u for u in group.units if u.key not in done]
         if not units:
             continue
-        session = backend.session(group.group, group.intrinsics, plan.scenario)
+        session = backend.session(group.group, group.intrinsics, plan.settings)
         try:
             run = GroupRun(group, plan.scenario, session, writer, progress, live)
             for unit in units:
@@ -436,7 +436,7 @@ def run_unit_task(plan: RunPlan, group_index: int, key: str, out: str) -> None:
             _WORKER_GROUP[1].session.close()
             _WORKER_GROUP = None
         group = plan.groups[group_index]
-        session = SimBackend().session(group.group, group.intrinsics, plan.scenario)
+        session = SimBackend().session(group.group, group.intrinsics, plan.settings)
         _WORKER_GROUP = (ident, GroupRun(group, plan.scenario, session, writer=None))
     run = _WORKER_GROUP[1]
     with PartWriter(Path(out), key) as part:

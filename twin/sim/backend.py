@@ -15,8 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.backend import CaptureGroup
-from twin.bench_scenario import BenchScenario
+from twin.backend import CaptureGroup, SessionSettings
 from twin.camera_spec import CameraSpec, load_camera_spec
 from twin.config import ConfigError
 from twin.interfaces import GroundTruth, Intrinsics, JointLimits
@@ -139,14 +138,12 @@ class SimBackend:
         return joint_limits()
 
     def session(
-        self, group: CaptureGroup, intrinsics: Mapping[str, Intrinsics], scenario: BenchScenario
+        self, group: CaptureGroup, intrinsics: Mapping[str, Intrinsics], settings: SessionSettings
     ) -> SimSession:
-        realism = scenario.realism
+        realism = settings.realism
         instance = RigInstance.draw(realism, group.tool) if realism.enabled else None
-        dyn = scenario.dynamic
-        floats = dyn is not None and dyn.imported is not None and dyn.imported.free
-        return SimSession(group, intrinsics, self.spec, scenario.sensor, instance, scenario.scene,
-                          hand=floats)  # fmt: skip
+        return SimSession(group, intrinsics, self.spec, settings.sensor, instance, settings.scene,
+                          hand=settings.free_tool)  # fmt: skip
 
     def describe(self) -> dict:
         return {}
