@@ -413,9 +413,7 @@ def read_frames(run_dir: Path) -> dict[str, np.ndarray]:
             try:
                 values[c].append(float(x) if x != "" else np.nan)
             except ValueError:
-                raise RunFolderError(
-                    f"{path} line {line}: column {c!r} is not a number"
-                ) from None
+                raise RunFolderError(f"{path} line {line}: column {c!r} is not a number") from None
     return {
         c: np.array(v, dtype=object) if c in TEXT_COLUMNS else np.array(v, float)
         for c, v in values.items()

@@ -116,3 +116,60 @@ def test_the_object_model_and_its_info(dataset):
     tip = np.array([50.0, -130.0, 8.0])
     assert np.linalg.norm(xyz - tip, axis=1).min() < 3.0
     assert 100 < info["diameter"] < 300
+
+
+def _rasterised(v_mm, faces, K, R, t_mm, shape):
+    """The model at its pose, each triangle filled on its own (skimage), as
+    bop_toolkit's calc_gt_info renders it: the pixels the whole object covers."""
+    from skimage.draw import polygon
+
+    p = (np.asarray(R).reshape(3, 3) @ v_mm.T).T + np.asarray(t_mm)
+    uv = (np.asarray(K).reshape(3, 3) @ (p / p[:, 2:3]).T).T[:, :2]
+    mask = np.zeros(shape, bool)
+    for f in faces:
+        rr, cc = polygon(uv[f, 1], uv[f, 0], shape)
+        mask[rr, cc] = True
+    return mask
+
+
+def test_the_gt_info_agrees_with_the_model_rendered_at_its_gt_pose(dataset):
+    """px_count_all and bbox_obj of every sensor's image against the exported model
+    rendered at the exported GT pose (what calc_gt_info computes), within the outline's
+    pixels and 2 px."""
+    _, v, f = load_ply(dataset / "models" / "obj_000001.ply")
+    v = v[:, :3]  # x y z (mm), then the normals
+    scene = next(p for p in sorted((dataset / "test").iterdir()) if p.is_dir())
+    for sensor in SENSORS:
+        cams = load_json_int_keys(scene / f"scene_camera_{sensor}.json")
+        gts = load_json_int_keys(scene / f"scene_gt_{sensor}.json")
+        infos = load_json_int_keys(scene / f"scene_gt_info_{sensor}.json")
+        for im, cam in cams.items():
+            gt, info = gts[im][0], infos[im][0]
+            mask = cv2.imread(str(next((scene / f"mask_{sensor}").glob(f"{im:06d}_*.png"))), 0)
+            ref = _rasterised(v, f, cam["cam_K"], gt["cam_R_m2c"], gt["cam_t_m2c"], mask.shape)
+            # the two rasterisers may differ along the outline, by a pixel at most
+            n, edge = int(ref.sum()), int((ref & ~cv2.erode(ref.astype(np.uint8), None)).sum())
+            assert abs(info["px_count_all"] - n) <= edge, (sensor, info["px_count_all"], n, edge)
+            assert abs(int((mask > 0).sum()) - n) <= edge
+            ys, xs = np.nonzero(ref)
+            box = [xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1]
+            assert np.abs(np.array(info["bbox_obj"]) - box).max() <= 2, (sensor, box)
+
+
+def test_the_silhouette_is_every_pixel_the_model_covers():
+    """silhouette() against the same model filled triangle by triangle: the even-odd
+    fill of one fillPoly call left holes where faces overlap (18,722 of 117,621
+    pixels)."""
+    from twin.sim.rig import SimRig
+    from twin.sim.tool_mesh import silhouette, tool_mesh
+
+    rig = SimRig("passive")
+    mesh = tool_mesh(rig)
+    for stream in ("color", "ir1"):
+        intr, gt = rig.intrinsics[stream], rig.ground_truth(stream)
+        got = silhouette(mesh, gt.T_L_T, intr)
+        K = np.array([[intr.fx, 0, intr.cx], [0, intr.fy, intr.cy], [0, 0, 1]])
+        ref = _rasterised(np.asarray(mesh.vertices), np.asarray(mesh.faces), K,
+                          gt.T_L_T[:3, :3], gt.T_L_T[:3, 3], got.shape)  # fmt: skip
+        inter, union = (got & ref).sum(), (got | ref).sum()
+        assert union > 1000 and inter / union > 0.98, (stream, int(got.sum()), int(ref.sum()))

@@ -77,7 +77,10 @@ def silhouette(mesh: trimesh.Trimesh, T_L_T: np.ndarray, intr: Intrinsics) -> np
         uv = intr.project(v)
         shift = 4  # cv2's fixed point: 1/16 px
         tri = np.round(uv[faces] * (1 << shift)).astype(np.int32)
-        cv2.fillPoly(mask, list(tri), 1, lineType=cv2.LINE_8, shift=shift)
+        # one triangle at a time: fillPoly of them all at once fills by the even-odd
+        # rule, so where two faces overlap (front and back of the tool) it left a hole
+        for t in tri:
+            cv2.fillConvexPoly(mask, t, 1, lineType=cv2.LINE_8, shift=shift)
     return mask.astype(bool)
 
 
