@@ -56,7 +56,9 @@ def _numbers(rows: list) -> bool:
     return all(isinstance(r, list) and all(type(x) in (int, float) for x in r) for r in rows)
 
 
-def _pose(value: object, where: str) -> np.ndarray:
+def rigid_pose(value: object, where: str) -> np.ndarray:
+    """``value`` (a JSON list of lists) as a 4x4 rigid transform; GtFileError (a
+    ValueError) names ``where`` when it is not one."""
     T = np.asarray(value, float) if isinstance(value, list) and _numbers(value) else None
     if T is None or T.shape != (4, 4) or not np.isfinite(T).all():
         raise GtFileError(f"{where}: expected a 4x4 matrix of numbers")
@@ -119,7 +121,7 @@ class GtFile:
                 missing = [k for k in KEYS if k not in entry]
                 if missing:
                     raise GtFileError(f"{where}.{stream}: missing {', '.join(missing)}")
-                poses = {k: _pose(entry[k], f"{where}.{stream}.{k}") for k in KEYS}
+                poses = {k: rigid_pose(entry[k], f"{where}.{stream}.{k}") for k in KEYS}
                 _check_chain(poses, f"{where}.{stream}")
                 self.poses[config][stream] = poses
 

@@ -274,3 +274,26 @@ def test_a_wrong_tracker_leaves_no_out(run, tmp_path, capsys):
     log = write("tum", tmp_path / "ok.tum", t, with_error(T, INJECTED, 5e-5))
     err = refused(run, log, "tum", tmp_path, capsys, "--tracker", "no-such-tracker")
     assert "--tracker 'no-such-tracker': the run has" in err
+
+
+def test_a_known_registration_keeps_the_constant_error_that_align_absorbs(run, tmp_path,
+                                                                          capsys):  # fmt: skip
+    """A world-frame log (NDI) with a constant 1.58 mm tip error: --registration with the
+    known T_L_log scores it within 0.25 mm of the injected error; --align fits it away."""
+    t, T = truth(run)
+    log = write("ndi", tmp_path / "world.csv", t, with_error(T, INJECTED, 5e-5))
+    reg = tmp_path / "T_L_log.json"
+    reg.write_text(json.dumps({"T_L_log": np.linalg.inv(WORLD).tolist()}))
+    out, r = score(run, log, "ndi", tmp_path, capsys, "--registration", str(reg))
+    injected = np.linalg.norm(INJECTED)
+    tre = r["static"]["overall"]["tre"]["norm"]["mean"]
+    assert abs(tre - injected) < 2.5e-4, tre
+    assert "a constant error of the tracker stays in the TRE" in (out / "report.md").read_text()
+    _, aligned = score(run, log, "ndi", tmp_path / "aligned", capsys, "--align")
+    assert aligned["static"]["overall"]["tre"]["norm"]["mean"] < 0.5 * injected  # absorbed
+    err = refused(run, log, "ndi", tmp_path, capsys, "--align", "--registration", str(reg))
+    assert "use one" in err
+    bad = tmp_path / "bad.txt"
+    bad.write_text("1 0 0 0\n0 2 0 0\n0 0 1 0\n0 0 0 1\n")  # a scale, not a rotation
+    err = refused(run, log, "ndi", tmp_path, capsys, "--registration", str(bad))
+    assert "--registration" in err and "rigid" in err

@@ -193,6 +193,7 @@ def score(
     sync: bool = False,
     tolerance_s: float | None = None,
     t_offset: float | None = None,
+    registration: str | Path | None = None,
     force: bool = False,
 ):
     """Score an external tracker's pose log against the GT of the run in ``run_dir``,
@@ -203,15 +204,16 @@ def score(
     csv); ``sync`` finds a clock offset from the tooltip's speed (refused when the
     evidence is weak or ambiguous), ``t_offset`` (s, added to the log's times) gives a
     known one; ``align`` registers the log's frame to the lens frame (absorbing any
-    constant error with it). A log that matches too few of the run's frames, or whose
-    clock visibly disagrees with the run's, is refused (ScoreError) before ``out``
-    is made."""
+    constant error with it), ``registration`` gives a known ``T_L_log`` instead (a
+    file: JSON ``{"T_L_log": ...}`` or four lines of four numbers, metres). A log that
+    matches too few of the run's frames, or whose clock visibly disagrees with the
+    run's, is refused (ScoreError) before ``out`` is made."""
     import shutil
 
     import numpy as np
 
     from trackers.pose_formats import READERS, PoseFormatError, read_log
-    from twin.bench.score import score_log
+    from twin.bench.score import read_registration, score_log
     from twin.output import not_an_input, release_lock
     from twin.run_folder import make_out_dir, read_meta
 
@@ -223,18 +225,20 @@ def score(
         raise UsageError(f"--tolerance-ms {tolerance_s * 1e3:g}: expected a time > 0 ms")
     read_meta(run_dir)  # a run folder, before anything is read or written
     folder = Path(out if out is not None else f"{run_dir}-{log.stem}")
-    not_an_input(folder, [run_dir, log])
+    not_an_input(folder, [run_dir, log, *([registration] if registration else [])])
     try:
         t, T = read_log(log, fmt)
     except PoseFormatError as e:
         raise UsageError(str(e)) from None
     if t_offset is not None and not np.isfinite(t_offset):
         raise UsageError(f"--t-offset {t_offset}: expected a finite number of seconds")
+    T_L_log = read_registration(registration) if registration is not None else None
     new = not folder.exists()
     make_out_dir(folder, force)
     try:
         scored = score_log(run_dir, t, T, folder, tracker, align, sync, tolerance_s,
-                           {"pose_log": str(log.resolve()), "format": fmt}, t_offset)  # fmt: skip
+                           {"pose_log": str(log.resolve()), "format": fmt}, t_offset,
+                           T_L_log)  # fmt: skip
     except TwinError:
         if new:  # refused before anything was written into it: leave no empty --out
             shutil.rmtree(folder, ignore_errors=True)

@@ -168,6 +168,28 @@ def _second_peak(corr: np.ndarray, i: int) -> float:
     return float(corr[others].max()) if len(others) else 0.0
 
 
+def read_registration(path: str | Path) -> np.ndarray:
+    """``T_L_log`` (4x4, metres) from ``path``: JSON ``{"T_L_log": [[...], ...]}``, or
+    four lines of four numbers; ScoreError names the file when it is not a rigid
+    transform (a known registration: a hand-eye or pivot calibration's result)."""
+    from twin.gt_file import rigid_pose
+
+    path = Path(path)
+    if not path.is_file() or path.stat().st_size > 1 << 20:
+        raise ScoreError(f"--registration {path}: expected a small JSON or text file")
+    try:
+        text = path.read_text(encoding="utf-8")
+        value = json.loads(text).get("T_L_log") if text.lstrip().startswith("{") else [
+            [float(x) for x in line.replace(",", " ").split()]
+            for line in text.splitlines() if line.strip() and not line.startswith("#")
+        ]  # fmt: skip
+        return rigid_pose(value, f"--registration {path}")
+    except (ValueError, AttributeError, UnicodeDecodeError):
+        raise ScoreError(f"--registration {path}: expected a 4x4 rigid transform T_L_log (m), "
+                         'as JSON {"T_L_log": [[...], ...]} or four lines of four numbers'
+                         ) from None  # fmt: skip
+
+
 def rigid_alignment(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     """``T`` minimising |T src - dst| (Kabsch/Umeyama without scale), both (N, 3)."""
     cs, cd = src.mean(axis=0), dst.mean(axis=0)
@@ -200,6 +222,7 @@ def score_log(
     tolerance_s: float | None = None,
     source: dict | None = None,
     t_offset: float | None = None,
+    registration: np.ndarray | None = None,
 ) -> Scored:
     """Write ``out`` (a run folder): the GT rows of ``tracker`` (default the run's first)
     in ``run_dir`` with the log's poses as the estimate of tracker ``external``.
@@ -211,6 +234,8 @@ def score_log(
     ``MIN_MATCHED_SHARE`` of the run's frames: ScoreError says what was found."""
     if sync and t_offset is not None:
         raise ScoreError("--sync finds the clock offset and --t-offset gives it: use one")
+    if align and registration is not None:
+        raise ScoreError("--align fits the log's frame and --registration gives it: use one")
     meta = read_meta(run_dir)
     tracker = tracker or next(iter(meta["trackers"]))
     if tracker not in meta["trackers"]:
@@ -258,6 +283,9 @@ def score_log(
     est = T_log[j].copy()
     est[~in_time] = np.nan
     T_L_log, align_rms = None, None
+    if registration is not None:  # known: a constant error of the tracker stays in the TRE
+        T_L_log = np.asarray(registration, float)
+        est = np.einsum("ij,njk->nik", T_L_log, est)
     if align:
         both = np.isfinite(est[:, 0, 0]) & np.isfinite(gt[:, 0, 0])
         if both.sum() < 3:
@@ -282,6 +310,7 @@ def score_log(
             "speed_correlation": {"peak": match.peak, "second_peak": match.second_peak,
                                   "best_offset_s": match.offset_s},
             "T_L_log": None if T_L_log is None else T_L_log.tolist(), "align_rms_m": align_rms,
+            "registration": "given" if registration is not None else "fitted" if align else None,
             "tolerance_s": tolerance_s, **(source or {})}  # fmt: skip
     _write(out, Path(run_dir), meta, tracker, header, rows, est, dt, tolerance_s, model,
            source or {}, info)  # fmt: skip

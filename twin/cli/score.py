@@ -13,7 +13,7 @@ def cmd_score(args: argparse.Namespace) -> int:
     scored, results = twin.api.score(
         args.pose_log, args.run, fmt=args.format, out=args.out, tracker=args.tracker,
         align=args.align, sync=args.sync, tolerance_s=tolerance, t_offset=args.t_offset,
-        force=args.force,
+        registration=args.registration, force=args.force,
     )  # fmt: skip
     out = Path(args.out or f"{Path(args.run)}-{Path(args.pose_log).stem}")
     external = results.static().get("external")
@@ -24,6 +24,8 @@ def cmd_score(args: argparse.Namespace) -> int:
         if scored.offset_from == "found":
             line += f", speed correlation {scored.peak:.2f}, next peak {scored.second_peak:.2f}"
         line += ")"
+    if args.registration:
+        line += f"; registered by {args.registration} (a constant error stays in the TRE)"
     if scored.align_rms is not None:
         line += (f"; aligned, RMS {scored.align_rms * 1e3:.3f} mm (the alignment absorbs any "
                  "constant error)")  # fmt: skip
@@ -46,6 +48,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--tracker", help="whose GT rows of the run (default: its first tracker)")
     p.add_argument("--align", action="store_true", help="align the log's frame to L (rigid)")
+    p.add_argument(
+        "--registration",
+        metavar="FILE",
+        help='a known T_L_log (m) instead of --align: JSON {"T_L_log": [[...]]} or four '
+        "lines of four numbers (a hand-eye or pivot calibration's result)",
+    )
     p.add_argument("--sync", action="store_true", help="find the clock offset from the speed")
     p.add_argument(
         "--t-offset", type=float, metavar="S",

@@ -428,7 +428,10 @@ def scored_log(info: dict) -> Lines:
     else:
         clock = "No clock offset: the log's times are the run's."
     lines += ["", clock]
-    if info.get("T_L_log") is not None:
+    if info.get("registration") == "given":
+        lines += ["", "Registered to the lens frame by the given T_L_log (--registration): a "
+                  "constant error of the tracker stays in the TRE below."]  # fmt: skip
+    elif info.get("T_L_log") is not None:
         lines += ["", f"Aligned to the lens frame by a rigid fit (RMS "
                   f"{info['align_rms_m'] * MM:.3f} mm). The alignment absorbs any constant "
                   "error of the tracker along with the change of frame: the TRE below is what "
