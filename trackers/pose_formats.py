@@ -180,7 +180,9 @@ def read_ndi(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return _finish(path, t, T)
 
 
-def read_motive(path: Path) -> tuple[np.ndarray, np.ndarray]:
+def read_motive(path: Path, body: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """A Motive CSV export: the rigid body ``body`` (the only one when None; several
+    are refused, naming them), quaternions only, metres or millimetres."""
     rows = _rows(path)
     header_at = next((i for i, r in enumerate(rows) if r[:1] == ["Frame"]), None)
     if header_at is None or header_at < 2 or len(rows[header_at]) < 9:
@@ -188,9 +190,31 @@ def read_motive(path: Path) -> tuple[np.ndarray, np.ndarray]:
             f"pose log {path}: not a Motive CSV export "
             "(no 'Frame,Time (Seconds),X,Y,Z,W,X,Y,Z' row)"
         )
-    kinds = rows[header_at - 1]  # "Rotation" x4, "Position" x3
-    rot = [i for i, k in enumerate(kinds) if k == "Rotation"][:4]
-    pos = [i for i, k in enumerate(kinds) if k == "Position"][:3]
+    settings = dict(zip(rows[0][::2], rows[0][1::2], strict=False))
+    if settings.get("Rotation Type", "Quaternion") != "Quaternion":
+        raise PoseFormatError(f"pose log {path}: rotations as {settings['Rotation Type']}; "
+                              "export them as quaternions (Motive: Rotation Type)")  # fmt: skip
+    kinds = rows[header_at - 1]  # "Rotation" x4, "Position" x3 per rigid body
+    width = len(rows[header_at])
+    if header_at >= 4:  # the Type and Name rows above the ID row
+        types = (rows[header_at - 4] + [""] * width)[:width]
+        names = (rows[header_at - 3] + [""] * width)[:width]
+    else:
+        types, names = ["Rigid Body"] * width, ["(unnamed)"] * width
+    bodies = list(dict.fromkeys(n for n, k in zip(names, types, strict=True) if k == "Rigid Body"))
+    if body is None and len(bodies) > 1:
+        raise PoseFormatError(f"pose log {path} holds {len(bodies)} rigid bodies "
+                              f"({', '.join(bodies)}): pick one with --body NAME")  # fmt: skip
+    if body is not None and body not in bodies:
+        raise PoseFormatError(f"--body {body!r}: {path} holds "
+                              f"{', '.join(bodies) or 'no rigid body'}")  # fmt: skip
+    chosen = body if body is not None else (bodies[0] if bodies else None)
+
+    def columns(kind: str) -> list[int]:
+        return [i for i, k in enumerate(kinds[:width]) if k == kind and (
+            chosen is None or (types[i] == "Rigid Body" and names[i] == chosen))]  # fmt: skip
+
+    rot, pos = columns("Rotation")[:4], columns("Position")[:3]
     if len(rot) != 4 or len(pos) != 3:
         raise PoseFormatError(f"pose log {path}: expected one rigid body's quaternion and position")
     scale = 1e-3 if "Millimeters" in ",".join(rows[0]) else 1.0
@@ -218,10 +242,14 @@ READERS: dict[str, Callable[[Path], tuple[np.ndarray, np.ndarray]]] = {
 }
 
 
-def read_log(path: str | Path, fmt: str) -> tuple[np.ndarray, np.ndarray]:
-    """Times (s) and poses (m) of the log at ``path`` in format ``fmt`` (a key of READERS)."""
+def read_log(path: str | Path, fmt: str, body: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Times (s) and poses (m) of the log at ``path`` in format ``fmt`` (a key of
+    READERS); ``body``: which rigid body of a Motive export."""
     if fmt not in READERS:
         raise PoseFormatError(f"--format {fmt!r}: expected one of {', '.join(READERS)}")
+    if body is not None and fmt != "motive":
+        raise PoseFormatError(f"--body {body!r} picks a rigid body of a Motive export, not "
+                              f"of a {fmt} log")  # fmt: skip
     path = Path(path)
     if path.is_dir():
         raise PoseFormatError(f"pose log {path} is a folder: expected a file")
@@ -234,7 +262,7 @@ def read_log(path: str | Path, fmt: str) -> tuple[np.ndarray, np.ndarray]:
         raise PoseFormatError(f"pose log {path}: {size / 2**20:.0f} MiB, more than the "
                               f"{MAX_LOG_BYTES >> 20} MiB a log may have; split it")  # fmt: skip
     try:
-        return READERS[fmt](path)
+        return read_motive(path, body) if fmt == "motive" else READERS[fmt](path)
     except UnicodeDecodeError as e:  # any reader, whatever it reads the text with
         raise PoseFormatError(f"pose log {path}: not UTF-8 text (byte at {e.start})") from None
     except csv.Error as e:  # a field past the csv module's limit (128 KiB), a NUL byte

@@ -297,3 +297,31 @@ def test_a_known_registration_keeps_the_constant_error_that_align_absorbs(run, t
     bad.write_text("1 0 0 0\n0 2 0 0\n0 0 1 0\n0 0 0 1\n")  # a scale, not a rotation
     err = refused(run, log, "ndi", tmp_path, capsys, "--registration", str(bad))
     assert "--registration" in err and "rigid" in err
+
+
+def test_a_motive_take_of_two_bodies_needs_body_and_scores_the_one_named(run, tmp_path, capsys):
+    """Two rigid bodies (a reference frame first, then the tool): refused without
+    --body, naming both (the first body was scored silently); --body tool scores it."""
+    t, T = truth(run)
+    est = with_error(T, INJECTED, 5e-5)
+    head = [["Format Version", "1.23", "Length Units", "Meters", "Rotation Type", "Quaternion"],
+            [], ["", "", *["Rigid Body"] * 14], ["", "", *["reference"] * 7, *["tool"] * 7],
+            ["", "", *["1"] * 7, *["2"] * 7],
+            ["", "", *(["Rotation"] * 4 + ["Position"] * 3) * 2],
+            ["Frame", "Time (Seconds)", *["X", "Y", "Z", "W", "X", "Y", "Z"] * 2]]  # fmt: skip
+    log = tmp_path / "two.csv"
+    with open(log, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerows(head)
+        for i, (ti, Ti) in enumerate(zip(t, est, strict=True)):
+            M = WORLD @ Ti
+            qw, qx, qy, qz = quat_from_matrix(M[:3, :3])
+            w.writerow([i, ti, 0, 0, 0, 1, 0.1, 0.2, 0.3, qx, qy, qz, qw, *M[:3, 3]])
+    err = refused(run, log, "motive", tmp_path, capsys, "--align")
+    assert "holds 2 rigid bodies (reference, tool): pick one with --body NAME" in err
+    err = refused(run, log, "motive", tmp_path, capsys, "--body", "probe")
+    assert "--body 'probe'" in err and "reference, tool" in err
+    reg = tmp_path / "T_L_log.txt"
+    reg.write_text("\n".join(" ".join(map(str, row)) for row in np.linalg.inv(WORLD)) + "\n")
+    _, r = score(run, log, "motive", tmp_path, capsys, "--body", "tool", "--registration", str(reg))
+    assert abs(r["static"]["overall"]["tre"]["norm"]["mean"] - np.linalg.norm(INJECTED)) < 2.5e-4

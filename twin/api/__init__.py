@@ -194,6 +194,7 @@ def score(
     tolerance_s: float | None = None,
     t_offset: float | None = None,
     registration: str | Path | None = None,
+    body: str | None = None,
     force: bool = False,
 ):
     """Score an external tracker's pose log against the GT of the run in ``run_dir``,
@@ -205,7 +206,8 @@ def score(
     evidence is weak or ambiguous), ``t_offset`` (s, added to the log's times) gives a
     known one; ``align`` registers the log's frame to the lens frame (absorbing any
     constant error with it), ``registration`` gives a known ``T_L_log`` instead (a
-    file: JSON ``{"T_L_log": ...}`` or four lines of four numbers, metres). A log that
+    file: JSON ``{"T_L_log": ...}`` or four lines of four numbers, metres); ``body``
+    names the rigid body of a Motive export that holds several. A log that
     matches too few of the run's frames, or whose clock visibly disagrees with the
     run's, is refused (ScoreError) before ``out`` is made."""
     import shutil
@@ -227,7 +229,7 @@ def score(
     folder = Path(out if out is not None else f"{run_dir}-{log.stem}")
     not_an_input(folder, [run_dir, log, *([registration] if registration else [])])
     try:
-        t, T = read_log(log, fmt)
+        t, T = read_log(log, fmt, body)
     except PoseFormatError as e:
         raise UsageError(str(e)) from None
     if t_offset is not None and not np.isfinite(t_offset):
@@ -237,8 +239,8 @@ def score(
     make_out_dir(folder, force)
     try:
         scored = score_log(run_dir, t, T, folder, tracker, align, sync, tolerance_s,
-                           {"pose_log": str(log.resolve()), "format": fmt}, t_offset,
-                           T_L_log)  # fmt: skip
+                           {"pose_log": str(log.resolve()), "format": fmt,
+                            **({"body": body} if body else {})}, t_offset, T_L_log)  # fmt: skip
     except TwinError:
         if new:  # refused before anything was written into it: leave no empty --out
             shutil.rmtree(folder, ignore_errors=True)

@@ -13,7 +13,7 @@ def cmd_score(args: argparse.Namespace) -> int:
     scored, results = twin.api.score(
         args.pose_log, args.run, fmt=args.format, out=args.out, tracker=args.tracker,
         align=args.align, sync=args.sync, tolerance_s=tolerance, t_offset=args.t_offset,
-        registration=args.registration, force=args.force,
+        registration=args.registration, body=args.body, force=args.force,
     )  # fmt: skip
     out = Path(args.out or f"{Path(args.run)}-{Path(args.pose_log).stem}")
     external = results.static().get("external")
@@ -47,6 +47,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         help="the log's format (default: tum for .tum/.txt, else csv); trackers/pose_formats.py",
     )
     p.add_argument("--tracker", help="whose GT rows of the run (default: its first tracker)")
+    p.add_argument("--body", help="the rigid body of a Motive export that holds several")
     p.add_argument("--align", action="store_true", help="align the log's frame to L (rigid)")
     p.add_argument(
         "--registration",
