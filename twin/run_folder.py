@@ -14,6 +14,7 @@ import shutil
 import subprocess
 import sys
 from collections.abc import Iterable
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -369,6 +370,92 @@ def read_meta(run_dir: Path) -> dict:
     if missing or not isinstance(meta.get("trackers"), dict):
         raise RunFolderError(f"{path}: missing {', '.join(missing) or 'the trackers table'}")
     return meta
+
+
+@dataclass(frozen=True)
+class TrackerEntry:
+    """One tracker of a run, as run.json's ``trackers`` table records it."""
+
+    tool: str
+    fps: float
+    emitter: bool | None
+    settings: dict
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """``run.json``, read and checked (:func:`read_run`): what a run ran and how it
+    went.  RunWriter writes the file; every reader of it takes this.  Times in s."""
+
+    scenario: str
+    seed: int
+    trackers: dict[str, TrackerEntry]
+    description: str = ""
+    backend: str = "sim"
+    backend_info: dict = field(default_factory=dict)
+    status: str = "?"
+    start: str = "?"
+    git: str = "?"
+    protocol_s: float = 0.0
+    wall_s: float = 0.0
+    real_time_factor: float | None = None
+    reference: str | None = None
+    realism: dict | None = None
+    gt: dict = field(default_factory=dict)
+    intrinsics: dict = field(default_factory=dict)
+    groups: dict = field(default_factory=dict)
+    completed_units: tuple[str, ...] = ()
+    unit_rows: dict = field(default_factory=dict)
+    score: dict | None = None
+    scenario_file: str | None = None
+    scenario_sha256: str | None = None
+    #: the file as read, for a writer that copies it (twin score's scored run)
+    raw: dict = field(default_factory=dict, repr=False, compare=False)
+
+
+#: run.json's keys and the JSON types each may have (None: may be null)
+_RUN_TYPES: dict[str, tuple] = {
+    "scenario": (str,), "seed": (int,), "description": (str,), "backend": (str,),
+    "backend_info": (dict, None), "status": (str,), "start": (str,), "git": (str, None),
+    "protocol_s": (int, float), "wall_s": (int, float), "real_time_factor": (int, float, None),
+    "reference": (str, None), "realism": (dict, None), "gt": (dict,), "intrinsics": (dict,),
+    "groups": (dict,), "completed_units": (list,), "unit_rows": (dict,), "score": (dict, None),
+    "scenario_file": (str,), "scenario_sha256": (str, None),
+}  # fmt: skip
+
+
+_JSON_KIND = {str: "text", int: "an integer", float: "a number", bool: "true or false",
+              dict: "a table", list: "a list"}  # fmt: skip
+
+
+def read_run(run_dir: Path) -> RunInfo:
+    """``run.json`` of a run folder as a RunInfo; RunFolderError names the key whose
+    value has the wrong type, or what is missing."""
+    meta = read_meta(run_dir)
+    path = Path(run_dir) / "run.json"
+    values = {}
+    for key, kinds in _RUN_TYPES.items():
+        if key not in meta:
+            continue
+        v = meta[key]
+        ok = (v is None and None in kinds) or (
+            type(v) in tuple(k for k in kinds if k is not None) and not isinstance(v, bool)
+        )
+        if not ok:
+            wanted = "a number" if float in kinds else _JSON_KIND[kinds[0]]
+            found = _JSON_KIND.get(type(v), "null")
+            raise RunFolderError(f"{path}: {key} is {found}, expected {wanted}")
+        values[key] = v
+    trackers = {}
+    for name, e in meta["trackers"].items():
+        if not isinstance(e, dict) or not isinstance(e.get("tool"), str):
+            raise RunFolderError(f"{path}: trackers.{name} has no tool")
+        trackers[name] = TrackerEntry(e["tool"], e.get("fps", 0.0), e.get("emitter"),
+                                      e.get("settings") or {})  # fmt: skip
+    values["completed_units"] = tuple(values.get("completed_units", ()))
+    values["backend_info"] = values.get("backend_info") or {}
+    values["git"] = values.get("git") or "?"
+    return RunInfo(trackers=trackers, raw=meta, **values)
 
 
 def read_rows(run_dir: Path) -> tuple[list[str], list[list[str]]]:

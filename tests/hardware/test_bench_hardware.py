@@ -136,7 +136,9 @@ def test_no_hardware_options_on_the_twin_and_no_resume_of_a_playback(rehearsal, 
     assert code == 2 and "a sim run; resume it with --backend sim" in capsys.readouterr().err
     stopped = tmp_path / "stopped"
     stopped.mkdir()
-    (stopped / "run.json").write_text(json.dumps({"backend": "hardware", "scenario": "quick-v1"}))
+    meta = {"backend": "hardware", "scenario": "quick-v1", "seed": 0,
+            "trackers": {TRACKER: {"tool": "active"}}}  # fmt: skip
+    (stopped / "run.json").write_text(json.dumps(meta))
     code = main(
         [
             "bench",

@@ -6,6 +6,7 @@ from needs import program
 
 from twin.cli import main
 from twin.report.document import html_page
+from twin.run_folder import RunInfo
 
 
 def test_the_page_shows_no_markdown_syntax(tmp_path):
@@ -49,14 +50,15 @@ def test_the_report_names_the_rig_as_built_and_what_is_off():
 
     realism = load_bench("paper-rig-matcher-v2").realism
     realism = replace(realism, motion=replace(realism.motion, enabled=False))
-    lines = "\n".join(rig_as_built({"backend": "sim", "realism": plain_values(realism)}))
+    table = plain_values(realism)
+    lines = "\n".join(rig_as_built(RunInfo("s", 0, {}, backend="sim", realism=table)))
     assert "## The rig as built" in lines and "`rig_seed = 1`" in lines
     arm = next(line for line in lines.splitlines() if line.startswith("| arm |"))
     assert "deadband = 0, 0.0087, 0.0087" in arm and "backlash = 5e-05, 0.0087, 0.0087" in arm
     assert "| motion |" not in lines and "Off: motion." in lines
-    ideal = "\n".join(rig_as_built({"backend": "sim", "realism": None}))
+    ideal = "\n".join(rig_as_built(RunInfo("s", 0, {}, backend="sim", realism=None)))
     assert "No error source of `[realism]` is on" in ideal
-    assert rig_as_built({"backend": "hardware", "realism": plain_values(realism)}) == []
+    assert rig_as_built(RunInfo("s", 0, {}, backend="hardware", realism=table)) == []
 
 
 HOSTILE = (

@@ -217,7 +217,7 @@ def score(
     from trackers.pose_formats import READERS, PoseFormatError, read_log
     from twin.bench.score import read_registration, score_log
     from twin.output import not_an_input, release_lock
-    from twin.run_folder import make_out_dir, read_meta
+    from twin.run_folder import make_out_dir, read_run
 
     log, run_dir = Path(pose_log), Path(run_dir)
     fmt = fmt or LOG_FORMAT_BY_SUFFIX.get(log.suffix, "csv")
@@ -225,7 +225,7 @@ def score(
         raise UsageError(f"--format {fmt!r}: expected one of {', '.join(READERS)}")
     if tolerance_s is not None and not tolerance_s > 0:
         raise UsageError(f"--tolerance-ms {tolerance_s * 1e3:g}: expected a time > 0 ms")
-    read_meta(run_dir)  # a run folder, before anything is read or written
+    read_run(run_dir)  # a run folder, before anything is read or written
     folder = Path(out if out is not None else f"{run_dir}-{log.stem}")
     not_an_input(folder, [run_dir, log, *([registration] if registration else [])])
     try:

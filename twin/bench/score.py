@@ -27,8 +27,8 @@ from twin.run_folder import (
     pose_from_values,
     pose_values,
     read_frames,
-    read_meta,
     read_rows,
+    read_run,
 )
 from twin.tools import ToolModel
 
@@ -236,10 +236,10 @@ def score_log(
         raise ScoreError("--sync finds the clock offset and --t-offset gives it: use one")
     if align and registration is not None:
         raise ScoreError("--align fits the log's frame and --registration gives it: use one")
-    meta = read_meta(run_dir)
-    tracker = tracker or next(iter(meta["trackers"]))
-    if tracker not in meta["trackers"]:
-        known = ", ".join(meta["trackers"])
+    run = read_run(run_dir)
+    tracker = tracker or next(iter(run.trackers))
+    if tracker not in run.trackers:
+        known = ", ".join(run.trackers)
         raise RunFolderError(f"--tracker {tracker!r}: the run has {known}")
     cols = read_frames(run_dir)
     header, rows = read_rows(run_dir)
@@ -247,7 +247,7 @@ def score_log(
     rows = [r for r, m in zip(rows, mine, strict=True) if m]
     t = cols["t"][mine]
     gt = pose_from_values(np.column_stack([cols[c][mine] for c in GT_POSE]))
-    model = ToolModel.named(meta["trackers"][tracker]["tool"])
+    model = ToolModel.named(run.trackers[tracker].tool)
     tip_gt = gt[:, :3, :3] @ model.tip + gt[:, :3, 3]
     tip_log = T_log[:, :3, :3] @ model.tip + T_log[:, :3, 3]
     if tolerance_s is None:  # half the run's frame period
@@ -312,7 +312,7 @@ def score_log(
             "T_L_log": None if T_L_log is None else T_L_log.tolist(), "align_rms_m": align_rms,
             "registration": "given" if registration is not None else "fitted" if align else None,
             "tolerance_s": tolerance_s, **(source or {})}  # fmt: skip
-    _write(out, Path(run_dir), meta, tracker, header, rows, est, dt, tolerance_s, model,
+    _write(out, Path(run_dir), run.raw, tracker, header, rows, est, dt, tolerance_s, model,
            source or {}, info)  # fmt: skip
     return scored
 

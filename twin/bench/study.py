@@ -110,11 +110,14 @@ def unit_scenario(base: dict, study: Study, unit: Unit) -> BenchScenario:
 
 
 def _complete(folder: Path) -> bool:
+    """Whether a unit's run folder holds a complete run and its results."""
+    from twin.run_folder import RunFolderError, read_run
+
     try:
-        meta = json.loads((folder / "run.json").read_text())
-    except (OSError, ValueError):
+        status = read_run(folder).status
+    except RunFolderError:  # a unit cut before its run.json: it runs again
         return False
-    return meta.get("status") == "complete" and (folder / "results.json").is_file()
+    return status == "complete" and (folder / "results.json").is_file()
 
 
 def prepare(

@@ -4,7 +4,6 @@ twin or the real rig, then its results and report."""
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -100,7 +99,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from twin.bench.plan import load_bench, make_plan
     from twin.bench.runner import RESOLVED_SCENARIO
     from twin.interfaces import StreamEnded
-    from twin.run_folder import ResumeError
+    from twin.run_folder import ResumeError, RunFolderError, read_run
     from twin.sim.rig import joint_limits
 
     if args.rigs is not None:
@@ -120,19 +119,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
             raise UsageError(f"--resume {out} continues the run as it began (its scenario, "
                              f"trackers, seed and folder): drop {', '.join(ignored)}")  # fmt: skip
         try:
-            meta = json.loads((out / "run.json").read_text())
-        except (OSError, ValueError):
-            raise UsageError(f"--resume {out}: no readable run.json, not a run folder") from None
-        if not isinstance(meta, dict) or not isinstance(meta.get("scenario"), str):
-            raise UsageError(f"--resume {out}: run.json names no scenario, not a run folder")
-        if type(meta.get("seed", 0)) is not int:
-            raise UsageError(f"--resume {out}: run.json's seed = {meta['seed']!r} is not an "
-                             "integer")  # fmt: skip
-        if meta.get("backend", "sim") != args.backend:
-            raise UsageError(
-                f"--resume {out}: a {meta.get('backend')} run; "
-                f"resume it with --backend {meta.get('backend')}"
-            )
+            meta = read_run(out)
+        except RunFolderError as e:
+            raise UsageError(f"--resume: {e}") from None
+        if meta.backend != args.backend:
+            raise UsageError(f"--resume {out}: a {meta.backend} run; resume it with --backend "
+                             f"{meta.backend}")  # fmt: skip
         if args.camera and args.camera.endswith(".db3"):
             raise UsageError(
                 f"--resume with --camera {args.camera}: the playback would start "
@@ -143,12 +135,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
             source = resolved
             scenario = load_bench(str(resolved))
         else:  # a run folder from before the copy was written
-            source = Path(meta.get("scenario_file", meta["scenario"]))
-            if meta.get("scenario_sha256") and sha256(source) != meta["scenario_sha256"]:
+            source = Path(meta.scenario_file or meta.scenario)
+            if meta.scenario_sha256 and sha256(source) != meta.scenario_sha256:
                 raise UsageError(f"--resume {out}: {source} has changed since the run started")
-            scenario = replace(
-                load_bench(str(source)).select(list(meta["trackers"])), seed=meta["seed"]
-            )
+            scenario = replace(load_bench(str(source)).select(list(meta.trackers)), seed=meta.seed)
     else:
         scenario, source = bench_scenario(args)
     if args.backend == "hardware":

@@ -24,12 +24,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
     import json
 
     from twin.report.compare import compare_data, plain_json, render_markdown, write_figure
-    from twin.run_folder import read_meta
+    from twin.run_folder import read_run
 
     if len(args.runs) < 2:
         raise UsageError(f"compare needs two runs or more: {len(args.runs)} given")
     for run in args.runs:
-        read_meta(Path(run))
+        read_run(Path(run))
         if not (Path(run) / "results.json").is_file():
             raise UsageError(f"{run}: no results.json; `twin report {run}` makes it")
     inputs = [Path(r) / name for r in args.runs for name in ("run.json", "results.json")]

@@ -23,9 +23,10 @@ from twin.run_folder import (
     GT_POSE,
     N_MARKERS,
     POSE,
+    RunInfo,
     pose_from_values,
     read_frames,
-    read_meta,
+    read_run,
     write_tum,
 )
 from twin.tools import ToolModel
@@ -55,9 +56,9 @@ def _fle_split(samples: list[tuple[np.ndarray, np.ndarray]]) -> dict:
     }  # fmt: skip
 
 
-def _camera_matrix(meta: dict, tracker: str, result: dict) -> np.ndarray:
+def _camera_matrix(meta: RunInfo, tracker: str, result: dict) -> np.ndarray:
     """K of the tracker's stream: as the run recorded it, else the D435i's default mode."""
-    intr = (meta.get("intrinsics") or {}).get(tracker)
+    intr = meta.intrinsics.get(tracker)
     if intr:
         return np.array([[intr["fx"], 0, intr["cx"]], [0, intr["fy"], intr["cy"]], [0, 0, 1.0]])
     return load_camera_spec().mode(result["stream"]).intrinsics.K
@@ -105,23 +106,23 @@ def _fle_px(cols: dict, mask: np.ndarray) -> np.ndarray | None:
 def analyse(run_dir: Path) -> dict:
     """Compute results.json for a run folder (also after an interrupted run)."""
     run_dir = Path(run_dir)
-    meta = read_meta(run_dir)
+    meta = read_run(run_dir)
     cols = read_frames(run_dir)  # RunFolderError before anything is written
     out: dict = {
         "schema": SCHEMA,
         "units": "SI: m, rad, s; image residuals px",
-        "scenario": meta["scenario"],
-        "seed": meta["seed"],
+        "scenario": meta.scenario,
+        "seed": meta.seed,
         "trackers": {},
     }
     static_norms: dict[str, np.ndarray] = {}
     config_means: dict[str, np.ndarray] = {}
-    for name, info in meta["trackers"].items():
-        model = ToolModel.named(info["tool"])
+    for name, info in meta.trackers.items():
+        model = ToolModel.named(info.tool)
         mine = cols["tracker"] == name
         if not mine.any():
             continue
-        result: dict = {"tool": info["tool"], "stream": str(cols["stream"][mine][0])}
+        result: dict = {"tool": info.tool, "stream": str(cols["stream"][mine][0])}
         static = mine & (cols["phase"] == "static")
         if static.any():
             per_config, results, image_fle, ray_errors, fle_samples = {}, [], [], {}, []
@@ -239,7 +240,7 @@ def analyse(run_dir: Path) -> dict:
         result["track_ms_median"] = float(np.nanmedian(ms)) if np.isfinite(ms).any() else None
         out["trackers"][name] = result
 
-    gt_cfg = meta.get("gt", {})
+    gt_cfg = meta.gt
     u = gt_uncertainty(
         s=np.asarray(gt_cfg.get("s", (0.225e-3, 0.240e-3, 0.195e-3))),
         u_ref=gt_cfg.get("u_ref", 0.0),

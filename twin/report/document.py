@@ -14,12 +14,12 @@ from twin.output import write_text
 from twin.report import paper, tables
 from twin.report.findings import findings
 from twin.results import Results
-from twin.run_folder import read_meta
+from twin.run_folder import read_run
 from twin.scenario import find_scenario
 
 
-def _reference(meta: dict) -> dict | None:
-    name = meta.get("reference")
+def _reference(name: str | None) -> dict | None:
+    """The reference scenario ``name`` (a run's ``reference``), or None."""
     if not name:
         return None
     try:
@@ -28,33 +28,31 @@ def _reference(meta: dict) -> dict | None:
         return None
 
 
-def _newest(meta: dict) -> dict | None:
-    """The newest version of the run's reference (v2 has every configuration's row)."""
-    name = meta.get("reference")
+def _newest(name: str | None) -> dict | None:
+    """The newest version of the reference ``name`` (v2 has every configuration's row)."""
     if not name:
         return None
-    family = name.rsplit("-v", 1)[0]
-    ref = _reference({"reference": family})
+    ref = _reference(name.rsplit("-v", 1)[0])
     return ref if ref and ref.get("methods") else None
 
 
 def render_markdown(run_dir: Path) -> str:
     """The report of a run folder (run.json and results.json) as Markdown."""
     run_dir = Path(run_dir)
-    meta = read_meta(run_dir)
+    meta = read_run(run_dir)
     results = Results.load(run_dir)
     static = results.static()
     # One paper reference throughout: the newest version of the run's, which has the
     # paper's per-configuration rows (v2), else the run's own.
-    cells = _newest(meta)
-    reference = cells or _reference(meta)
+    cells = _newest(meta.reference)
+    reference = cells or _reference(meta.reference)
     paper_cells = tables.paper_values(cells) if cells else None
     every_cell = reference is not None and "rankings" in reference
     compared = paper.cells(reference, results.lookup) if every_cell else None
     lines = tables.run_summary(meta, results)
-    if meta.get("score"):  # a scored external log: what was scored, and how
-        lines += tables.scored_log(meta["score"])
-    lines += findings(results, compared, realistic=bool(meta.get("realism")))
+    if meta.score:  # a scored external log: what was scored, and how
+        lines += tables.scored_log(meta.score)
+    lines += findings(results, compared, realistic=bool(meta.realism))
     lines += tables.rig_as_built(meta)
     if static:
         if cells:
@@ -72,7 +70,7 @@ def render_markdown(run_dir: Path) -> str:
     if compared is not None:  # a v2 reference: every cell
         lines += paper.markdown(compared, paper.rankings(reference, results.lookup), band=False)
     elif reference:
-        lines += tables.beside_paper(results, reference, reference.get("id", meta["reference"]))
+        lines += tables.beside_paper(results, reference, reference.get("id", meta.reference))
     return "\n".join(lines) + "\n"
 
 

@@ -84,7 +84,7 @@ def write_rigs_report(out: Path, run_dirs: list[Path], reference_name: str | Non
     from twin.report import paper
     from twin.report.document import html_page
     from twin.report.tables import rig_as_built
-    from twin.run_folder import read_meta
+    from twin.run_folder import read_run
     from twin.scenario import find_scenario
 
     out = Path(out)
@@ -97,8 +97,8 @@ def write_rigs_report(out: Path, run_dirs: list[Path], reference_name: str | Non
         "own report: " + ", ".join(f"[{d.name}]({d.name}/report.md)" for d in run_dirs) + ".",
         "",
     ]
-    metas = [read_meta(d) for d in run_dirs]
-    lines += rig_as_built(metas[0], [(m.get("realism") or {}).get("rig_seed") for m in metas])
+    metas = [read_run(d) for d in run_dirs]
+    lines += rig_as_built(metas[0], [(m.realism or {}).get("rig_seed") for m in metas])
     if reference_name:
         reference = read_toml(find_scenario(reference_name))
         lookup = lookup_of(summary)

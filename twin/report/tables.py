@@ -11,6 +11,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from twin.results import Results, StaticResults, Summary
+from twin.run_folder import RunInfo
 
 MM, DEG = 1e3, 180.0 / np.pi
 Lines = list[str]
@@ -102,22 +103,22 @@ def table(header: list[str], rows: list[list[str]]) -> Lines:
     return out + [""]
 
 
-def run_summary(meta: dict, results: Results) -> Lines:
+def run_summary(meta: RunInfo, results: Results) -> Lines:
     """Title, provenance, the rig, and detection per tracker."""
-    lines = [f"# Benchmark run: {meta['scenario']}", "", meta.get("description", ""), ""]
-    rtf = meta.get("real_time_factor")
+    lines = [f"# Benchmark run: {meta.scenario}", "", meta.description, ""]
+    rtf = meta.real_time_factor
     lines += [
-        f"Seed {meta['seed']}, backend {meta['backend']}, status {meta['status']}, "
-        f"started {meta['start']}, git {meta.get('git', '?')[:10]}.",
-        f"Protocol {meta.get('protocol_s', 0):.1f} s at the cameras' frame rates in "
-        f"{meta.get('wall_s', 0):.1f} s of wall time: real-time factor "
+        f"Seed {meta.seed}, backend {meta.backend}, status {meta.status}, "
+        f"started {meta.start}, git {meta.git[:10]}.",
+        f"Protocol {meta.protocol_s:.1f} s at the cameras' frame rates in "
+        f"{meta.wall_s:.1f} s of wall time: real-time factor "
         f"{rtf:.3f}."
         if rtf
         else "",
         "",
     ]
-    hw = meta.get("backend_info") or {}
-    if meta["backend"] == "hardware" and hw:
+    hw = meta.backend_info
+    if meta.backend == "hardware" and hw:
         lines += [
             f"Rig: arm on {hw['port']} ({hw.get('arm') or '?'}), camera {hw['camera']} "
             f"({hw['camera_kind']}): {hw.get('frames_delivered', 0)} framesets, "
@@ -145,12 +146,12 @@ def run_summary(meta: dict, results: Results) -> Lines:
     return lines + table(header, rows)
 
 
-def rig_as_built(meta: dict, seeds: Sequence[int] | None = None) -> Lines:
+def rig_as_built(meta: RunInfo, seeds: Sequence[int] | None = None) -> Lines:
     """The twin's error sources of the run (its ``[realism]`` table): the magnitudes of
     each source switched on, the rig instance they were drawn for (or ``seeds``, those
     of a run over several), and those off."""
-    realism = meta.get("realism") or {}
-    if meta.get("backend") != "sim":
+    realism = meta.realism or {}
+    if meta.backend != "sim":
         return []
     sources = {k: v for k, v in realism.items() if isinstance(v, dict)}
     on = {k: v for k, v in sources.items() if v.get("enabled")}

@@ -1,0 +1,51 @@
+"""run.json's one typed reader (twin.run_folder.read_run): every reader of the file
+takes a RunInfo; a value of the wrong JSON type is one line naming its key."""
+
+import json
+
+import pytest
+
+from twin.run_folder import RunFolderError, read_run
+
+
+def _run(tmp_path, **changes):
+    meta = {"scenario": "quick-v1", "seed": 3, "status": "complete", "backend": "sim",
+            "real_time_factor": 1.5, "completed_units": ["ir-pnp/static/C1"],
+            "trackers": {"ir-pnp": {"tool": "active", "fps": 30, "emitter": False,
+                                    "settings": {"threshold": 200}}}}  # fmt: skip
+    meta.update(changes)
+    (tmp_path / "run.json").write_text(json.dumps(meta))
+    return read_run(tmp_path)
+
+
+def test_the_fields_are_typed(tmp_path):
+    run = _run(tmp_path)
+    assert (run.scenario, run.seed, run.status, run.real_time_factor) == (
+        "quick-v1",
+        3,
+        "complete",
+        1.5,
+    )
+    assert run.completed_units == ("ir-pnp/static/C1",) and run.reference is None
+    entry = run.trackers["ir-pnp"]
+    assert (entry.tool, entry.fps, entry.emitter, entry.settings) == (
+        "active",
+        30,
+        False,
+        {"threshold": 200},
+    )
+    assert run.raw["seed"] == 3 and run.backend_info == {} and run.git == "?"
+
+
+@pytest.mark.parametrize(
+    "changes, error",
+    [({"seed": "3"}, "seed is text, expected an integer"),
+     ({"seed": True}, "seed is true or false, expected an integer"),
+     ({"real_time_factor": "fast"}, "real_time_factor is text, expected a number"),
+     ({"completed_units": "all"}, "completed_units is text, expected a list"),
+     ({"trackers": {"ir-pnp": {"fps": 30}}}, "trackers.ir-pnp has no tool")],
+)  # fmt: skip
+def test_a_value_of_the_wrong_type_is_one_line_naming_its_key(tmp_path, changes, error):
+    with pytest.raises(RunFolderError) as e:
+        _run(tmp_path, **changes)
+    assert error in str(e.value) and "\n" not in str(e.value)
