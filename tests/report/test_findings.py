@@ -57,3 +57,12 @@ def test_the_findings_change_when_the_results_change(quick):
         assert "below 100 % for `ir-pnp` 50% static" in text
     finally:
         path.write_text(original)
+
+
+def test_an_interval_of_a_spread_is_cut_at_zero():
+    """A t interval of jitters near 0 reached below it (-1.09e-07 mm): no negative error."""
+    from twin.report.findings import _shown
+
+    assert _shown(6.17e-11, [-1.09e-10, 2.33e-10], 1e3, "mm") == (
+        "6.17e-08 mm (95 % CI 0 to 2.33e-07)"
+    )

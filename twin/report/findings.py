@@ -40,7 +40,9 @@ def _value(summary) -> tuple[float | None, list | None]:
 def _shown(mean: float, ci: list | None, scale: float, unit: str) -> str:
     text = f"{mean * scale:.3g} {unit}"
     if ci and None not in ci:
-        text += f" (95 % CI {ci[0] * scale:.3g} to {ci[1] * scale:.3g})"
+        # every metric here is a norm or a spread, never below 0: a t interval that
+        # reaches below is cut there rather than shown as a negative error
+        text += f" (95 % CI {max(ci[0], 0.0) * scale:.3g} to {ci[1] * scale:.3g})"
     return text
 
 

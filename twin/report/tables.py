@@ -305,6 +305,8 @@ def statistics(static: dict[str, StaticResults], comparisons: dict) -> Lines:
             )  # fmt: skip
     lines += table(["tracker", "metric", "H", "p", ""], rows)
     for unit, tests in comparisons["tre_norm"].items():
+        if not tests:  # one tracker, or one configuration: no pair to test
+            continue
         lines += [f"Pairwise on the TRE norm, unit {unit}, Holm-adjusted within each test:", ""]
         lines += table(
             ["test", "pair", "n", "p", "p Holm", ""],
