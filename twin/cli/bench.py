@@ -249,7 +249,9 @@ def bench_rigs(args: argparse.Namespace) -> int:
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="run the paper's protocol for every tracker (the main job)")
     p.add_argument(
-        "--scenario", help="bench scenario file or shipped name (default paper: its newest version)"
+        "--scenario",
+        help="a bench scenario file, a shipped id, or a family's name, which runs its "
+        "recommended id (`twin scenarios`; default: paper)",
     )
     p.add_argument("--trackers", help="comma-separated subset of the scenario's trackers")
     p.add_argument("--backend", default="sim", choices=("sim", "hardware"), help="the rig")
