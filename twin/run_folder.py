@@ -428,6 +428,22 @@ _JSON_KIND = {str: "text", int: "an integer", float: "a number", bool: "true or 
               dict: "a table", list: "a list"}  # fmt: skip
 
 
+def _check_gt(gt: dict, path: Path) -> None:
+    """run.json's GT table: the scan SDs s (3, m), u_ref (m), k ('2' or 't'), n."""
+    s = gt.get("s", [0.0, 0.0, 0.0])
+    if not (isinstance(s, list) and len(s) == 3
+            and all(type(x) in (int, float) and x >= 0 for x in s)):  # fmt: skip
+        raise RunFolderError(f"{path}: gt.s: expected three scan SDs >= 0 (m)")
+    u_ref = gt.get("u_ref", 0.0)
+    if type(u_ref) not in (int, float) or not u_ref >= 0:
+        raise RunFolderError(f"{path}: gt.u_ref: expected a number >= 0 (m)")
+    if gt.get("k", "2") not in ("2", "t"):
+        raise RunFolderError(f"{path}: gt.k = {gt['k']!r}: expected '2' or 't'")
+    n = gt.get("n")
+    if n is not None and (type(n) is not int or n < 0):
+        raise RunFolderError(f"{path}: gt.n: expected an integer >= 0, or null")
+
+
 def read_run(run_dir: Path) -> RunInfo:
     """``run.json`` of a run folder as a RunInfo; RunFolderError names the key whose
     value has the wrong type, or what is missing."""
@@ -446,12 +462,18 @@ def read_run(run_dir: Path) -> RunInfo:
             found = _JSON_KIND.get(type(v), "null")
             raise RunFolderError(f"{path}: {key} is {found}, expected {wanted}")
         values[key] = v
+    from twin.tools import tool_names
+
     trackers = {}
     for name, e in meta["trackers"].items():
         if not isinstance(e, dict) or not isinstance(e.get("tool"), str):
             raise RunFolderError(f"{path}: trackers.{name} has no tool")
+        if e["tool"] not in tool_names():
+            raise RunFolderError(f"{path}: trackers.{name}.tool = {e['tool']!r} is not a known "
+                                 f"tool (expected one of {', '.join(tool_names())})")  # fmt: skip
         trackers[name] = TrackerEntry(e["tool"], e.get("fps", 0.0), e.get("emitter"),
                                       e.get("settings") or {})  # fmt: skip
+    _check_gt(values.get("gt", {}), path)
     values["completed_units"] = tuple(values.get("completed_units", ()))
     values["backend_info"] = values.get("backend_info") or {}
     values["git"] = values.get("git") or "?"

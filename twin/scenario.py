@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from twin.config import ConfigError, check_distinct, load_file
+from twin.config import ConfigError, check_distinct, load_file, read_toml
 from twin.interfaces import STREAMS
 from twin.limits import MAX_FRAMES
 from twin.paths import scenarios_dir
@@ -164,5 +164,13 @@ def find_scenario(name_or_path: str | Path) -> Path:
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
-    """Read and validate a scenario file; ConfigError names the file and the key."""
-    return load_file(Scenario, find_scenario(name_or_path))
+    """Read and validate a render scenario file; ConfigError names the file and the key
+    (and says so when the file is a bench scenario or a study)."""
+    path = find_scenario(name_or_path)
+    table = read_toml(path)
+    kind = table.get("kind")
+    if kind in ("bench", "study"):
+        command = "twin bench --scenario" if kind == "bench" else "twin sweep"
+        raise ConfigError(f"{path}: a {kind} scenario, not a render scenario: `{command} "
+                          f"{name_or_path}` runs it")  # fmt: skip
+    return load_file(Scenario, path, table)

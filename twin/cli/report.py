@@ -35,6 +35,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
     inputs = [Path(r) / name for r in args.runs for name in ("run.json", "results.json")]
     given = ((args.out, "--out"), (args.figure, "--figure"))
     outs = [out_file(p, inputs, flag) for p, flag in given if p]
+    if args.out and Path(args.out).suffix.lower() == ".json" and not args.json:
+        raise UsageError(f"--out {args.out}: a .json file holds the comparison as JSON: add "
+                         "--json, or name a .md file")  # fmt: skip
     if args.figure and Path(args.figure).suffix.lower() not in FIGURE_FORMATS:
         raise UsageError(f"--figure {args.figure}: expected a {', '.join(FIGURE_FORMATS)} file")
     data = compare_data([Path(r) for r in args.runs])

@@ -23,6 +23,7 @@ from twin.run_folder import (
     GT_POSE,
     N_MARKERS,
     POSE,
+    RunFolderError,
     RunInfo,
     pose_from_values,
     read_frames,
@@ -54,6 +55,20 @@ def _fle_split(samples: list[tuple[np.ndarray, np.ndarray]]) -> dict:
         "fle_systematic": {"unit": "m", "rms": rms(systematic),
                            "what": "each marker's mean error in its configuration"},
     }  # fmt: skip
+
+
+def _programmed_path(path: Path) -> np.ndarray:
+    """The programmed tooltip path (N, 3, m) of ``trajectories/*_programmed.csv``, empty
+    when there is none; RunFolderError names the file when it is not N rows of x,y,z."""
+    if not path.exists():
+        return np.zeros((0, 3))
+    try:
+        points = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except ValueError:
+        raise RunFolderError(f"{path}: expected rows of three numbers x,y,z (m)") from None
+    if points.size and (points.shape[1] != 3 or not np.isfinite(points).all()):
+        raise RunFolderError(f"{path}: expected rows of three finite numbers x,y,z (m)")
+    return points.reshape(-1, 3)
 
 
 def _camera_matrix(meta: RunInfo, tracker: str, result: dict) -> np.ndarray:
@@ -203,11 +218,7 @@ def analyse(run_dir: Path) -> dict:
                 "detection_rate": float(detected.mean()),
                 "unit": "m",
             }
-            path = (
-                np.loadtxt(path_file, delimiter=",", skiprows=1, ndmin=2)
-                if path_file.exists()
-                else np.zeros((0, 3))
-            )
+            path = _programmed_path(path_file)
             length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
             if detected.sum() >= 3 and length >= 3 * PATH_SPACING:
                 r = thd(path, tips[detected])
