@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from twin.errors import TwinError
 from twin.interfaces import CameraContext, FrameSet, ImagerSettings, Intrinsics, StreamEnded
 
 try:
@@ -36,6 +37,11 @@ except ImportError as _e:  # pragma: no cover - the hardware extra, or its libus
         if "libusb" in str(_e)
         else 'the RealSense backend needs pyrealsense2: pip install ".[hardware]"'
     )
+
+class CameraError(TwinError, ValueError, RuntimeError):
+    """The RealSense (live or a recording) failed, or refused what was asked of it;
+    the message says which.  A ValueError and a RuntimeError too, as it was."""
+
 
 STREAM_KIND = {
     "color": ("color", 0),
@@ -111,13 +117,13 @@ def apply_settings(sensor, settings: ImagerSettings, what: str) -> dict[str, flo
             continue
         option = getattr(rs.option, name)
         if not sensor.supports(option):
-            raise ValueError(
+            raise CameraError(
                 f"{what}.{field}: the {sensor.get_info(rs.camera_info.name)} "
                 "sensor has no such control"
             )
         r = sensor.get_option_range(option)
         if not r.min <= value <= r.max:
-            raise ValueError(
+            raise CameraError(
                 f"{what}.{field} = {value:g}: outside the sensor's range {r.min:g}..{r.max:g}"
             )
         if field == "exposure_us" and sensor.supports(rs.option.enable_auto_exposure):
@@ -155,7 +161,7 @@ class _FrameQueue:
                 if ended.is_set():
                     raise StreamEnded("")
                 if time.monotonic() > deadline:
-                    raise RuntimeError(f"no frame within {timeout_s} s")
+                    raise CameraError(f"no frame within {timeout_s} s")
                 self._cond.wait(0.05)
             return self._items[0]
 
@@ -202,7 +208,7 @@ class RealSenseCamera(CameraContext):
         self.source, self.streams = str(source), tuple(streams)
         for s in self.streams:
             if s not in STREAM_KIND:
-                raise ValueError(f"stream {s!r}: expected one of {', '.join(STREAM_KIND)}")
+                raise CameraError(f"stream {s!r}: expected one of {', '.join(STREAM_KIND)}")
         self.sizes = {s: (sizes or {}).get(s) for s in self.streams}
         self.fps, self.emitter, self.timeout_s = fps, emitter, timeout_s
         self.stereo, self.color = stereo or ImagerSettings(), color or ImagerSettings()
@@ -210,9 +216,9 @@ class RealSenseCamera(CameraContext):
         if self._playback and not Path(self.source).exists():
             raise FileNotFoundError(f"recording {self.source}: no such file")
         if self._playback and record_to is not None:
-            raise ValueError(f"record_to {record_to}: a playback of {self.source} is not recorded")
+            raise CameraError(f"record_to {record_to}: a playback of {self.source} is not recorded")
         if record_to is not None and not str(record_to).endswith(".db3"):
-            raise ValueError(f"record_to {record_to}: librealsense writes rosbag2, use .db3")
+            raise CameraError(f"record_to {record_to}: librealsense writes rosbag2, use .db3")
         self.record_to = record_to
         self._pipeline = None
         self.dropped = 0
@@ -259,7 +265,7 @@ class RealSenseCamera(CameraContext):
             profile = self._pipeline.start(cfg)
         except RuntimeError as e:
             self._pipeline = None
-            raise RuntimeError(
+            raise CameraError(
                 f"RealSense {self.source}: cannot start {', '.join(self.streams)} "
                 f"at {self.fps} frames/s ({e})"
             ) from None
@@ -308,11 +314,11 @@ class RealSenseCamera(CameraContext):
         missing = [s for s in self.streams if s not in self._profiles]
         if missing:
             has = ", ".join(self._profiles)
-            raise ValueError(f"{self.source}: streams {missing} are not recorded (has: {has})")
+            raise CameraError(f"{self.source}: streams {missing} are not recorded (has: {has})")
         for s, size in self.sizes.items():
             got = (self.intrinsics[s].width, self.intrinsics[s].height)
             if size is not None and tuple(size) != got:
-                raise ValueError(
+                raise CameraError(
                     f"{self.source}: {s} is {got[0]}x{got[1]}, expected {size[0]}x{size[1]}"
                 )
 
@@ -354,7 +360,7 @@ class RealSenseCamera(CameraContext):
         while True:  # a repeat of the last frameset (the syncer may hand one out) is skipped
             ok, frames = self._pipeline.try_wait_for_frames(int(self.timeout_s * 1000))
             if not ok:
-                raise RuntimeError(f"RealSense {self.source}: no frames within {self.timeout_s} s")
+                raise CameraError(f"RealSense {self.source}: no frames within {self.timeout_s} s")
             if self._last_number is None or frames.get_frame_number() > self._last_number:
                 break
         images, stamp = {}, None
@@ -392,7 +398,7 @@ class RealSenseCamera(CameraContext):
                 f"recording {self.source} ended after {self.delivered} framesets"
             ) from None
         except RuntimeError as e:
-            raise RuntimeError(f"recording {self.source}: {e}") from None
+            raise CameraError(f"recording {self.source}: {e}") from None
 
     def stop(self) -> None:
         if self._pipeline is not None:
@@ -418,7 +424,7 @@ class SoftwareRecorder:
         _require()
         self.path = str(path)
         if not self.path.endswith(".db3"):
-            raise ValueError(
+            raise CameraError(
                 f"recording {self.path}: librealsense writes rosbag2, the name must end in .db3"
             )
         self.streams, self.fps = tuple(streams), fps

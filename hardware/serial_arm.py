@@ -23,6 +23,7 @@ import numpy as np
 
 from hardware.calibration import DEFAULT_FILE, ArmCalibration
 from hardware.line import number, verify
+from twin.errors import TwinError
 from twin.interfaces import ArmState, JointLimits, JointTrajectory
 
 try:  # pyserial is a hardware extra
@@ -61,7 +62,7 @@ ERRORS = {
 }
 
 
-class ArmError(RuntimeError):
+class ArmError(TwinError, RuntimeError):
     """The controller refused, stopped answering, or the port went away."""
 
 

@@ -16,12 +16,14 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from twin.errors import TwinError
+
 #: Stream names of the D435i and the image each carries.
 STREAMS = ("color", "ir1", "ir2", "depth")
 DISTORTION_MODELS = ("none", "brown_conrady", "inverse_brown_conrady")
 
 
-class StreamEnded(RuntimeError):
+class StreamEnded(TwinError, RuntimeError):
     """The camera has no more frames: a played-back recording reached its end."""
 
 

@@ -161,9 +161,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
         raise
     errors: tuple[type[BaseException], ...] = (StreamEnded, UnitFailed)
     if backend is not None:
+        from hardware.realsense import CameraError
         from hardware.serial_arm import ArmError
 
-        errors = (StreamEnded, ArmError, RuntimeError, ValueError)
+        errors = (StreamEnded, ArmError, CameraError)  # a bug stays a traceback
     try:
         meta = twin.api.run(plan, out, progress=progress_bar, resume=bool(args.resume),
                             source=scenario_source(source), backend=backend,
