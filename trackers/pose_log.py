@@ -75,7 +75,9 @@ def read_pose_log(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     for i, row in enumerate(rows[1:]):
         where = f"pose log {path} line {i + 2}"
         if len(row) < len(header):
-            raise ValueError(f"{where}: {len(row)} values, expected {len(header)}")
+            if any(x.strip() for k, x in enumerate(row) if k != cols[0]):  # cut mid-pose
+                raise ValueError(f"{where}: {len(row)} values, expected {len(header)}")
+            row = row + [""] * (len(header) - len(row))  # only its time: a logged loss
         cells = [row[c].strip() for c in cols]
         dropout = any(c == "" for c in cells[1:])
         try:
