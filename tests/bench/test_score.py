@@ -325,3 +325,16 @@ def test_a_motive_take_of_two_bodies_needs_body_and_scores_the_one_named(run, tm
     reg.write_text("\n".join(" ".join(map(str, row)) for row in np.linalg.inv(WORLD)) + "\n")
     _, r = score(run, log, "motive", tmp_path, capsys, "--body", "tool", "--registration", str(reg))
     assert abs(r["static"]["overall"]["tre"]["norm"]["mean"] - np.linalg.norm(INJECTED)) < 2.5e-4
+
+
+def test_a_log_stamped_by_frame_counter_is_refused_or_read_at_its_rate(run, tmp_path, capsys):
+    """An NDI export whose time column is a frame counter at 60 Hz: refused in one line
+    as it is (it scored 0 frames with exit 0); with --rate 60 it scores the injected
+    1.58 mm within 0.25 mm."""
+    t, T = truth(run)
+    log = write("ndi", tmp_path / "counter.csv", t * 60.0, with_error(T, INJECTED, 5e-5))
+    refused(run, log, "ndi", tmp_path, capsys, "--align")
+    reg = tmp_path / "T_L_log.json"
+    reg.write_text(json.dumps({"T_L_log": np.linalg.inv(WORLD).tolist()}))
+    _, r = score(run, log, "ndi", tmp_path, capsys, "--rate", "60", "--registration", str(reg))
+    assert abs(r["static"]["overall"]["tre"]["norm"]["mean"] - np.linalg.norm(INJECTED)) < 2.5e-4

@@ -195,6 +195,7 @@ def score(
     t_offset: float | None = None,
     registration: str | Path | None = None,
     body: str | None = None,
+    rate_hz: float | None = None,
     force: bool = False,
 ):
     """Score an external tracker's pose log against the GT of the run in ``run_dir``,
@@ -207,7 +208,8 @@ def score(
     known one; ``align`` registers the log's frame to the lens frame (absorbing any
     constant error with it), ``registration`` gives a known ``T_L_log`` instead (a
     file: JSON ``{"T_L_log": ...}`` or four lines of four numbers, metres); ``body``
-    names the rigid body of a Motive export that holds several. A log that
+    names the rigid body of a Motive export that holds several; ``rate_hz`` reads the
+    log's times as frame numbers at that rate (a counter, not seconds). A log that
     matches too few of the run's frames, or whose clock visibly disagrees with the
     run's, is refused (ScoreError) before ``out`` is made."""
     import shutil
@@ -234,13 +236,19 @@ def score(
         raise UsageError(str(e)) from None
     if t_offset is not None and not np.isfinite(t_offset):
         raise UsageError(f"--t-offset {t_offset}: expected a finite number of seconds")
+    if rate_hz is not None:
+        if not (np.isfinite(rate_hz) and rate_hz > 0):
+            raise UsageError(f"--rate {rate_hz}: expected the counter's frames per second, > 0")
+        t = t / rate_hz  # frame numbers to seconds
     T_L_log = read_registration(registration) if registration is not None else None
     new = not folder.exists()
     make_out_dir(folder, force)
     try:
         scored = score_log(run_dir, t, T, folder, tracker, align, sync, tolerance_s,
                            {"pose_log": str(log.resolve()), "format": fmt,
-                            **({"body": body} if body else {})}, t_offset, T_L_log)  # fmt: skip
+                            **({"body": body} if body else {}),
+                            **({"rate_hz": rate_hz} if rate_hz else {})},
+                           t_offset, T_L_log)  # fmt: skip
     except TwinError:
         if new:  # refused before anything was written into it: leave no empty --out
             shutil.rmtree(folder, ignore_errors=True)

@@ -13,7 +13,7 @@ def cmd_score(args: argparse.Namespace) -> int:
     scored, results = twin.api.score(
         args.pose_log, args.run, fmt=args.format, out=args.out, tracker=args.tracker,
         align=args.align, sync=args.sync, tolerance_s=tolerance, t_offset=args.t_offset,
-        registration=args.registration, body=args.body, force=args.force,
+        registration=args.registration, body=args.body, rate_hz=args.rate, force=args.force,
     )  # fmt: skip
     out = Path(args.out or f"{Path(args.run)}-{Path(args.pose_log).stem}")
     external = results.static().get("external")
@@ -48,6 +48,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--tracker", help="whose GT rows of the run (default: its first tracker)")
     p.add_argument("--body", help="the rigid body of a Motive export that holds several")
+    p.add_argument(
+        "--rate",
+        type=float,
+        metavar="HZ",
+        help="the log's times are frame numbers at HZ frames/s (a counter, not seconds)",
+    )
     p.add_argument("--align", action="store_true", help="align the log's frame to L (rigid)")
     p.add_argument(
         "--registration",
