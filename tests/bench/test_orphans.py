@@ -30,14 +30,19 @@ def start(tmp_path: Path) -> tuple[subprocess.Popen, Path, set[int]]:
          "--out", str(out), "--workers", "2"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=tmp_path,
     )  # fmt: skip
+    return proc, out, _workers_busy(proc, out / "parts", "*")
+
+
+def _workers_busy(proc: subprocess.Popen, folder: Path, pattern: str) -> set[int]:
+    """The processes under ``proc`` once two of them run and ``folder`` holds a unit's
+    file (``pattern``): the moment to stop it."""
     deadline = time.monotonic() + 180
     while time.monotonic() < deadline:
-        parts = list((out / "parts").glob("*")) if (out / "parts").is_dir() else []
-        if len(descendants(proc.pid)) >= 2 and parts:
-            return proc, out, descendants(proc.pid)
+        if len(descendants(proc.pid)) >= 2 and folder.is_dir() and any(folder.glob(pattern)):
+            return descendants(proc.pid)
         if proc.poll() is not None:
-            pytest.fail(f"the bench ended before it could be stopped: {proc.stdout.read()}")
-        time.sleep(0.2)
+            pytest.fail(f"the command ended before it could be stopped: {proc.stdout.read()}")
+        time.sleep(0.1)
     proc.kill()
     pytest.fail("no worker started within 180 s")
 
@@ -94,16 +99,7 @@ def start_sweep(tmp_path: Path) -> tuple[subprocess.Popen, Path, set[int]]:
          "--workers", "2"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=tmp_path,
     )  # fmt: skip
-    deadline = time.monotonic() + 180
-    while time.monotonic() < deadline:
-        units = list((out / "units").glob("unit-*")) if (out / "units").is_dir() else []
-        if len(descendants(proc.pid)) >= 2 and units:
-            return proc, out, descendants(proc.pid)
-        if proc.poll() is not None:
-            pytest.fail(f"the sweep ended before it could be stopped: {proc.stdout.read()}")
-        time.sleep(0.1)
-    proc.kill()
-    pytest.fail("no worker started within 180 s")
+    return proc, out, _workers_busy(proc, out / "units", "unit-*")
 
 
 @pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGTERM], ids=["kill-9", "sigterm"])
