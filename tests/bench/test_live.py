@@ -16,7 +16,7 @@ import numpy as np
 from small_bench import bench_toml
 
 from twin.cli import main
-from twin.run_folder import POSE, pose_from_values
+from twin.run_folder import GT_POSE, POSE, pose_from_values
 
 SCENARIO = bench_toml("live-small", seed=3)
 
@@ -56,14 +56,16 @@ def test_poses_reach_an_openigtlink_client_in_mm(tmp_path, capsys):
     pyigtl = needs.module("pyigtl")
     (tmp_path / "s.toml").write_text(SCENARIO)
     port = 18900 + int(time.time()) % 90
-    received, stop = [], threading.Event()
+    received, truth, tips, stop = [], [], [], threading.Event()
     client = pyigtl.OpenIGTLinkClient(host="127.0.0.1", port=port)
 
     def listen():
         while not stop.is_set():
-            m = client.wait_for_message("ir-pnp", timeout=0.2)
-            if m is not None:
-                received.append((m.timestamp, np.array(m.matrix)))
+            for device, kept in (("ir-pnpToLens", received), ("ir-pnpGtToLens", truth),
+                                 ("ir-pnpTipToLens", tips)):  # fmt: skip
+                m = client.wait_for_message(device, timeout=0.07)
+                if m is not None:
+                    kept.append((m.timestamp, np.array(m.matrix)))
 
     thread = threading.Thread(target=listen, daemon=True)
     thread.start()
@@ -84,6 +86,16 @@ def test_poses_reach_an_openigtlink_client_in_mm(tmp_path, capsys):
         T = pose_from_values(np.array([[float(r[c]) for c in POSE]]))[0]
         np.testing.assert_allclose(matrix[:3, :3], T[:3, :3], atol=1e-6)
         np.testing.assert_allclose(matrix[:3, 3], T[:3, 3] * 1000.0, atol=1e-4)
+    assert truth and tips  # the GT and the tooltip, each its own device
+    for stamp, matrix in truth:
+        r = table[min(table, key=lambda t: abs(t - stamp))]
+        gt = pose_from_values(np.array([[float(r[c]) for c in GT_POSE]]))[0]
+        np.testing.assert_allclose(matrix[:3, 3], gt[:3, 3] * 1000.0, atol=1e-4)
+    for stamp, matrix in tips:
+        r = table[min(table, key=lambda t: abs(t - stamp))]
+        tip = np.array([float(r[c]) for c in ("tip_x", "tip_y", "tip_z")]) * 1000.0
+        np.testing.assert_allclose(matrix[:3, 3], tip, atol=1e-3)
+        np.testing.assert_allclose(matrix[:3, :3], np.eye(3))
 
 
 def test_viewer_options_are_checked_before_the_run(tmp_path, capsys):

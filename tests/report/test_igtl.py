@@ -32,7 +32,9 @@ def _record(i: int):
     T = np.eye(4)
     T[:3, 3] = [0.01 * i, 0.02, 0.3]
     estimate = SimpleNamespace(detected=True, T_L_T=T)
-    return SimpleNamespace(timestamp=0.1 * i), SimpleNamespace(estimate=estimate, tracker="ir-pnp")
+    record = SimpleNamespace(estimate=estimate, tracker="ir-pnp", gt=SimpleNamespace(T_L_T=T),
+                             model=SimpleNamespace(tip=np.array([0.0, 0.0, 0.1])))  # fmt: skip
+    return SimpleNamespace(timestamp=0.1 * i), record
 
 
 def _wait(condition, timeout: float = 10.0) -> None:
@@ -70,7 +72,7 @@ def test_an_idle_client_blocks_no_other(server):
         _serve(server, range(50))
         last, deadline = None, time.monotonic() + 10
         while (last is None or last.timestamp < 4.9 - 1e-9) and time.monotonic() < deadline:
-            last = client.wait_for_message("ir-pnp", timeout=0.5) or last
+            last = client.wait_for_message("ir-pnpToLens", timeout=0.5) or last
         assert last is not None and abs(last.timestamp - 4.9) < 1e-9  # the 50th pose
         np.testing.assert_allclose(np.array(last.matrix)[:3, 3], [490.0, 20.0, 300.0])
     finally:
@@ -88,7 +90,7 @@ def test_a_client_sending_garbage_or_resetting_prints_nothing(server, capfd):
         bad.close()  # a reset, not a goodbye
         _wait(lambda: server.connected == 1)  # the reset one forgotten, the good one kept
         _serve(server, range(10))
-        assert good.wait_for_message("ir-pnp", timeout=5) is not None
+        assert good.wait_for_message("ir-pnpToLens", timeout=5) is not None
     finally:
         good.stop()
     out = capfd.readouterr()
@@ -126,3 +128,25 @@ def test_it_listens_on_loopback_or_the_named_interface(capsys):
     err = capsys.readouterr().err
     assert "--igtl-iface nosuch: no such network interface (there are: lo" in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_it_waits_for_a_client_when_asked(capsys):
+    """--igtl-wait S: the run starts once a client is there, or after S seconds."""
+    needs.module("pyigtl")
+    import threading
+
+    port, clients = _port(), []
+    late = threading.Timer(0.5, lambda: clients.append(socket.create_connection(("127.0.0.1",
+                                                                               port))))  # fmt: skip
+    late.start()
+    start = time.monotonic()
+    s = IgtlServer(port, wait_s=20)
+    waited = time.monotonic() - start
+    s.close()
+    late.join()
+    clients[0].close()
+    assert 0.4 < waited < 10, waited
+    start = time.monotonic()
+    IgtlServer(_port(), wait_s=0.3).close()
+    assert 0.3 <= time.monotonic() - start < 5
+    assert "no client came; the run goes on" in capsys.readouterr().err

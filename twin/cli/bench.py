@@ -64,6 +64,10 @@ def live_observers(args: argparse.Namespace) -> list:
         raise UsageError("--igtl-iface names where --igtl PORT serves: give --igtl PORT")
     if args.igtl is not None and not 0 < args.igtl < 65536:
         raise UsageError(f"--igtl {args.igtl}: expected a TCP port in 1-65535")
+    if args.igtl_wait and args.igtl is None:
+        raise UsageError("--igtl-wait waits for a client of --igtl PORT: give --igtl PORT")
+    if not 0 <= args.igtl_wait <= 3600:
+        raise UsageError(f"--igtl-wait {args.igtl_wait:g}: expected 0 to 3600 s")
     observers = []
     try:
         if args.viewer == "rerun":
@@ -71,7 +75,7 @@ def live_observers(args: argparse.Namespace) -> list:
                 out_file(args.rrd)
             observers.append(RerunView(args.rrd, args.viewer_url))
         if args.igtl is not None:
-            observers.append(IgtlServer(args.igtl, args.igtl_iface))
+            observers.append(IgtlServer(args.igtl, args.igtl_iface, args.igtl_wait))
     except (ImportError, ValueError) as e:
         raise UsageError(str(e)) from None
     except OSError as e:
@@ -284,4 +288,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--igtl-iface", help="--igtl: serve on this network interface (default loopback only)"
     )
+    p.add_argument(
+        "--igtl-wait", type=float, default=0.0, metavar="S",
+        help="--igtl: wait up to S seconds for a client before the run starts",
+    )  # fmt: skip
     p.set_defaults(func=cmd_bench)

@@ -1,6 +1,8 @@
 """The OpenIGTLink server of ``twin bench --igtl PORT``: every tracked pose as a
 TRANSFORM message (pyigtl packs it) to every connected client, as PLUS serves a
-tracker to 3D Slicer.
+tracker to 3D Slicer.  PLUS-style device names, in the tracker's lens frame L, mm:
+``<tracker>ToLens`` the estimate, ``<tracker>TipToLens`` its tooltip (a translation),
+``<tracker>GtToLens`` the ground truth (the twin's; none where it is unknown).
 
 Each client is served on its own: a client that connects and never reads is
 dropped once :data:`MAX_BACKLOG` bytes wait for it, and one that sends anything,
@@ -18,6 +20,9 @@ import socket
 import struct
 import sys
 import threading
+import time
+
+import numpy as np
 
 MM = 1e3
 #: bytes queued for one client before it counts as not reading and is dropped
@@ -46,7 +51,7 @@ class IgtlServer:
     ``<tracker>``, the tracker's lens frame L) on ``port`` of loopback, or of the
     interface ``iface``."""
 
-    def __init__(self, port: int, iface: str | None = None) -> None:
+    def __init__(self, port: int, iface: str | None = None, wait_s: float = 0.0) -> None:
         try:
             import pyigtl
         except ImportError:
@@ -65,6 +70,13 @@ class IgtlServer:
         self.thread.start()
         print(f"OpenIGTLink: serving each tracker's TRANSFORM (mm) on {self.where}",
               file=sys.stderr)  # fmt: skip
+        if wait_s > 0:  # a viewer that is to see the run from its first frame
+            print(f"OpenIGTLink: waiting up to {wait_s:g} s for a client", file=sys.stderr)
+            deadline = time.monotonic() + wait_s
+            while not self.connected and time.monotonic() < deadline:
+                time.sleep(0.05)
+            if not self.connected:
+                print("OpenIGTLink: no client came; the run goes on", file=sys.stderr)
 
     def _serve(self) -> None:
         """Accept clients, read and ignore what they send, forget those that leave."""
@@ -134,16 +146,25 @@ class IgtlServer:
         with self.lock:
             return len(self.clients)
 
-    def frame(self, frames, record) -> None:
-        e = record.estimate
-        if not e.detected or not self.connected:
-            return  # nobody listens: nothing is queued
-        T = e.T_L_T.copy()
+    def _transform(self, T: np.ndarray, device: str, stamp: float) -> bytes:
+        T = np.array(T, float)
         T[:3, 3] *= MM
-        message = self.pyigtl.TransformMessage(
-            T, timestamp=float(frames.timestamp), device_name=record.tracker
-        )
-        packed = message.pack()
+        return self.pyigtl.TransformMessage(T, timestamp=stamp, device_name=device).pack()
+
+    def frame(self, frames, record) -> None:
+        if not self.connected:
+            return  # nobody listens: nothing is queued
+        e, gt, name, stamp = record.estimate, record.gt, record.tracker, float(frames.timestamp)
+        packed = b""
+        if e.detected:
+            packed += self._transform(e.T_L_T, f"{name}ToLens", stamp)
+            tip = np.eye(4)
+            tip[:3, 3] = e.T_L_T[:3, :3] @ record.model.tip + e.T_L_T[:3, 3]
+            packed += self._transform(tip, f"{name}TipToLens", stamp)
+        if gt is not None and np.isfinite(gt.T_L_T).all():
+            packed += self._transform(gt.T_L_T, f"{name}GtToLens", stamp)
+        if not packed:
+            return
         with self.lock:
             for backlog in self.clients.values():
                 backlog += packed
