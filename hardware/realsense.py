@@ -38,6 +38,7 @@ except ImportError as _e:  # pragma: no cover - the hardware extra, or its libus
         else 'the RealSense backend needs pyrealsense2: pip install ".[hardware]"'
     )
 
+
 class CameraError(TwinError, ValueError, RuntimeError):
     """The RealSense (live or a recording) failed, or refused what was asked of it;
     the message says which.  A ValueError and a RuntimeError too, as it was."""
