@@ -173,3 +173,34 @@ def test_the_silhouette_is_every_pixel_the_model_covers():
                           gt.T_L_T[:3, :3], gt.T_L_T[:3, 3], got.shape)  # fmt: skip
         inter, union = (got & ref).sum(), (got | ref).sum()
         assert union > 1000 and inter / union > 0.98, (stream, int(got.sum()), int(ref.sum()))
+
+
+def test_an_occluded_tool_keeps_its_full_mask_and_loses_only_its_visible_part():
+    """A sphere between the colour camera and the tool: ``mask_visib`` (MuJoCo's
+    segmentation) loses the hidden part, ``mask_`` (the model's silhouette) keeps
+    every pixel the model covers; before, the full mask was right only where the
+    visible one covered its holes, so an occluded tool's ``mask_`` lost pixels."""
+    import mujoco
+
+    from twin.scene import Scene
+    from twin.sim.rig import SimRig
+    from twin.sim.tool_mesh import ToolMasks
+
+    rig = SimRig("passive", scene=Scene(yellow_distractors=1))
+    m, d = rig.model, rig.data
+    ball = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "clutter0")
+    m.geom_pos[ball] = 0.5 * (rig.T_M_lens("color")[:3, 3] + rig.T_M_T()[:3, 3])
+    m.geom_size[ball][0] = 0.02  # 20 mm, halfway: it hides a part of the tool
+    mujoco.mj_forward(m, d)
+    masks = ToolMasks(rig, ("color",))
+    gt, intr = rig.ground_truth("color"), rig.intrinsics["color"]
+    visible, full = masks.visible("color"), masks.full("color", gt.T_L_T)
+    masks.close()
+    K = np.array([[intr.fx, 0, intr.cx], [0, intr.fy, intr.cy], [0, 0, 1]])
+    ref = _rasterised(np.asarray(masks.mesh.vertices), np.asarray(masks.mesh.faces), K,
+                      gt.T_L_T[:3, :3], gt.T_L_T[:3, 3], full.shape)  # fmt: skip
+    edge = int((ref & ~cv2.erode(ref.astype(np.uint8), None)).sum())
+    assert visible.sum() < 0.9 * ref.sum(), (int(visible.sum()), int(ref.sum()))  # hidden
+    assert (visible & ~ref).sum() <= edge  # what is seen of the tool lies in its model
+    exported = full | visible  # the BOP writer's mask_
+    assert (exported ^ ref).sum() <= edge, (int(exported.sum()), int(ref.sum()), edge)
