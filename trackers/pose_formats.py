@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from trackers.pose_log import QUATERNION_TOLERANCE, read_pose_log
+from trackers.pose_log import QUATERNION_TOLERANCE, is_number, read_pose_log
 from twin.errors import TwinError
 from twin.limits import MAX_LOG_BYTES
 from twin.transforms import make_T, matrix_from_quat
@@ -80,12 +80,8 @@ def _numbers(row: list[str], cols: list[int], where: str) -> np.ndarray | None:
     try:
         return np.array([float(c) for c in cells])
     except ValueError:  # named by its field; what the cell holds is not echoed
-        for field, c in zip(cols, cells, strict=True):
-            try:
-                float(c)
-            except ValueError:
-                raise PoseFormatError(f"{where}: field {field + 1} is not a number") from None
-        raise
+        field = next(c for c, x in zip(cols, cells, strict=True) if not is_number(x, False))
+        raise PoseFormatError(f"{where}: field {field + 1} is not a number") from None
 
 
 def _finish(path: Path, t: list[float], T: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:

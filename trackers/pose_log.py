@@ -36,7 +36,7 @@ class PoseLogConfig:
     tolerance_s: float = 0.010
 
 
-def _is_number(text: str, empty_ok: bool) -> bool:
+def is_number(text: str, empty_ok: bool) -> bool:
     """Whether a cell reads as a number (or is empty where a loss is logged so)."""
     try:
         float(text)
@@ -85,7 +85,7 @@ def read_pose_log(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
             v = np.zeros(len(kind)) if dropout else np.array([float(c) for c in cells[1:]])
         except ValueError:  # named by its column; what the cell holds is not echoed
             bad = next(header[c] for k, (c, x) in enumerate(zip(cols, cells, strict=True))
-                       if not _is_number(x, empty_ok=k > 0))  # fmt: skip
+                       if not is_number(x, empty_ok=k > 0))  # fmt: skip
             raise ValueError(f"{where}: not a number in column {bad!r}") from None
         if not np.isfinite(t[i]):
             raise ValueError(f"{where}: t = {t[i]}: expected a finite time in s")

@@ -177,9 +177,9 @@ class RunPlan:
     scenario: BenchScenario
     groups: tuple[GroupPlan, ...]
     #: what the backend's sessions take of the scenario
-    settings: SessionSettings | None = None
+    settings: SessionSettings
     #: the scenario as a self-contained bench scenario file (its run folder's copy)
-    resolved: str = ""
+    resolved: str
 
     def reported_intrinsics(self) -> dict:
         """Each tracker's reported intrinsics, of the stream it reports in (px)."""
