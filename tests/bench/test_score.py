@@ -338,3 +338,74 @@ def test_a_log_stamped_by_frame_counter_is_refused_or_read_at_its_rate(run, tmp_
     reg.write_text(json.dumps({"T_L_log": np.linalg.inv(WORLD).tolist()}))
     _, r = score(run, log, "ndi", tmp_path, capsys, "--rate", "60", "--registration", str(reg))
     assert abs(r["static"]["overall"]["tre"]["norm"]["mean"] - np.linalg.norm(INJECTED)) < 2.5e-4
+
+
+def ndi_sample_log(path, t, T, lost=(), rate_hz=60.0, missing_after_face=False):
+    """A log in the layout NDI's Combined API sample writes: a reference tool first,
+    then the tool, each with its markers; a lost tool is ``Missing`` (after its face
+    number in some versions of the sample, in place of it in others)."""
+    header = ("#Tools,ToolInfo,Frame#,PortHandle,Face#,TransformStatus,Q0,Qx,Qy,Qz,Tx,Ty,Tz,"
+              "Error,Markers,State,Tx,Ty,Tz")  # fmt: skip
+    with open(path, "w", newline="") as f:
+        f.write(header + "\n")
+        w = csv.writer(f, lineterminator="\n")
+        for i, (ti, Ti) in enumerate(zip(t, T, strict=True)):
+            frame = int(round(ti * rate_hz))
+            marker = ["OK", 100.0, 200.0, 1500.0]
+            reference = ["8700449 s/n:0000000A", frame, "Port:1", 0, "Enabled",
+                         1, 0, 0, 0, 100.0, 200.0, 1500.0, 0.1, 1, *marker]  # fmt: skip
+            if i in lost:
+                gone = ["Missing", *[""] * 8]
+                tool = ["8700339 s/n:00000001", frame, "Port:2",
+                        *([0] if missing_after_face else []), *gone, 0]  # fmt: skip
+            else:
+                N = WORLD @ Ti
+                q = quat_from_matrix(N[:3, :3])
+                markers = [2, "OK", 1.0, 2.0, 3.0, "Missing", "", "", ""]
+                tool = ["8700339 s/n:00000001", frame, "Port:2", 0, "Enabled",
+                        *q, *(N[:3, 3] * 1e3), 0.09, *markers]  # fmt: skip
+            w.writerow([2, *reference, *tool])
+    return path
+
+
+def test_the_ndi_sample_layout_reads_to_its_documented_pose():
+    """docs/pose-logs/ndi-capi.csv: the README's pose, at 600 and 602 frames of 60 Hz;
+    without --rate refused, naming what to give."""
+    t, T = read_log(SAMPLES / "ndi-capi.csv", "ndi", rate_hz=60.0)
+    expected = make_T(rotation_from_rpy(0.1, -0.2, 0.3), [0.05, -0.02, 0.45])
+    np.testing.assert_allclose(T[0], WORLD @ expected, atol=1e-6)
+    np.testing.assert_allclose(t, [10.0, 10.0 + 1 / 30], atol=1e-9)
+    assert np.isnan(T[1]).all()
+    with pytest.raises(ValueError, match="by frame number only: give the tracker's frame rate"):
+        read_log(SAMPLES / "ndi-capi.csv", "ndi")
+
+
+@pytest.mark.parametrize("missing_after_face", [False, True])
+def test_an_ndi_sample_log_of_two_tools_needs_body_and_scores_the_one_named(
+    run, tmp_path, capsys, missing_after_face
+):
+    """The Combined API sample's CSV with a reference and the tool: refused without
+    --body (naming both) and without --rate; with both, the injected 1.58 mm comes back
+    within 0.25 mm and the lost frame is a loss."""
+    t, T = truth(run)
+    log = ndi_sample_log(tmp_path / "capi.csv", t, with_error(T, INJECTED, 5e-5), lost=(2,),
+                         missing_after_face=missing_after_face)  # fmt: skip
+    err = refused(run, log, "ndi", tmp_path, capsys, "--rate", "60")
+    assert "holds 2 tools (8700449 s/n:0000000A, 8700339 s/n:00000001)" in err
+    err = refused(run, log, "ndi", tmp_path, capsys, "--body", "8700339 s/n:00000001")
+    assert "--rate HZ" in err
+    reg = tmp_path / "T_L_log.txt"
+    reg.write_text("\n".join(" ".join(map(str, row)) for row in np.linalg.inv(WORLD)) + "\n")
+    _, r = score(run, log, "ndi", tmp_path, capsys, "--body", "8700339 s/n:00000001",
+                 "--rate", "60", "--registration", str(reg))  # fmt: skip
+    assert abs(r["static"]["overall"]["tre"]["norm"]["mean"] - np.linalg.norm(INJECTED)) < 2.5e-4
+    assert r["static"]["overall"]["detected"] == r["static"]["overall"]["frames"] - 1
+
+
+def test_an_ndi_sample_row_cut_short_is_one_line(run, tmp_path, capsys):
+    t, T = truth(run)
+    log = ndi_sample_log(tmp_path / "capi.csv", t[:3], T[:3])
+    lines = log.read_text().splitlines()
+    log.write_text("\n".join([*lines[:2], lines[2][: len(lines[2]) // 2]]) + "\n")
+    err = refused(run, log, "ndi", tmp_path, capsys, "--rate", "60", "--body", "Port:2")
+    assert "line 3" in err and ("ends at field" in err or "not a number" in err)

@@ -208,8 +208,9 @@ def score(
     known one; ``align`` registers the log's frame to the lens frame (absorbing any
     constant error with it), ``registration`` gives a known ``T_L_log`` instead (a
     file: JSON ``{"T_L_log": ...}`` or four lines of four numbers, metres); ``body``
-    names the rigid body of a Motive export that holds several; ``rate_hz`` reads the
-    log's times as frame numbers at that rate (a counter, not seconds). A log that
+    names the rigid body of a Motive export (or the tool of an NDI one) that holds
+    several; ``rate_hz`` reads the log's times as frame numbers at that rate (a
+    counter, not seconds; an NDI log without a time column needs it). A log that
     matches too few of the run's frames, or whose clock visibly disagrees with the
     run's, is refused (ScoreError) before ``out`` is made."""
     import shutil
@@ -231,15 +232,11 @@ def score(
     folder = Path(out if out is not None else f"{run_dir}-{log.stem}")
     not_an_input(folder, [run_dir, log, *([registration] if registration else [])])
     try:
-        t, T = read_log(log, fmt, body)
+        t, T = read_log(log, fmt, body, rate_hz)
     except PoseFormatError as e:
         raise UsageError(str(e)) from None
     if t_offset is not None and not np.isfinite(t_offset):
         raise UsageError(f"--t-offset {t_offset}: expected a finite number of seconds")
-    if rate_hz is not None:
-        if not (np.isfinite(rate_hz) and rate_hz > 0):
-            raise UsageError(f"--rate {rate_hz}: expected the counter's frames per second, > 0")
-        t = t / rate_hz  # frame numbers to seconds
     T_L_log = read_registration(registration) if registration is not None else None
     new = not folder.exists()
     make_out_dir(folder, force)

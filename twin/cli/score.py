@@ -47,12 +47,17 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         help="the log's format (default: tum for .tum/.txt, else csv); trackers/pose_formats.py",
     )
     p.add_argument("--tracker", help="whose GT rows of the run (default: its first tracker)")
-    p.add_argument("--body", help="the rigid body of a Motive export that holds several")
+    p.add_argument(
+        "--body",
+        help="the rigid body of a Motive export, or the tool (ToolInfo or port) of an NDI "
+        "sample log, that holds several",
+    )
     p.add_argument(
         "--rate",
         type=float,
         metavar="HZ",
-        help="the log's times are frame numbers at HZ frames/s (a counter, not seconds)",
+        help="the log's times are frame numbers at HZ frames/s (a counter, not seconds); an "
+        "NDI log without a Time column needs it",
     )
     p.add_argument("--align", action="store_true", help="align the log's frame to L (rigid)")
     p.add_argument(
