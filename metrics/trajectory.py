@@ -11,6 +11,9 @@ offset).  With ``h(A, B) = max_a min_b ||a - b||``:
 
 plus the modified Hausdorff distance (Dubuisson and Jain 1994) and the
 discrete Frechet distance, which respects the order of points.  Metres.
+
+THD is a maximum of one run: ``thd_interval`` gives the 95 % interval another
+run of the same rig would give it (a parametric bootstrap of the run's noise).
 """
 
 from __future__ import annotations
@@ -231,4 +234,137 @@ def thd(
         n_tracked=len(tracked),
         n_path=len(s),
         tracked_to_path=d_ts,
+    )
+
+
+#: THD's interval: draws of the parametric bootstrap; the Savitzky-Golay fit that
+#: splits a track's error from the path into its systematic part and its noise:
+#: at most 11 frames and at most 20 mm of the run (the systematic error follows the
+#: pose, which a sparse run changes a lot between frames), at least 5, order 2.
+THD_DRAWS = 100
+THD_NOISE_WINDOW = 11
+THD_NOISE_SPAN = 0.02
+THD_NOISE_ORDER = 2
+
+
+def _tangents(curve: np.ndarray, tree: cKDTree, q: np.ndarray) -> np.ndarray:
+    """The unit tangent of the polyline ``curve`` at each of the points ``q`` on it."""
+    _, i = tree.query(q, workers=_workers(len(q)))
+    t = curve[np.minimum(i + 1, len(curve) - 1)] - curve[np.maximum(i - 1, 0)]
+    return t / np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-300)
+
+
+def _noise_covariance(noise: np.ndarray, tangents: np.ndarray) -> np.ndarray:
+    """The 3x3 covariance Sigma of a noise seen only across the path: each residual
+    ``noise[i]`` is the noise projected off the tangent, ``P_i n`` with
+    ``P_i = I - t_i t_i^T``, so ``E[r r^T] = P_i Sigma P_i``; Sigma is the least-
+    squares fit of that over the run, clipped to positive semi-definite. A share of
+    Sigma along a direction the path never leaves is not seen, and does not move
+    THD_S either."""
+    P = np.eye(3) - tangents[:, :, None] * tangents[:, None, :]
+    basis = []  # the six symmetric unit matrices
+    for a in range(3):
+        for b in range(a, 3):
+            E = np.zeros((3, 3))
+            E[a, b] = E[b, a] = 1.0
+            basis.append(E)
+    A = np.stack([(P @ E @ P).reshape(len(P), 9) for E in basis], axis=2).reshape(-1, 6)
+    y = (noise[:, :, None] * noise[:, None, :]).reshape(-1)
+    x = np.linalg.lstsq(A, y, rcond=None)[0]
+    sigma = sum(v * E for v, E in zip(x, basis, strict=True))
+    w, V = np.linalg.eigh(sigma)
+    return (V * np.clip(w, 0.0, None)) @ V.T
+
+
+def _local_fit(x: np.ndarray, window: int, order: int) -> tuple[np.ndarray, float]:
+    """Savitzky-Golay smoothing of the rows of ``x``: each row the value at its frame
+    of a least-squares polynomial of ``order`` over the ``window`` frames about it
+    (the first and last frames from the first and last window's fit); and the
+    weight the fit gives a point itself (scipy.signal's ``savgol_filter`` with
+    ``mode="interp"``, without importing scipy.signal, which costs 0.7 s)."""
+    half = window // 2
+    V = np.vander(np.arange(-half, half + 1, dtype=float), order + 1, increasing=True)
+    H = V @ np.linalg.pinv(V)  # row j: the weights giving the fit's value at frame j
+    out = np.empty_like(x)
+    for axis in range(x.shape[1]):
+        out[half:-half, axis] = np.convolve(x[:, axis], H[half][::-1], mode="valid")
+    out[:half], out[-half:] = H[:half] @ x[:window], H[half + 1 :] @ x[-window:]
+    return out, float(H[half, half])
+
+
+@dataclass(frozen=True)
+class ThdInterval:
+    """95 % intervals (m) of THD_S and THD_H over re-runs with the run's noise."""
+
+    thd_s: tuple[float, float]
+    thd_h: tuple[float, float]
+    noise_sd: tuple[float, float, float]  # per axis of the path's frame, m
+    draws: int
+
+
+def thd_interval(
+    path: np.ndarray, tracked: np.ndarray, result: ThdResult, truth: np.ndarray | None = None,
+    draws: int = THD_DRAWS, seed: int = 0, spacing: float = PATH_SPACING,
+) -> ThdInterval | None:  # fmt: skip
+    """The 95 % interval of THD_S and THD_H that another run of the same rig would
+    give: the same systematic error, fresh noise. Each tracked point's error (time
+    order, dropouts left out) is split into a systematic part (a Savitzky-Golay fit,
+    ``THD_NOISE_WINDOW`` frames at most) and noise, whose covariance (corrected for
+    the share the fit keeps) draws ``draws`` new runs of Gaussian noise, independent
+    from frame to frame, each scored against the path with ``result``'s alignment.
+
+    The error is from ``truth`` (the true tips of the tracked points, the tracked
+    frame, m: the twin's GT) when given; else from the path, which shows the noise
+    only across it (``_noise_covariance``) and takes the arm's own deviation from
+    the path for noise where frames are far apart (a wider interval, not a wrong
+    one). A bootstrap resampling the run's points could never exceed their maximum;
+    this one can. None when there are too few points for the fit."""
+    tracked = checks.points(tracked, "tracked", allow_nan=True)
+    kept = np.all(np.isfinite(tracked), axis=1)
+    tracked = tracked[kept]
+    step = np.median(np.linalg.norm(np.diff(tracked, axis=0), axis=1)) if len(tracked) > 1 else 0
+    window = min(THD_NOISE_WINDOW, len(tracked), int(THD_NOISE_SPAN / max(step, 1e-12)) + 1)
+    window = max(THD_NOISE_ORDER + 3, window - (1 - window % 2))  # odd, and > order + 2
+    if window > len(tracked):
+        return None
+    s = resample_path(path, spacing)
+    curve = decimate_path(s, spacing)
+    tree_curve = cKDTree(curve)
+    X_inv = np.linalg.inv(result.T_align)
+    if truth is not None:
+        truth = checks.points(truth, "truth")
+        if len(truth) != len(kept):
+            raise ValueError(f"truth has {len(truth)} points: expected {len(kept)}, one a tip")
+        truth = truth[kept]
+        systematic, share = _local_fit(tracked - truth, window, THD_NOISE_ORDER)
+        sigma = np.cov((tracked - truth - systematic).T) / (1.0 - share)
+        base = apply(X_inv, truth + systematic)
+        R = X_inv[:3, :3]
+        sigma = R @ sigma @ R.T  # into the path's frame
+    else:
+        in_s = apply(X_inv, tracked)
+        on_path = closest_on_polyline(curve, tree_curve, in_s)
+        # the error from the path changes slowly along the run even where the motion
+        # is fast between frames: its local fit is the systematic error
+        systematic, share = _local_fit(in_s - on_path, window, THD_NOISE_ORDER)
+        noise = (in_s - on_path - systematic) / np.sqrt(1.0 - share)
+        sigma = _noise_covariance(noise, _tangents(curve, tree_curve, on_path))
+        base = on_path + systematic
+    # the fit keeps ``share`` of the noise's variance: draw the rest, so each drawn
+    # point has the run's noise, not more
+    w, V = np.linalg.eigh(sigma * (1.0 - share))
+    draw = V * np.sqrt(np.clip(w, 0.0, None))  # draw @ draw.T is that covariance
+    rng = np.random.default_rng(seed)
+    thd_s, thd_h = np.empty(draws), np.empty(draws)
+    for k in range(draws):
+        run = base + rng.standard_normal(base.shape) @ draw.T
+        d_ts = np.linalg.norm(closest_on_polyline(curve, tree_curve, run) - run, axis=1)
+        thd_s[k] = d_ts.max()
+        gaps, _ = cKDTree(run).query(s, workers=1)  # THD_T; threads cost more than they save
+        thd_h[k] = max(thd_s[k], gaps.max())
+    return ThdInterval(
+        thd_s=tuple(float(v) for v in np.percentile(thd_s, [2.5, 97.5])),
+        thd_h=tuple(float(v) for v in np.percentile(thd_h, [2.5, 97.5])),
+        noise_sd=tuple(float(v) for v in np.sqrt(np.diag(sigma))),
+        draws=draws,
     )

@@ -50,11 +50,13 @@ def test_the_smoke_study_on_one_and_two_workers_and_resumed(tmp_path, capsys):
     assert all(0 < float(r["value"]) < 2e-3 for r in tre)  # m: ir-pnp on the ideal twin
     # each mean with its 95 % interval over the unit's frames (they were NaN for TRE, TOE
     # and TJM: the metric's path ended at the mean, past its interval)
-    for metric in ("tre", "toe", "tjm", "static_detection"):
+    for metric in ("tre", "toe", "tjm", "static_detection", "thd_s", "thd_h"):
         for r in (r for r in rows if r["metric"] == metric):
             low, value, high = float(r["ci_low"]), float(r["value"]), float(r["ci_high"])
-            assert np.isfinite([low, high]).all() and low <= value <= high, (metric, r)
-            assert high > low, (metric, r)  # an interval, not a point
+            assert np.isfinite([low, high]).all() and high > low, (metric, r)  # not a point
+            if not metric.startswith("thd"):  # THD's is where a re-run's would fall
+                assert low <= value <= high, (metric, r)
+    assert sum(r["metric"].startswith("thd") for r in rows) == 8  # 4 units, S and H
     import pyarrow.parquet as pq
 
     assert pq.read_table(two / "study.parquet").num_rows == len(rows)

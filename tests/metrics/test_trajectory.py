@@ -10,6 +10,7 @@ from metrics.trajectory import (
     modified_hausdorff,
     resample_path,
     thd,
+    thd_interval,
 )
 
 
@@ -139,3 +140,44 @@ def test_discrete_frechet_matches_the_textbook_recursion():
                 prev = min(ca[i - 1, j], ca[i - 1, j - 1], ca[i, j - 1])
             ca[i, j] = max(prev, d[i, j])
     assert discrete_frechet(a, b) == pytest.approx(ca[-1, -1], abs=1e-15)
+
+
+def _loop(frames):
+    """A 0.1 m circle followed once in ``frames`` frames, a systematic error that
+    follows the pose (up to 0.58 mm) and per-axis noise of SD 0.2, 0.1, 0.3 mm."""
+    t = np.linspace(0, 2 * np.pi, frames)
+    path = np.c_[0.1 * np.cos(t), 0.1 * np.sin(t), 0.4 + 0 * t]
+    systematic = np.c_[0.0005 * np.sin(3 * t), 0 * t, 0.0003 * np.cos(t)]
+    return path, path + systematic, np.array([2e-4, 1e-4, 3e-4])
+
+
+@pytest.mark.parametrize("frames, with_truth", [(400, False), (400, True), (31, True)])
+def test_thds_interval_from_one_run_covers_what_reruns_give(frames, with_truth):
+    """40 re-runs with fresh noise give THD_S its spread; the interval from one run
+    (its noise drawn anew about its systematic error) lands on it: each end within
+    -20 % and +30 % of the re-runs' 2.5 and 97.5 percentiles, and at least 4 of 5
+    runs' intervals hold the run's own THD_S. A bootstrap of the points could not
+    exceed their maximum; a 900-frame run gives 0.98-1.07 and 1.03-1.12 of them."""
+    path, truth, sd = _loop(frames)
+    rng = np.random.default_rng(3)
+    reruns = [thd(path, truth + rng.normal(0, sd, truth.shape)).thd_s for _ in range(40)]
+    lo, hi = np.percentile(reruns, [2.5, 97.5])
+    held = 0
+    for _ in range(5):
+        tracked = truth + rng.normal(0, sd, truth.shape)
+        r = thd(path, tracked)
+        iv = thd_interval(path, tracked, r, truth if with_truth else None)
+        assert 0.8 < iv.thd_s[0] / lo < 1.3 and 0.8 < iv.thd_s[1] / hi < 1.3, (iv, lo, hi)
+        held += iv.thd_s[0] <= r.thd_s <= iv.thd_s[1]
+        assert iv.thd_h[0] <= iv.thd_h[1] and iv.thd_h[0] >= iv.thd_s[0] - 1e-12
+    assert held >= 4
+    if with_truth:  # the noise is read back, per axis (the path's frame is L's here)
+        np.testing.assert_allclose(iv.noise_sd, sd, rtol=0.4)
+
+
+def test_thds_interval_of_a_noiseless_run_is_its_thd():
+    path, truth, _ = _loop(300)
+    r = thd(path, truth)
+    iv = thd_interval(path, truth, r, truth)
+    np.testing.assert_allclose(iv.thd_s, [r.thd_s, r.thd_s], atol=1e-9)
+    assert thd_interval(path[:4], truth[:4], thd(path[:4], truth[:4])) is None  # too few

@@ -84,6 +84,8 @@ def test_a_client_sending_garbage_or_resetting_prints_nothing(server, capfd):
     capfd.readouterr()
     good = _client(server)
     try:
+        _wait(lambda: server.connected == 1)  # the good one first: else the count of one
+        # below could be the bad one, accepted before the good one and not yet reset
         bad = socket.create_connection(server.listener.getsockname())
         bad.sendall(b"\x00\x01not an OpenIGTLink header" * 40)
         bad.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))

@@ -24,7 +24,8 @@ from twin.output import replacing, replacing_file
 from twin.study import Study
 
 #: The tidy table's metrics: (name, path into a tracker's results.json, unit).
-METRICS = (  # a path to a summary (its mean and 95 % CI), or to a number (THD: a maximum)
+METRICS = (  # a path to a summary (its mean and 95 % CI), or to a number (THD: a maximum,
+    # its interval beside it in ``thd_ci95``)
     ("tre", ("static", "overall", "tre", "norm"), "m"),
     ("toe", ("static", "overall", "toe", "angle"), "rad"),
     ("tjm", ("static", "overall", "tjm", "norm"), "m"),
@@ -183,7 +184,8 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
 
 def tidy_rows(units: list[Unit], folders: dict[int, Path]) -> list[dict]:
     """A row per unit, tracker and metric, with its 95 % CI (Student t over the
-    frames for a mean, Wilson for a detection rate) and the unit's factor values."""
+    frames for a mean, Wilson for a detection rate, a parametric bootstrap of the
+    run's noise for THD) and the unit's factor values."""
     rows = []
     for u in units:
         results = json.loads((folders[u.index] / "results.json").read_text())["trackers"]
@@ -196,6 +198,8 @@ def tidy_rows(units: list[Unit], folders: dict[int, Path]) -> list[dict]:
                 lo = hi = np.nan
                 if isinstance(v, dict) and v.get("ci95"):
                     lo, hi = v["ci95"]
+                elif metric.startswith("thd") and isinstance(parent, dict):
+                    lo, hi = parent.get("thd_ci95", {}).get(metric, (np.nan, np.nan))
                 elif metric.endswith("detection") and isinstance(parent, dict):
                     lo, hi = wilson_interval(parent.get("detected", 0), parent.get("frames", 0))
                 rows.append({"unit": u.index, "tracker": tracker, "metric": metric,

@@ -15,7 +15,7 @@ from metrics.gum import distinguishable, gt_uncertainty
 from metrics.registration import fle_parts, predicted_tre, ray_residuals
 from metrics.results import across_configurations, json_safe, metric_summary, static_result
 from metrics.statistics import kruskal, pairwise
-from metrics.trajectory import PATH_SPACING, thd
+from metrics.trajectory import PATH_SPACING, thd, thd_interval
 from twin.camera_spec import load_camera_spec
 from twin.output import write_text
 from twin.results import SCHEMA
@@ -233,6 +233,16 @@ def analyse(run_dir: Path) -> dict:
                     points=r.n_tracked,
                     path_points=r.n_path,
                 )
+                # the twin's GT tips tell the noise from the arm's deviation from the path
+                gt_tips = _columns(cols, dynamic, ["gt_tip_x", "gt_tip_y", "gt_tip_z"])
+                known = np.isfinite(gt_tips[detected]).all()
+                interval = thd_interval(path, tips[detected], r,
+                                        gt_tips[detected] if known else None)  # fmt: skip
+                if interval is not None:
+                    dyn["thd_ci95"] = {"thd_s": list(interval.thd_s),
+                                       "thd_h": list(interval.thd_h),
+                                       "noise_sd": list(interval.noise_sd),
+                                       "draws": interval.draws}  # fmt: skip
             elif detected.sum() < 3:
                 dyn["reason"] = "fewer than 3 tracked points"
             else:

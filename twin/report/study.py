@@ -17,10 +17,15 @@ from twin.output import write_text
 from twin.report.figures import save_figure, subplots
 from twin.study import Study
 
-#: What the report plots per factor: (metric, label, scale to the shown unit).
+#: What the report plots per factor, each with its 95 % interval: (metric, label,
+#: scale to the shown unit). A metric no unit has is left out.
 PLOTTED = (
     ("tre", "TRE, mm", 1e3),
+    ("toe", "TOE, deg", 180.0 / np.pi),
+    ("tjm", "TJM, mm", 1e3),
     ("static_detection", "static detection, %", 100.0),
+    ("thd_h", "THD_H, mm", 1e3),
+    ("dynamic_detection", "dynamic detection, %", 100.0),
 )
 
 
@@ -46,21 +51,32 @@ def _series(rows: Sequence[dict], key: str, tracker: str, metric: str):
 
 
 def factor_figure(rows: Sequence[dict], study: Study, key: str, path: Path) -> Path:
-    """Each plotted metric against the factor ``key``, a line per tracker, 95 % CIs."""
+    """Each plotted metric against the factor ``key``, a line per tracker, each value
+    with its 95 % interval as a bar (THD's is where a re-run would fall, so the value
+    need not sit inside it)."""
     trackers = list(dict.fromkeys(r["tracker"] for r in rows))
-    fig, axes = subplots(1, len(PLOTTED), figsize=(5.2 * len(PLOTTED), 3.4))
-    for ax, (metric, label, scale) in zip(axes, PLOTTED, strict=True):
-        for t in trackers:
+    shown = [m for m in PLOTTED if any(r["metric"] == m[0] and np.isfinite(r["value"])
+                                       for r in rows)]  # fmt: skip
+    cols = min(3, len(shown)) or 1
+    rows_of_panels = -(-len(shown) // cols) or 1
+    fig, axes = subplots(rows_of_panels, cols, figsize=(4.6 * cols, 3.2 * rows_of_panels),
+                         squeeze=False)  # fmt: skip
+    panels = list(axes.ravel())
+    for ax, (metric, label, scale) in zip(panels, shown, strict=False):
+        for i, t in enumerate(trackers):
             x, y, lo, hi = _series(rows, key, t, metric)
             if not len(x):
                 continue
-            err = np.vstack([np.nan_to_num(y - lo), np.nan_to_num(hi - y)]) * scale
-            ax.errorbar(range(len(x)), y * scale, yerr=err, marker="o", capsize=3, label=t)
+            at = np.arange(len(x)) + (i - (len(trackers) - 1) / 2) * 0.06  # side by side
+            line = ax.plot(at, y * scale, marker="o", label=t)[0]
+            ax.vlines(at, lo * scale, hi * scale, color=line.get_color(), lw=1.5)
             ax.set_xticks(range(len(x)), [_level(v) for v in x])
         ax.set_xlabel(key)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
+    for ax in panels[len(shown) :]:
+        ax.set_visible(False)
+    panels[0].legend(fontsize=7)
     return save_figure(fig, path, path.parent.parent)  # in the study's figures/
 
 
@@ -226,7 +242,8 @@ def write_study_report(
     lines = [f"# Study {study.id}", "", study.description, "",
              f"{units} units, design `{study.design}`; the tidy table is study.csv "
              "(and study.parquet): a row per unit, tracker and metric, with its 95 % CI "
-             "(Student t over the frames; Wilson for a detection rate) and the factors.",
+             "(Student t over the frames; Wilson for a detection rate; for THD, where a "
+             "re-run with the unit's noise would fall) and the factors.",
              ""]  # fmt: skip
     if study.design in ("oat", "full"):
         lines += ["## Each factor", "",
