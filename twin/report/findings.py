@@ -62,6 +62,9 @@ def ranking(results: Results, path: str) -> list[tuple[str, float, list | None]]
     rows = []
     for name, tracker in results.trackers.items():
         mean, ci = _value(tracker.node(*path.split("/")))
+        *parent, leaf = path.split("/")
+        if ci is None and leaf.startswith("thd_"):  # a maximum: its interval beside it
+            ci = (tracker.node(*parent, "thd_ci95") or {}).get(leaf)
         if mean is not None and math.isfinite(mean):
             rows.append((name, mean, ci))
     return sorted(rows, key=lambda r: r[1])

@@ -332,16 +332,23 @@ def dynamic_thd(dynamic: dict) -> Lines:
         "",
         "THD_S: the worst tracked point's distance from the programmed path (accuracy); THD_T: "
         "the worst gap along the path (coverage); after rigid ICP of the path to the "
-        "tracked points.",
+        "tracked points. A maximum has no t interval: the 95 % one given is where another "
+        "run with this run's noise would put THD_H (docs/metrics.md).",
         "",
     ]
     keys = ("thd_s", "thd_t", "thd_h", "modified_hausdorff", "frechet", "icp_rms")
+
+    def rerun(d: dict) -> str:  # where another run of the rig would put THD_H
+        lo_hi = (d.get("thd_ci95") or {}).get("thd_h")
+        return f"{_num(lo_hi[0], MM)} to {_num(lo_hi[1], MM)}" if lo_hi else "-"
+
     rows = [
         [n, str(d.get("points", d["detected"])), f"{d['detection_rate'] * 100:.1f} %",
-         *(_num(d.get(k), MM) for k in keys)]
+         *(_num(d.get(k), MM) for k in keys[:3]), rerun(d), *(_num(d.get(k), MM) for k in keys[3:])]
         for n, d in dynamic.items()
     ]  # fmt: skip
-    header = ["tracker", "points", "detection", "THD_S", "THD_T", "THD_H", "modified"]
+    header = ["tracker", "points", "detection", "THD_S", "THD_T", "THD_H", "THD_H 95 % of a re-run",
+              "modified"]  # fmt: skip
     lines += table(header + ["Frechet", "ICP RMS"], rows)
     moving = {n: d for n, d in dynamic.items() if d.get("tre")}
     if moving:
