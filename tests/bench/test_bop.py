@@ -88,9 +88,13 @@ def test_cameras_poses_masks_and_gt_info_agree(dataset):
             info = infos[0][0]
             assert info["px_count_all"] == mask.sum() and info["px_count_visib"] == visib.sum()
             assert not (visib & ~mask).any() and 0.5 < info["visib_fract"] <= 1.0
-            ys, xs = np.nonzero(mask)
-            assert info["bbox_obj"] == [xs.min(), ys.min(), xs.max() - xs.min() + 1,
-                                        ys.max() - ys.min() + 1]  # fmt: skip
+            ys, xs = np.nonzero(mask)  # the tool is whole in the image here
+            # bop_toolkit's calc_2d_bbox: (x, y, x_max - x, y_max - y)
+            assert info["bbox_obj"] == [xs.min(), ys.min(), xs.max() - xs.min(),
+                                        ys.max() - ys.min()]  # fmt: skip
+            ys, xs = np.nonzero(visib)
+            assert info["bbox_visib"] == [xs.min(), ys.min(), xs.max() - xs.min(),
+                                          ys.max() - ys.min()]  # fmt: skip
             if modality == "depth":
                 depth = cv2.imread(str(folder / "depth_stereo" / "000000.png"), -1)
                 z_mm = depth[visib] * cams[0]["depth_scale"]
@@ -152,7 +156,7 @@ def test_the_gt_info_agrees_with_the_model_rendered_at_its_gt_pose(dataset):
             assert abs(info["px_count_all"] - n) <= edge, (sensor, info["px_count_all"], n, edge)
             assert abs(int((mask > 0).sum()) - n) <= edge
             ys, xs = np.nonzero(ref)
-            box = [xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1]
+            box = [xs.min(), ys.min(), xs.max() - xs.min(), ys.max() - ys.min()]
             assert np.abs(np.array(info["bbox_obj"]) - box).max() <= 2, (sensor, box)
 
 
@@ -204,3 +208,44 @@ def test_an_occluded_tool_keeps_its_full_mask_and_loses_only_its_visible_part():
     assert (visible & ~ref).sum() <= edge  # what is seen of the tool lies in its model
     exported = full | visible  # the BOP writer's mask_
     assert (exported ^ ref).sum() <= edge, (int(exported.sum()), int(ref.sum()), edge)
+
+
+def test_the_test_targets_list_what_enumerate_test_targets_would(dataset):
+    """test_targets_bop19.json at the root: the eval sensor's (color) images whose
+    tool shows at least 10 % of its silhouette, as bop_toolkit's
+    scripts/enumerate_test_targets.py lists them from scene_gt_info."""
+    info = json.loads((dataset / "dataset_info.json").read_text())
+    assert (info["eval_sensor"], info["eval_modality"]) == ("color", "rgb")
+    expected = []
+    for scene in sorted(int(d.name) for d in (dataset / "test").iterdir() if d.is_dir()):
+        folder = dataset / "test" / f"{scene:06d}"
+        infos = load_json_int_keys(folder / "scene_gt_info_color.json")
+        for im in sorted(infos):
+            if infos[im][0]["visib_fract"] >= 0.1:
+                expected.append({"scene_id": scene, "im_id": im, "obj_id": 1, "inst_count": 1})
+    targets = json.loads((dataset / "test_targets_bop19.json").read_text())
+    assert targets == expected and len(targets) == 5  # one frame of each configuration
+
+
+def test_a_tool_beyond_the_image_edge_is_counted_whole():
+    """calc_gt_info renders on a canvas three times the image: px_count_all and bbox_obj
+    include the part of the silhouette beyond the edge, and a box may start left of
+    the image. The tool moved 0.15 m to the right runs off the colour image."""
+    import trimesh
+
+    from twin.bench.bop import _bbox
+    from twin.interfaces import Intrinsics
+    from twin.sim.tool_mesh import silhouette
+
+    intr = Intrinsics(width=64, height=48, fx=60.0, fy=60.0, cx=32.0, cy=24.0)
+    box = trimesh.creation.box(extents=(0.04, 0.02, 0.001))
+    T = np.eye(4)
+    T[:3, 3] = [-0.03, 0.0, 0.1]  # the box spans x in [-0.05, -0.01] m at 0.1 m: u from 2 to 26
+    inside = silhouette(box, T, intr)
+    assert _bbox(inside) == [2, 18, 24, 12]
+    T[:3, 3] = [-0.06, 0.0, 0.1]  # u from -16 to 8: half of it is left of the image
+    whole = silhouette(box, T, intr, margin=64)
+    assert whole.shape == (48 + 128, 64 + 128)
+    x, y, w, h = _bbox(whole, 64)
+    assert (x, y, w, h) == (-16, 18, 24, 12)
+    assert whole.sum() > 2 * silhouette(box, T, intr).sum() > 0

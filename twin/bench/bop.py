@@ -23,6 +23,11 @@ from twin.output import replacing, write_bytes, write_text
 
 IMAGE_FOLDER = {"color": "rgb", "ir1": "gray", "ir2": "gray", "depth": "depth"}
 TOOL_OBJ_ID = 1
+#: bop_toolkit's scripts/enumerate_test_targets.py: an object is a target of an image
+#: when at least this share of its silhouette is visible.
+MIN_VISIB_FRACT = 0.1
+#: The sensor whose annotations the evaluation reads (``eval_sensor``), by preference.
+EVAL_STREAMS = ("color", "ir1", "ir2", "depth")
 #: zlib level 1: PNG stays lossless and writes 3-4x faster than the default.
 PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1]
 
@@ -95,17 +100,16 @@ SENSORS = {
 }
 
 
-def _bbox(mask: np.ndarray) -> list[int]:
-    """(x, y, width, height) of a mask's pixels; -1s for an empty one (as bop_toolkit)."""
+def _bbox(mask: np.ndarray, offset: int = 0) -> list[int]:
+    """(x, y, width, height) of a mask's pixels as bop_toolkit's ``calc_2d_bbox`` gives
+    it: the width is ``x_max - x_min`` (a one-pixel mask is 0 wide), not clipped to
+    the image; ``offset`` the margin of a mask larger than the image; -1s for an
+    empty mask."""
     ys, xs = np.nonzero(mask)
     if not len(xs):
         return [-1, -1, -1, -1]
-    return [
-        int(xs.min()),
-        int(ys.min()),
-        int(xs.max() - xs.min() + 1),
-        int(ys.max() - ys.min() + 1),
-    ]
+    x0, y0 = int(xs.min()) - offset, int(ys.min()) - offset
+    return [x0, y0, int(xs.max()) - offset - x0, int(ys.max()) - offset - y0]
 
 
 class BopDatasetWriter:
@@ -113,8 +117,11 @@ class BopDatasetWriter:
     ``<split>/<scene:06d>/<modality>_<sensor>/<im:06d>.png``, ``scene_camera_<sensor>.json``,
     ``scene_gt_<sensor>.json``, ``scene_gt_info_<sensor>.json``, ``mask_<sensor>/`` and
     ``mask_visib_<sensor>/<im:06d>_000000.png``, with ``camera_<sensor>.json``,
-    ``models/obj_000001.ply`` (the tool in its frame T, mm) and ``models_info.json`` at
-    the root.  A scene is a configuration; the tool is object 1."""
+    ``models/obj_000001.ply`` (the tool in its frame T, mm), ``models_info.json`` and
+    ``test_targets_bop19.json`` (of the eval sensor, the first of EVAL_STREAMS) at the
+    root. A scene is a configuration; the tool is object 1. ``scene_gt_info`` follows
+    calc_gt_info: counts and ``bbox_obj`` over the whole silhouette, beyond the image
+    too; boxes as ``calc_2d_bbox`` gives them."""
 
     def __init__(self, root: Path, rig, streams: tuple[str, ...], depth_scale_m: float,
                  split: str = "test") -> None:  # fmt: skip
@@ -126,6 +133,8 @@ class BopDatasetWriter:
         self.masks = ToolMasks(rig, streams)
         self.mesh = self.masks.mesh
         self._scene: dict | None = None
+        self.eval_stream = next(s for s in EVAL_STREAMS if s in streams)
+        self.targets: list[dict] = []  # test_targets_bop19.json, as the toolkit lists them
         self._write_models()
         for s in streams:
             intr = rig.intrinsics[s]
@@ -154,7 +163,8 @@ class BopDatasetWriter:
     def begin_scene(self, scene_id: int, config: str) -> None:
         self.close_scene()
         folder = self.root / self.split / f"{scene_id:06d}"
-        self._scene = {"dir": folder, "config": config, "camera": {}, "gt": {}, "info": {}}
+        self._scene = {"dir": folder, "id": scene_id, "config": config, "camera": {}, "gt": {},
+                       "info": {}}  # fmt: skip
         for s in self.streams:
             sensor, modality = SENSORS[s]
             for sub in (f"{modality}_{sensor}", f"mask_{sensor}", f"mask_visib_{sensor}"):
@@ -178,7 +188,13 @@ class BopDatasetWriter:
             gt = rig.ground_truth(s)
             intr = rig.intrinsics[s]
             visib = self.masks.visible(s)
-            full = self.masks.full(s, gt.T_L_T) | visib
+            # the whole silhouette, the part beyond the image too (calc_gt_info renders
+            # on a canvas three times the image's size): px_count_all and bbox_obj
+            margin = max(intr.width, intr.height)
+            whole = self.masks.full(s, gt.T_L_T, margin)
+            inside = (slice(margin, margin + intr.height), slice(margin, margin + intr.width))
+            whole[inside] |= visib
+            full = whole[inside]
             name = f"{image_id:06d}_{0:06d}.png"
             _png(folder / f"mask_{sensor}" / name, full.astype(np.uint8) * 255, self.root, [])
             _png(folder / f"mask_visib_{sensor}" / name, visib.astype(np.uint8) * 255, self.root,
@@ -198,14 +214,19 @@ class BopDatasetWriter:
                 "cam_R_m2c": np.round(gt.T_L_T[:3, :3], 12).reshape(-1).tolist(),
                 "cam_t_m2c": _mm(gt.T_L_T[:3, 3]),
             }]  # fmt: skip
-            n_all, n_visib = int(full.sum()), int(visib.sum())
+            n_all, n_visib = int(whole.sum()), int(visib.sum())
             valid = depth_valid if s == "depth" else None
+            seen = n_visib > 0  # calc_gt_info gives a tool it cannot see no box at all
             scene["info"][sensor][key] = [{
-                "bbox_obj": _bbox(full), "bbox_visib": _bbox(visib),
+                "bbox_obj": _bbox(whole, margin) if seen else [-1] * 4,
+                "bbox_visib": _bbox(visib),
                 "px_count_all": n_all, "px_count_visib": n_visib,
                 "px_count_valid": int((visib & valid).sum()) if valid is not None else n_visib,
                 "visib_fract": n_visib / n_all if n_all else 0.0,
             }]  # fmt: skip
+            if s == self.eval_stream and n_all and n_visib / n_all >= MIN_VISIB_FRACT:
+                self.targets.append({"scene_id": scene["id"], "im_id": image_id,
+                                     "obj_id": TOOL_OBJ_ID, "inst_count": 1})  # fmt: skip
 
     def close_scene(self) -> None:
         """Write the open scene's JSON files (also after an interruption)."""
@@ -224,7 +245,11 @@ class BopDatasetWriter:
         sensors = {
             SENSORS[s][0]: {"stream": s, "modalities": [SENSORS[s][1]]} for s in self.streams
         }
-        info = {**provenance, "split": self.split, "sensors": sensors, "objects": {
+        write_text(self.root / "test_targets_bop19.json", json.dumps(self.targets, indent=1),
+                   self.root)  # fmt: skip
+        sensor, modality = SENSORS[self.eval_stream]
+        info = {**provenance, "split": self.split, "sensors": sensors,
+                "eval_sensor": sensor, "eval_modality": modality, "objects": {
             str(TOOL_OBJ_ID): {"name": self.rig.tool, "model": f"models/obj_{TOOL_OBJ_ID:06d}.ply",
                                "frame": "the tool frame T (tool.toml), mm"}},
                 "units": "mm (models, translations); depth PNG x depth_scale = mm"}  # fmt: skip

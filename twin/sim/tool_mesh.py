@@ -68,13 +68,17 @@ def tool_mesh(rig: SimRig) -> trimesh.Trimesh:
     return mesh
 
 
-def silhouette(mesh: trimesh.Trimesh, T_L_T: np.ndarray, intr: Intrinsics) -> np.ndarray:
-    """The image (H, W) bool that the mesh in T fills seen from lens L (no occlusion)."""
+def silhouette(
+    mesh: trimesh.Trimesh, T_L_T: np.ndarray, intr: Intrinsics, margin: int = 0
+) -> np.ndarray:
+    """The image (H, W) bool that the mesh in T fills seen from lens L (no occlusion);
+    with ``margin`` px more on every side (H + 2 margin, W + 2 margin), so what falls
+    beyond the image is counted too (as bop_toolkit's calc_gt_info renders it)."""
     v = mesh.vertices @ T_L_T[:3, :3].T + T_L_T[:3, 3]
-    mask = np.zeros((intr.height, intr.width), np.uint8)
+    mask = np.zeros((intr.height + 2 * margin, intr.width + 2 * margin), np.uint8)
     faces = mesh.faces[(v[mesh.faces][:, :, 2] > 1e-3).all(axis=1)]
     if len(faces):
-        uv = intr.project(v)
+        uv = intr.project(v) + margin
         shift = 4  # cv2's fixed point: 1/16 px
         tri = np.round(uv[faces] * (1 << shift)).astype(np.int32)
         # one triangle at a time: fillPoly of them all at once fills by the even-odd
@@ -104,8 +108,8 @@ class ToolMasks:
         seg = r.render()  # (H, W, 2): object id and type
         return np.isin(seg[..., 0], self._geoms) & (seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM)
 
-    def full(self, stream: str, T_L_T: np.ndarray) -> np.ndarray:
-        return silhouette(self.mesh, T_L_T, self.rig.intrinsics[stream])
+    def full(self, stream: str, T_L_T: np.ndarray, margin: int = 0) -> np.ndarray:
+        return silhouette(self.mesh, T_L_T, self.rig.intrinsics[stream], margin)
 
     def close(self) -> None:
         for r in self._renderers.values():
