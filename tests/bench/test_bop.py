@@ -249,3 +249,18 @@ def test_a_tool_beyond_the_image_edge_is_counted_whole():
     x, y, w, h = _bbox(whole, 64)
     assert (x, y, w, h) == (-16, 18, 24, 12)
     assert whole.sum() > 2 * silhouette(box, T, intr).sum() > 0
+
+
+def test_a_tools_mesh_from_its_model_folder_alone_is_the_rigs():
+    """model_mesh (what the Rerun view draws, no rig built) and tool_mesh (the BOP
+    model, from the assembled rig): the same surface in T, to 0.01 mm."""
+    from scipy.spatial import cKDTree
+
+    from twin.sim.rig import SimRig
+    from twin.sim.tool_mesh import model_mesh, tool_mesh
+
+    for tool in ("passive", "image-target"):
+        a, b = model_mesh(tool), tool_mesh(SimRig(tool))
+        assert len(a.vertices) == len(b.vertices) and len(a.faces) == len(b.faces)
+        d, _ = cKDTree(b.vertices).query(a.vertices)
+        assert d.max() < 1e-5, (tool, d.max())

@@ -26,12 +26,8 @@ def rows(run):
         return [r for r in csv.DictReader(f)]
 
 
-def test_an_rrd_of_the_run_loads_in_rerun(tmp_path, capsys):
-    needs.module("rerun")
-    (tmp_path / "s.toml").write_text(SCENARIO)
-    rrd = tmp_path / "run.rrd"
-    argv = ["bench", "--scenario", str(tmp_path / "s.toml"), "--out", str(tmp_path / "run")]
-    assert main([*argv, "--viewer", "rerun", "--rrd", str(rrd)]) == 0
+def _rrd_rows(rrd, tmp_path) -> dict[str, int]:
+    """Rerun's own reader on the recording: it verifies, and the rows per entity."""
     # Rerun's CLI keeps its settings (analytics: off here) in the test's own home
     home = {"HOME": str(tmp_path), "XDG_CONFIG_HOME": str(tmp_path / "config"),
             "XDG_DATA_HOME": str(tmp_path / "data")}  # fmt: skip
@@ -46,10 +42,31 @@ def test_an_rrd_of_the_run_loads_in_rerun(tmp_path, capsys):
     count: dict[str, int] = {}
     for n, entity in re.findall(r"with (\d+) rows \([^)]*\) - (/\S+)", printed.stdout):
         count[entity] = count.get(entity, 0) + int(n)
-    detected = sum(r["detected"] == "1" for r in rows(tmp_path / "run"))
+    return count
+
+
+def test_an_rrd_of_the_run_loads_in_rerun(tmp_path, capsys):
+    """Each stream a pinhole camera at its pose with its images (so they line up with
+    the 3D scene), the tool's mesh at its estimated and true poses, a TRE sample per
+    tracked frame; --viewer-stride 3 keeps a third of the images and every pose."""
+    needs.module("rerun")
+    (tmp_path / "s.toml").write_text(SCENARIO)
+    argv = ["bench", "--scenario", str(tmp_path / "s.toml"), "--viewer", "rerun"]
+    rrd, thin = tmp_path / "run.rrd", tmp_path / "thin.rrd"
+    assert main([*argv, "--out", str(tmp_path / "run"), "--rrd", str(rrd)]) == 0
+    assert main([*argv, "--out", str(tmp_path / "thin"), "--rrd", str(thin),
+                 "--viewer-stride", "3", "--viewer-quality", "40"]) == 0  # fmt: skip
+    count = _rrd_rows(rrd, tmp_path)
+    frames = rows(tmp_path / "run")
+    detected = sum(r["detected"] == "1" for r in frames)
     assert count["/errors/ir-pnp/tre_mm"] == detected == count["/world/ir-pnp/est"]
-    assert count["/camera/ir1"] == len(rows(tmp_path / "run"))  # one image per frameset
-    assert count["/world/ir-pnp/gt"] == len(rows(tmp_path / "run"))
+    assert count["/world/camera/ir1"] == len(frames) + 2  # an image per frameset; its pose, K
+    assert count["/world/ir-pnp/gt"] == len(frames)
+    assert count["/world/ir-pnp/est/mesh"] == count["/world/ir-pnp/gt/mesh"] == 1  # static
+    thin_count = _rrd_rows(thin, tmp_path)
+    assert thin_count["/world/camera/ir1"] == -(-len(frames) // 3) + 2
+    assert thin_count["/errors/ir-pnp/tre_mm"] == detected
+    assert thin.stat().st_size < 0.5 * rrd.stat().st_size
 
 
 def test_poses_reach_an_openigtlink_client_in_mm(tmp_path, capsys):
@@ -101,7 +118,12 @@ def test_poses_reach_an_openigtlink_client_in_mm(tmp_path, capsys):
 def test_viewer_options_are_checked_before_the_run(tmp_path, capsys):
     out = tmp_path / "o"
     assert main(["bench", "--quick", "--rrd", "x.rrd", "--out", str(out)]) == 2
-    assert "--rrd and --viewer-url are for --viewer rerun" in capsys.readouterr().err
+    assert "--viewer-quality and --viewer-stride are for --viewer rerun" in capsys.readouterr().err
+    for option, value, said in (("--viewer-quality", "0", "expected a JPEG quality in 1-100"),
+                                ("--viewer-stride", "0", "expected an integer >= 1")):  # fmt: skip
+        argv = ["bench", "--quick", "--viewer", "rerun", "--rrd", str(tmp_path / "x.rrd")]
+        assert main([*argv, option, value, "--out", str(out)]) == 2
+        assert f"{option} {value}: {said}" in capsys.readouterr().err
     assert main(["bench", "--quick", "--igtl", "0", "--out", str(out)]) == 2
     assert "--igtl 0: expected a TCP port in 1-65535" in capsys.readouterr().err
     assert not out.exists()

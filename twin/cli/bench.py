@@ -53,13 +53,17 @@ def hardware_backend(args: argparse.Namespace, scenario):
     return backend, plan
 
 
-def live_observers(args: argparse.Namespace) -> list:
-    """The viewers of --viewer rerun (--rrd FILE or --viewer-url) and --igtl PORT."""
+def live_observers(args: argparse.Namespace, plan) -> list:
+    """The viewers of --viewer rerun (--rrd FILE or --viewer-url) and --igtl PORT; the
+    Rerun view draws each tracker's tool (``plan``'s) as its model's mesh."""
     from twin.report.igtl import IgtlServer
     from twin.report.live import RerunView
 
-    if (args.rrd or args.viewer_url) and args.viewer != "rerun":
-        raise UsageError("--rrd and --viewer-url are for --viewer rerun")
+    viewer_only = (args.rrd, args.viewer_url, args.viewer_quality is not None,
+                   args.viewer_stride is not None)  # fmt: skip
+    if any(viewer_only) and args.viewer != "rerun":
+        raise UsageError("--rrd, --viewer-url, --viewer-quality and --viewer-stride are for "
+                         "--viewer rerun")  # fmt: skip
     if args.igtl_iface and args.igtl is None:
         raise UsageError("--igtl-iface names where --igtl PORT serves: give --igtl PORT")
     if args.igtl is not None and not 0 < args.igtl < 65536:
@@ -73,7 +77,16 @@ def live_observers(args: argparse.Namespace) -> list:
         if args.viewer == "rerun":
             if args.rrd:
                 out_file(args.rrd)
-            observers.append(RerunView(args.rrd, args.viewer_url))
+            from twin.sim.tool_mesh import model_mesh
+
+            meshes = {}
+            for t in plan.trackers:
+                mesh = model_mesh(t.run.tool)
+                meshes[t.run.name] = (mesh.vertices, mesh.faces)
+            quality = 85 if args.viewer_quality is None else args.viewer_quality
+            stride = 1 if args.viewer_stride is None else args.viewer_stride
+            observers.append(RerunView(args.rrd, args.viewer_url, meshes=meshes, quality=quality,
+                                       stride=stride))  # fmt: skip
         if args.igtl is not None:
             observers.append(IgtlServer(args.igtl, args.igtl_iface, args.igtl_wait))
     except (ImportError, ValueError) as e:
@@ -149,7 +162,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         backend, plan = hardware_backend(args, scenario)
     else:
         backend, plan = None, make_plan(scenario, joint_limits())
-    observers = live_observers(args)  # a port is taken or a viewer met before --out is made
+    observers = live_observers(args, plan)  # a port is taken or a viewer met before --out is made
     executor = None
     try:
         executor = bench_executor(args, backend is None, observers)
@@ -284,6 +297,15 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--viewer-url", help="--viewer rerun: a running viewer's address (default Rerun's local)"
     )
+    p.add_argument(
+        "--viewer-quality", type=int, metavar="Q",
+        help="--viewer rerun: the images' JPEG quality, 1-100 (default 85)",
+    )  # fmt: skip
+    p.add_argument(
+        "--viewer-stride", type=int, metavar="N",
+        help="--viewer rerun: the images of every N-th frameset only (default 1: all); "
+        "poses and errors are logged for every frame",
+    )  # fmt: skip
     p.add_argument("--igtl", type=int, metavar="PORT", help="serve poses over OpenIGTLink (mm)")
     p.add_argument(
         "--igtl-iface", help="--igtl: serve on this network interface (default loopback only)"

@@ -52,12 +52,10 @@ def _primitive(m: mujoco.MjModel, g: int) -> trimesh.Trimesh:
     raise ValueError(f"tool geom {g}: type {kind} has no mesh here")
 
 
-def tool_mesh(rig: SimRig) -> trimesh.Trimesh:
-    """The tool's geoms as one mesh in the tool frame T, metres (the current pose's)."""
-    m, d = rig.model, rig.data
-    T_T_M = invert(rig.T_M_T())
+def _mesh(m: mujoco.MjModel, d: mujoco.MjData, geoms: list[int], T_T_M: np.ndarray):
+    """The geoms (posed in ``d``) as one mesh in the frame that ``T_T_M`` maps M to."""
     parts = []
-    for g in tool_geoms(rig):
+    for g in geoms:
         mesh = _primitive(m, g)
         T_M_g = np.eye(4)
         T_M_g[:3, :3], T_M_g[:3, 3] = d.geom_xmat[g].reshape(3, 3), d.geom_xpos[g]
@@ -66,6 +64,31 @@ def tool_mesh(rig: SimRig) -> trimesh.Trimesh:
     mesh = trimesh.util.concatenate(parts)
     mesh.fix_normals()
     return mesh
+
+
+def tool_mesh(rig: SimRig) -> trimesh.Trimesh:
+    """The tool's geoms as one mesh in the tool frame T, metres (the current pose's)."""
+    return _mesh(rig.model, rig.data, tool_geoms(rig), invert(rig.T_M_T()))
+
+
+def model_mesh(tool: str) -> trimesh.Trimesh:
+    """The tool's geoms as one mesh in its frame T (the body ``frame`` of its model
+    folder's ``tool.xml``), metres, from that file alone: no rig is built."""
+    from twin.tools import get_tool
+
+    m = mujoco.MjModel.from_xml_path(str(get_tool(tool).mjcf))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    frame = m.body("frame").id
+    T_M_T = np.eye(4)
+    T_M_T[:3, :3], T_M_T[:3, 3] = d.xmat[frame].reshape(3, 3), d.xpos[frame]
+
+    def under(body: int) -> bool:
+        while body > 0 and body != frame:
+            body = int(m.body_parentid[body])
+        return body == frame
+
+    return _mesh(m, d, [g for g in range(m.ngeom) if under(int(m.geom_bodyid[g]))], invert(T_M_T))
 
 
 def silhouette(
