@@ -8,6 +8,7 @@ from pathlib import Path
 
 def cmd_score(args: argparse.Namespace) -> int:
     import twin.api
+    from twin.report.tables import offset_text
 
     tolerance = None if args.tolerance_ms is None else args.tolerance_ms * 1e-3
     scored, results = twin.api.score(
@@ -20,7 +21,7 @@ def cmd_score(args: argparse.Namespace) -> int:
     tre = external.overall.get("tre", {}).get("norm", {}).get("mean") if external else None
     line = f"scored {scored.matched} of {scored.frames} frames of {args.run}"
     if scored.offset_from != "none":
-        line += f"; clock offset {scored.offset_s * 1e3:+.1f} ms ({scored.offset_from}"
+        line += f"; clock offset {offset_text(scored.offset_s)} ({scored.offset_from}"
         if scored.offset_from == "found":
             line += f", speed correlation {scored.peak:.2f}, next peak {scored.second_peak:.2f}"
         line += ")"

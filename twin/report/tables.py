@@ -39,6 +39,12 @@ def _paper(v: object) -> str:
     return f"{v[0]:.3f} ± {v[1]:.3f}" if isinstance(v, list) else f"{v:.3f}"
 
 
+def offset_text(offset_s: float) -> str:
+    """A clock offset as a reader takes it in: ms within 10 s, else s (an epoch log's
+    offset is 1.7e9 s, unreadable as 1734500000000.0 ms)."""
+    return f"{offset_s * 1e3:+.1f} ms" if abs(offset_s) < 10 else f"{offset_s:+.3f} s"
+
+
 def _num(v: float | None, scale: float) -> str:
     """A scaled number to 3 decimals, or n/a."""
     return "n/a" if v is None else f"{v * scale:.3f}"
@@ -430,11 +436,11 @@ def scored_log(info: dict) -> Lines:
     offset, how = info.get("clock_offset_s", 0.0), info.get("clock_offset_from", "none")
     corr = info.get("speed_correlation") or {}
     if how == "found":
-        clock = (f"Clock offset {offset * 1e3:+.1f} ms, found by the tooltip speed's "
+        clock = (f"Clock offset {offset_text(offset)}, found by the tooltip speed's "
                  f"cross-correlation (peak {corr.get('peak', float('nan')):.2f}, the next "
                  f"peak {corr.get('second_peak', float('nan')):.2f}).")  # fmt: skip
     elif how == "given":
-        clock = f"Clock offset {offset * 1e3:+.1f} ms, as given (--t-offset)."
+        clock = f"Clock offset {offset_text(offset)}, as given (--t-offset)."
     else:
         clock = "No clock offset: the log's times are the run's."
     lines += ["", clock]
