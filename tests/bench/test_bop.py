@@ -139,7 +139,7 @@ def _rasterised(v_mm, faces, K, R, t_mm, shape):
 def test_the_gt_info_agrees_with_the_model_rendered_at_its_gt_pose(dataset):
     """px_count_all and bbox_obj of every sensor's image against the exported model
     rendered at the exported GT pose (what calc_gt_info computes), within the outline's
-    pixels and 2 px."""
+    pixels and 2.5 % (0.08-1.9 % on render-v1), and 2 px."""
     _, v, f = load_ply(dataset / "models" / "obj_000001.ply")
     v = v[:, :3]  # x y z (mm), then the normals
     scene = next(p for p in sorted((dataset / "test").iterdir()) if p.is_dir())
@@ -154,6 +154,9 @@ def test_the_gt_info_agrees_with_the_model_rendered_at_its_gt_pose(dataset):
             # the two rasterisers may differ along the outline, by a pixel at most
             n, edge = int(ref.sum()), int((ref & ~cv2.erode(ref.astype(np.uint8), None)).sum())
             assert abs(info["px_count_all"] - n) <= edge, (sensor, info["px_count_all"], n, edge)
+            # a pixel is the tool's when its centre is, as an OpenGL render counts it
+            # (cv2 alone took every pixel an edge touched: 3.0 % more in the depth view)
+            assert abs(info["px_count_all"] - n) < 0.025 * n, (sensor, info["px_count_all"], n)
             assert abs(int((mask > 0).sum()) - n) <= edge
             ys, xs = np.nonzero(ref)
             box = [xs.min(), ys.min(), xs.max() - xs.min(), ys.max() - ys.min()]

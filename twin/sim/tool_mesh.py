@@ -91,24 +91,40 @@ def model_mesh(tool: str) -> trimesh.Trimesh:
     return _mesh(m, d, [g for g in range(m.ngeom) if under(int(m.geom_bodyid[g]))], invert(T_M_T))
 
 
+#: The silhouette is filled on a grid this much finer than the image, then read at
+#: the pixel centres: a pixel is the tool's when its centre is (as an OpenGL render,
+#: bop_toolkit's, counts it), to 1/8 px; cv2 alone takes every pixel an edge touches.
+SUPERSAMPLE = 4
+
+
 def silhouette(
     mesh: trimesh.Trimesh, T_L_T: np.ndarray, intr: Intrinsics, margin: int = 0
 ) -> np.ndarray:
-    """The image (H, W) bool that the mesh in T fills seen from lens L (no occlusion);
-    with ``margin`` px more on every side (H + 2 margin, W + 2 margin), so what falls
-    beyond the image is counted too (as bop_toolkit's calc_gt_info renders it)."""
+    """The image (H, W) bool that the mesh in T fills seen from lens L (no occlusion):
+    the pixels whose centre the projection covers; with ``margin`` px more on every
+    side (H + 2 margin, W + 2 margin), so what falls beyond the image is counted too
+    (as bop_toolkit's calc_gt_info renders it)."""
     v = mesh.vertices @ T_L_T[:3, :3].T + T_L_T[:3, 3]
-    mask = np.zeros((intr.height + 2 * margin, intr.width + 2 * margin), np.uint8)
+    out = np.zeros((intr.height + 2 * margin, intr.width + 2 * margin), bool)
     faces = mesh.faces[(v[mesh.faces][:, :, 2] > 1e-3).all(axis=1)]
-    if len(faces):
-        uv = intr.project(v) + margin
-        shift = 4  # cv2's fixed point: 1/16 px
-        tri = np.round(uv[faces] * (1 << shift)).astype(np.int32)
-        # one triangle at a time: fillPoly of them all at once fills by the even-odd
-        # rule, so where two faces overlap (front and back of the tool) it left a hole
-        for t in tri:
-            cv2.fillConvexPoly(mask, t, 1, lineType=cv2.LINE_8, shift=shift)
-    return mask.astype(bool)
+    if not len(faces):
+        return out
+    uv = intr.project(v) + margin  # pixel centres at integers
+    used = uv[np.unique(faces)]
+    lo = np.maximum(np.floor(used.min(axis=0)).astype(int), 0)
+    hi = np.minimum(np.ceil(used.max(axis=0)).astype(int), [out.shape[1] - 1, out.shape[0] - 1])
+    if (hi < lo).any():
+        return out  # all of it beyond the canvas
+    k, shift = SUPERSAMPLE, 4  # cv2's fixed point: 1/16 of a fine pixel
+    fine = np.zeros(((hi[1] - lo[1] + 1) * k, (hi[0] - lo[0] + 1) * k), np.uint8)
+    tri = np.round((uv[faces] - lo) * k * (1 << shift)).astype(np.int64)
+    tri = np.clip(tri, -(2**30), 2**30).astype(np.int32)  # a vertex far off the canvas
+    # one triangle at a time: fillPoly of them all at once fills by the even-odd
+    # rule, so where two faces overlap (front and back of the tool) it left a hole
+    for t in tri:
+        cv2.fillConvexPoly(fine, t, 1, lineType=cv2.LINE_8, shift=shift)
+    out[lo[1] : hi[1] + 1, lo[0] : hi[0] + 1] = fine[::k, ::k].astype(bool)
+    return out
 
 
 class ToolMasks:
