@@ -1,5 +1,8 @@
 """The one tool registry: every folder ``models/tools/<folder>/`` with a
-``tool.toml`` is a tool, named by that file.
+``tool.toml`` is a tool, named by that file; and every such folder in a package
+that another project declares in the entry-point group ``tracking_twin.tools``
+(the entry names the package holding the folders; its ``tool.xml`` may include
+``../common.xml``, the shipped tools' shared defaults, which the twin supplies).
 
 A tool's entry gives what the rest of the project asks of it: its MJCF
 (``tool.xml``, for the twin), its CAD model as a tracker knows it
@@ -13,6 +16,8 @@ from __future__ import annotations
 import tomllib
 from dataclasses import dataclass
 from functools import cache
+from importlib.metadata import entry_points
+from importlib.resources import files
 from pathlib import Path
 
 import numpy as np
@@ -96,22 +101,60 @@ class Tool:
         return self.folder / "tool.xml"
 
     @property
+    def includes(self) -> dict[str, bytes]:
+        """What ``tool.xml`` may include besides its own folder's files: the shipped
+        tools' ``../common.xml`` (a plugin's folder has none beside it)."""
+        return {"../common.xml": (tools_dir() / "common.xml").read_bytes()}
+
+    @property
     def marker_kind(self) -> str:
         return self.model.marker_kind
 
 
+#: The entry-point group of tools from other packages.
+TOOL_GROUP = "tracking_twin.tools"
+#: Entry-point name -> why its tools could not be read (named where a tool is asked for).
+TOOL_PLUGIN_ERRORS: dict[str, str] = {}
+
+
+def _read(path: Path) -> Tool:
+    model = ToolModel.load(path)
+    with open(path, "rb") as f:
+        raw = tomllib.load(f)
+    method = int(raw.get("method", 99))
+    return Tool(model.name, path.parent, bool(raw.get("emitter", False)), method, model)
+
+
+def _plugin_folders() -> list[tuple[str, Path]]:
+    """(entry-point name, tool.toml) of every installed tool plugin's folders."""
+    found = []
+    for ep in entry_points(group=TOOL_GROUP):
+        try:
+            root = Path(str(files(ep.value)))
+            tomls = sorted(root.glob("*/tool.toml"))
+            if not tomls:
+                raise ValueError(f"{root} holds no <folder>/tool.toml")
+            found += [(ep.name, t) for t in tomls]
+        except Exception as e:  # a broken plugin is named, never fatal to the others
+            TOOL_PLUGIN_ERRORS[ep.name] = f"{ep.value}: {type(e).__name__}: {e}"
+    return found
+
+
 @cache
 def registry() -> dict[str, Tool]:
-    """Every tool under ``models/tools``, by name, in the order of the paper's
-    methods (read once)."""
-    tools = []
-    for path in tools_dir().glob("*/tool.toml"):
-        model = ToolModel.load(path)
-        with open(path, "rb") as f:
-            raw = tomllib.load(f)
-        method = int(raw.get("method", 99))
-        tools.append(Tool(model.name, path.parent, bool(raw.get("emitter", False)), method, model))
-    return {t.name: t for t in sorted(tools, key=lambda t: (t.method, t.name))}
+    """Every tool under ``models/tools``, then every tool plugin's, by name, in the
+    order of the paper's methods (read once). A plugin's tool whose name is taken, or
+    whose tool.toml does not read, is left out and named in TOOL_PLUGIN_ERRORS."""
+    tools = {t.name: t for t in map(_read, tools_dir().glob("*/tool.toml"))}
+    for plugin, path in _plugin_folders():
+        try:
+            tool = _read(path)
+            if tool.name in tools:
+                raise ValueError(f"the name {tool.name!r} is taken by {tools[tool.name].folder}")
+            tools[tool.name] = tool
+        except Exception as e:
+            TOOL_PLUGIN_ERRORS[plugin] = f"{path}: {type(e).__name__}: {e}"
+    return dict(sorted(tools.items(), key=lambda kv: (kv[1].method, kv[0])))
 
 
 def tool_names() -> tuple[str, ...]:
@@ -123,5 +166,7 @@ def get_tool(name: str) -> Tool:
     """The tool ``name``; ValueError lists the tools there are."""
     tools = registry()
     if name not in tools:
-        raise ValueError(f"tool {name!r} is unknown: expected one of {', '.join(tools)}")
+        broken = "; ".join(f"{k} ({v})" for k, v in sorted(TOOL_PLUGIN_ERRORS.items()))
+        broken = f"; tool plugins that failed to load: {broken}" if broken else ""
+        raise ValueError(f"tool {name!r} is unknown: expected one of {', '.join(tools)}{broken}")
     return tools[name]

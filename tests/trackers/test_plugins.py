@@ -51,6 +51,23 @@ def test_the_example_plugin_installs_into_a_fresh_venv_and_is_benchmarked(tmp_pa
     assert 1e-3 < static["tre"]["norm"]["mean"] < 0.05
     meta = json.loads((out / "run.json").read_text())
     assert list(meta["trackers"]) == ["ir-epnp"] and meta["trackers"]["ir-epnp"]["tool"] == "active"
+    # the plugin's tool, a model folder whose tool.xml includes the shipped ../common.xml:
+    # the shipped ir-pnp runs on it from a scenario, its LEDs where its tool.toml says
+    scenario = tmp_path / "tall.toml"
+    scenario.write_text('kind = "bench"\nid = "quick-tall"\nbase = "quick-v1"\n'
+                        'description = "quick-v1 with ir-pnp on the plugin tool"\n'
+                        '[[trackers]]\nname = "ir-pnp"\ntool = "active-tall"\n')  # fmt: skip
+    tall = tmp_path / "tall"
+    run = subprocess.run(
+        [python, "-m", "twin.cli", "-q", "bench", "--scenario", str(scenario), "--trackers",
+         "ir-pnp", "--out", str(tall), "--workers", "1"],
+        capture_output=True, text=True, timeout=900, cwd=tmp_path,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr[-2000:]
+    results = json.loads((tall / "results.json").read_text())["trackers"]["ir-pnp"]
+    assert results["tool"] == "active-tall"
+    static = results["static"]["overall"]  # 0.8 and 0.19 mm; the shipped tool: 1.0, 0.26 mm
+    assert static["detection_rate"] >= 0.6 and static["tre"]["norm"]["mean"] < 1e-3
 
 
 def test_trackers_adds_a_registered_tracker_the_scenario_does_not_list():
@@ -86,3 +103,39 @@ def test_a_name_taken_is_refused_and_a_broken_plugin_is_named():
     finally:
         del PLUGIN_ERRORS["broken"]
     assert sys.modules["trackers.plugins"].plugin_problems() == ""
+
+
+def test_a_tool_plugins_folders_join_the_registry_and_a_taken_name_is_named(tmp_path, monkeypatch):
+    """A package declared in ``tracking_twin.tools`` holds tool folders: each joins the
+    registry (its tool.xml including the shipped ../common.xml compiles); one whose
+    name is taken is left out and named where an unknown tool is asked for."""
+    from importlib.metadata import EntryPoint
+
+    import twin.tools as tools
+    from twin.sim.tool_mesh import model_mesh
+
+    package = tmp_path / "my_tools"
+    for folder, name in (("probe", "my-probe"), ("clash", "active")):
+        (package / folder).mkdir(parents=True)
+        toml = (ROOT / "models" / "tools" / "active" / "tool.toml").read_text()
+        (package / folder / "tool.toml").write_text(toml.replace('"active"', f'"{name}"'))
+        xml = (ROOT / "models" / "tools" / "active" / "tool.xml").read_text()
+        (package / folder / "tool.xml").write_text(xml)
+    (package / "__init__.py").write_text("")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    ep = EntryPoint(name="my-tools", value="my_tools", group=tools.TOOL_GROUP)
+    monkeypatch.setattr(
+        tools, "entry_points", lambda group: [ep] if group == tools.TOOL_GROUP else []
+    )
+    monkeypatch.setattr(tools, "TOOL_PLUGIN_ERRORS", {})
+    tools.registry.cache_clear()
+    try:
+        reg = tools.registry()
+        assert reg["my-probe"].folder == package / "probe"
+        assert reg["active"].folder == ROOT / "models" / "tools" / "active"  # the shipped one
+        assert len(model_mesh("my-probe").vertices) == len(model_mesh("active").vertices)
+        with pytest.raises(ValueError, match="tool plugins that failed to load: my-tools .*"
+                           "the name 'active' is taken"):  # fmt: skip
+            tools.get_tool("nosuch")
+    finally:
+        tools.registry.cache_clear()

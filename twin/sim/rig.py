@@ -97,7 +97,7 @@ def build_spec(
         _, R = _camera_mount(spec)
         support.pos = np.asarray(support.pos) - scene.camera_distance * R[:, 2]  # its view
     camera = mujoco.MjSpec.from_file(str(d435i_path()))
-    tool_spec = mujoco.MjSpec.from_file(str(get_tool(tool).mjcf))
+    tool_spec = mujoco.MjSpec.from_file(str(get_tool(tool).mjcf), include=get_tool(tool).includes)
     spec.attach(camera, site=spec.site("camera_mount"), prefix=CAMERA_PREFIX)
     flange = spec.site("flange")
     if hand:

@@ -76,7 +76,8 @@ def model_mesh(tool: str) -> trimesh.Trimesh:
     folder's ``tool.xml``), metres, from that file alone: no rig is built."""
     from twin.tools import get_tool
 
-    m = mujoco.MjModel.from_xml_path(str(get_tool(tool).mjcf))
+    entry = get_tool(tool)
+    m = mujoco.MjSpec.from_file(str(entry.mjcf), include=entry.includes).compile()
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
     frame = m.body("frame").id

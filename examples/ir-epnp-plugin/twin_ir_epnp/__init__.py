@@ -5,6 +5,10 @@ OpenCV's EPnP for each of the 24 ways to label four blobs, keeping the
 labelling with the lowest reprojection error and every marker in front of the
 lens. No frame-to-frame continuity and no Levenberg-Marquardt refinement: the
 difference from the shipped ``ir-pnp`` is what the benchmark measures.
+
+The package also ships a tool, ``active-tall`` (``tools/active_tall/``: the
+active tool with its third LED 20 mm higher), another layout of ``ir_led``
+markers that any LED tracker runs on by the scenario's ``trackers.tool``.
 """
 
 from __future__ import annotations
