@@ -207,3 +207,31 @@ def test_a_fit_on_the_pool_is_the_fit_in_one_process(tmp_path, capsys):
         table = out.read_text().replace(f"fitted-{workers}-v1", "fitted")
         outputs[workers] = (lines, table)
     assert outputs[1] == outputs[2]
+
+
+def test_the_api_fits_what_the_command_fits(tmp_path, capsys):
+    """twin.api.calibrate from Python: the profile the command writes, the fit's values
+    inside their ranges, and the best evaluation's cells; a bad value refused first."""
+    import twin.api
+    from twin.errors import UsageError
+
+    path = tmp_path / "fit-v1.toml"
+    path.write_text(SMALL)
+    run_bench(replace(load_bench(str(path)), seed=9), tmp_path / "real")
+    analyse(tmp_path / "real")
+    chosen = "realism.leds.die_offset_sd=0.0005:0.0012"
+    heard = []
+    done = twin.api.calibrate(tmp_path / "real", tmp_path / "api-v1.toml", scenario=path,
+                              magnitudes=chosen, rigs=1, frames=2, evaluations=2,
+                              note=heard.append)  # fmt: skip
+    assert done.profile == tmp_path / "api-v1.toml" and len(done.fit.history) == 2
+    assert 0.0005 <= done.fit.values["realism.leds.die_offset_sd"] <= 0.0012
+    assert sum("evaluation " in h for h in heard) == 2 and done.best_cells
+    args = ["--reference", str(tmp_path / "real"), "--scenario", str(path), "--rigs", "1",
+            "--frames", "2", "--evaluations", "2", "--magnitudes", chosen]  # fmt: skip
+    assert main(["calibrate", *args, "--out", str(tmp_path / "cli-v1.toml")]) == 0
+    cli = (tmp_path / "cli-v1.toml").read_text().replace("cli-v1", "api-v1")
+    assert cli == done.profile.read_text()
+    with pytest.raises(UsageError, match="--rigs 0: expected an integer >= 1"):
+        twin.api.calibrate(tmp_path / "real", tmp_path / "x.toml", scenario=path, rigs=0)
+    assert not (tmp_path / "x.toml").exists()

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -267,3 +268,13 @@ def scenario_table(scenario: BenchScenario) -> dict:
     """A bench scenario as the table of its TOML file (None and empty values left out)."""
     table = {"kind": "bench", **plain_values(scenario, drop_none=True)}
     return {k: v for k, v in table.items() if v not in ({}, [], "")}
+
+
+def write_profile(scenario: BenchScenario, path: Path) -> Path:
+    """A fitted profile as a bench scenario file (TOML) at ``path``, whole or not at all."""
+    import tomli_w
+
+    from twin.output import write_text
+
+    write_text(path, tomli_w.dumps(scenario_table(scenario)))
+    return path
