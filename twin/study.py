@@ -15,9 +15,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 from twin.bench_scenario import bench_table
 from twin.config import ConfigError, check_distinct, load_file, read_toml
+from twin.errors import TwinError
 from twin.limits import MAX_UNITS
 from twin.scenario import find_scenario
 
@@ -115,3 +117,55 @@ def read_study(name_or_path: str) -> tuple[Study, dict]:
                           "every tracker of the base")  # fmt: skip
     study = load_file(Study, path, table)
     return study, bench_table(study.base)[1]
+
+
+#: A study folder's record of the study it runs (``twin sweep``), and its schema.
+STUDY_RECORD = "study.json"
+RECORD_SCHEMA = "tracking-twin/study/1"
+
+
+class StudyRecordError(TwinError, ValueError):
+    """A study folder's study.json is missing or not a study record; the message says which."""
+
+
+@dataclass(frozen=True)
+class StudyRecord:
+    """What a study folder says of its study: the study as run (its plain values:
+    id, base, factors, design, ...), so ``--resume`` can tell it is the same."""
+
+    study: dict
+
+    @property
+    def id(self) -> str:
+        return str(self.study.get("id", ""))
+
+
+def write_record(folder: Path, study: Study) -> Path:
+    """``folder/study.json``: the study as run (the one writer)."""
+    import json
+
+    from twin.config import plain_values
+    from twin.output import write_text
+
+    record = {"schema": RECORD_SCHEMA, "study": plain_values(study)}
+    return write_text(folder / STUDY_RECORD, json.dumps(record, indent=1), folder)
+
+
+def read_record(folder: Path) -> StudyRecord:
+    """The study record of a study folder (the one reader); StudyRecordError names
+    what is wrong. A record of before the schema key is read as one."""
+    import json
+
+    path = Path(folder) / STUDY_RECORD
+    try:
+        raw = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise StudyRecordError(f"{folder} has no {STUDY_RECORD}: not a study folder") from None
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        why = e.strerror if isinstance(e, OSError) else "not JSON"
+        raise StudyRecordError(f"{path}: cannot be read ({why})") from None
+    if not isinstance(raw, dict) or not isinstance(raw.get("study"), dict):
+        raise StudyRecordError(f"{path}: not a study record (no 'study' table)")
+    if raw.get("schema", RECORD_SCHEMA) != RECORD_SCHEMA:
+        raise StudyRecordError(f"{path}: schema {raw['schema']!r}, expected {RECORD_SCHEMA!r}")
+    return StudyRecord(raw["study"])

@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 
 from twin.cli import main
+from twin.report.rigs import RigsError, read_rigs
+from twin.results import Results
 
 RIGS = """
 kind = "bench"
@@ -49,11 +51,23 @@ def test_rigs_run_each_instance_and_summarise_the_cells(tmp_path, capsys):
     for rig in ("rig-007", "rig-008"):
         meta = json.loads((out / rig / "run.json").read_text())
         assert meta["realism"]["rig_seed"] == int(rig[-3:])
-    summary = json.loads((out / "rigs.json").read_text())
-    cell = summary["trackers"]["ir-pnp"]["static/overall/tre/norm/mean"]
-    assert cell["n"] == 2 and cell["values"][0] != cell["values"][1]  # two rigs, two errors
-    assert cell["median"] == pytest.approx(np.median(cell["values"]))
-    assert summary["paper"]["reference"] == "paper-reference-v2"
+    summary = read_rigs(out)  # the one reader of rigs.json
+    cell = summary.cell("ir-pnp", "static/overall/tre/norm/mean")
+    assert cell.n == 2 and cell.values[0] != cell.values[1]  # two rigs, two errors
+    assert cell.median == pytest.approx(np.median(cell.values))
+    assert (
+        summary.rigs == ("rig-007", "rig-008")
+        and summary.paper["reference"] == "paper-reference-v2"
+    )
+    rig = Results.load(out / "rig-008")  # a cell across the rigs is each rig's own
+    assert cell.values[1] == rig.trackers["ir-pnp"].value(
+        "static", "overall", "tre", "norm", "mean"
+    )
+    (out / "rigs.json").write_text(
+        '{"schema": "tracking-twin/rigs/1", "trackers": {"a": {"x": {}}}}'
+    )
+    with pytest.raises(RigsError, match="a cell without its median"):
+        read_rigs(out)
     report = (out / "report.md").read_text()
     assert "Beside the paper, cell by cell" in report and "5-95 % band" in report
     assert "Rig instances `rig_seed = 7` to `8`: one draw each" in report

@@ -164,6 +164,14 @@ def results(run_dir: str | Path) -> Results:
     return Results.load(Path(run_dir))
 
 
+def rigs(run_dir: str | Path):
+    """What ``twin bench --rigs N`` found in ``run_dir``: a ``RigsSummary`` of every
+    results.json cell across the rigs (median, 5-95 % band, each rig's value)."""
+    from twin.report.rigs import read_rigs
+
+    return read_rigs(run_dir)
+
+
 def scenario_source(scenario: str | Path | BenchScenario) -> dict:
     """run.json's record of the file a run's scenario came from (nothing for an
     object built in Python: the run folder's ``scenario.toml`` is its record)."""
@@ -434,15 +442,13 @@ def sweep(
     cluster, else its address) into ``out``, resuming what a stopped study left with
     ``resume``; write its tidy table and report. ``progress(units done, units in all)``;
     ``checked(units checked, units in all)`` while the plan is checked."""
-    import json
-
     from twin.bench.executors import LocalPool, RayExecutor, UnitFailed
     from twin.bench.study import prepare, run_study, write_table
     from twin.config import plain_values
-    from twin.output import lock_folder, release_lock, write_text
+    from twin.output import lock_folder, release_lock
     from twin.report.study import write_study_report
     from twin.run_folder import make_out_dir
-    from twin.study import read_study
+    from twin.study import StudyRecordError, read_record, read_study, write_record
 
     workers = os.cpu_count() or 1 if workers is None else workers
     if workers < 1:
@@ -452,15 +458,15 @@ def sweep(
     folder = Path(out)
     if resume:
         try:
-            held = json.loads((folder / "study.json").read_text())
-        except (OSError, ValueError):
-            raise UsageError(f"--resume: {folder} has no readable study.json") from None
-        if held.get("study") != plain_values(spec):
+            held = read_record(folder)
+        except StudyRecordError as e:
+            raise UsageError(f"--resume: {e}") from None
+        if held.study != plain_values(spec):
             raise UsageError(f"--resume: {folder} ran another study (or this one changed)")
         lock_folder(folder)
     else:
         folder = make_out_dir(folder, force)
-    write_text(folder / "study.json", json.dumps({"study": plain_values(spec)}, indent=1), folder)
+    write_record(folder, spec)
     try:
         executor = LocalPool(workers) if ray is None else RayExecutor(ray or None, workers)
     except UnitFailed as e:  # Ray not installed

@@ -10,14 +10,71 @@ value, in SI units like results.json.
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from twin.errors import TwinError
 from twin.output import write_text
 from twin.results import Results
 
 SCHEMA = "tracking-twin/rigs/1"
+
+
+class RigsError(TwinError, ValueError):
+    """rigs.json is missing or not a summary of rigs; the message says which."""
+
+
+@dataclass(frozen=True)
+class RigCell:
+    """One cell of results.json across the rigs (SI units): its median and 5-95 %
+    band over the rigs that have it, how many do, and each rig's value (None: none)."""
+
+    median: float | None
+    p05: float | None
+    p95: float | None
+    n: int
+    values: tuple[float | None, ...]
+
+
+@dataclass(frozen=True)
+class RigsSummary:
+    """What ``twin bench --rigs N`` found (``rigs.json``): per tracker, every cell by
+    its path (``static/overall/tre/norm/mean``), and the paper beside it if asked."""
+
+    scenario: str | None
+    rigs: tuple[str, ...]
+    trackers: dict[str, dict[str, RigCell]]
+    paper: dict | None = None
+
+    def cell(self, tracker: str, path: str) -> RigCell | None:
+        return self.trackers.get(tracker, {}).get(path)
+
+
+def read_rigs(folder: str | Path) -> RigsSummary:
+    """The one reader of ``folder/rigs.json``; RigsError names what is wrong."""
+    path = Path(folder) / "rigs.json"
+    try:
+        raw = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise RigsError(f"{folder} has no rigs.json: not a run of --rigs N") from None
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        why = e.strerror if isinstance(e, OSError) else "not JSON"
+        raise RigsError(f"{path}: cannot be read ({why})") from None
+    if not isinstance(raw, dict) or raw.get("schema") != SCHEMA:
+        got = raw.get("schema") if isinstance(raw, dict) else None
+        raise RigsError(f"{path}: schema {got!r}, expected {SCHEMA!r}")
+    keys = ("median", "p05", "p95", "n", "values")
+    try:
+        trackers = {
+            name: {p: RigCell(c["median"], c["p05"], c["p95"], int(c["n"]), tuple(c["values"]))
+                   for p, c in cells.items()}
+            for name, cells in raw["trackers"].items()
+        }  # fmt: skip
+    except (KeyError, TypeError, AttributeError, ValueError):
+        raise RigsError(f"{path}: a cell without its {', '.join(keys)}") from None
+    return RigsSummary(raw.get("scenario"), tuple(raw.get("rigs", ())), trackers, raw.get("paper"))
 
 
 def _leaves(node: object, prefix: str = "") -> dict[str, float]:
@@ -64,14 +121,19 @@ def write_rigs(out: Path, run_dirs: list[Path]) -> dict:
     return summary
 
 
-def lookup_of(summary: dict):
+def lookup_of(summary: dict | RigsSummary):
     """A ``twin.report.paper.Lookup`` over the rigs: each rig's value of a cell."""
 
     def lookup(tracker: str, path: str) -> np.ndarray | None:
-        cell = summary["trackers"].get(tracker, {}).get(path)
-        if cell is None:
+        if isinstance(summary, RigsSummary):
+            found = summary.cell(tracker, path)
+            values = None if found is None else found.values
+        else:
+            found = summary["trackers"].get(tracker, {}).get(path)
+            values = None if found is None else found["values"]
+        if values is None:
             return None
-        return np.array([np.nan if v is None else v for v in cell["values"]], float)
+        return np.array([np.nan if v is None else v for v in values], float)
 
     return lookup
 
