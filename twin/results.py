@@ -28,6 +28,47 @@ class ResultsError(TwinError, ValueError):
 
 
 @dataclass(frozen=True)
+class Cell:
+    """One metric of results.json: a summary's mean, SD, 95 % interval (None where it
+    has none), count and unit, or why there is no value (``reason``). SI units.
+
+    A plain number (a detection rate, THD) is a cell with only its ``mean``; THD's
+    interval, which sits beside it in ``thd_ci95``, is its ``ci95``."""
+
+    mean: float | None
+    sd: float | None = None
+    ci95: tuple[float, float] | None = None
+    n: int | None = None
+    unit: str = ""
+    reason: str = ""
+
+    @classmethod
+    def of(cls, node: Any, ci95: Any = None) -> Cell | None:
+        """The cell of a results.json node (a summary or a number), or None."""
+        if isinstance(node, bool):
+            return None
+        if isinstance(node, int | float):
+            return cls(float(node), ci95=_pair(ci95))
+        if not isinstance(node, Mapping) or ("mean" not in node and "value" not in node):
+            return None
+        mean = node.get("mean", node.get("value"))
+        return cls(
+            mean=None if mean is None else float(mean),
+            sd=None if node.get("sd") is None else float(node["sd"]),
+            ci95=_pair(node.get("ci95")),
+            n=None if node.get("n") is None else int(node["n"]),
+            unit=str(node.get("unit", "")),
+            reason=str(node.get("reason", "")),
+        )
+
+
+def _pair(v: Any) -> tuple[float, float] | None:
+    if isinstance(v, list | tuple) and len(v) == 2 and None not in v:
+        return (float(v[0]), float(v[1]))
+    return None
+
+
+@dataclass(frozen=True)
 class StaticResults:
     """The static phase of one tracker: per configuration and over all of them."""
 
@@ -85,6 +126,15 @@ class TrackerResults:
                 return None
             node = node[key]
         return node
+
+    def cell(self, *path: str) -> Cell | None:
+        """The metric at a path below the tracker (``"static", "overall", "tre", "norm"``;
+        ``"dynamic", "thd_h"`` with its re-run interval), typed; None where there is none."""
+        *parent, leaf = path
+        beside = (
+            (self.node(*parent, "thd_ci95") or {}).get(leaf) if leaf.startswith("thd_") else None
+        )
+        return Cell.of(self.node(*path), beside)
 
     def value(self, *path: str) -> float | None:
         """A number by its path below the tracker (``"static", "overall", "tre",

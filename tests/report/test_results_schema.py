@@ -59,3 +59,26 @@ def test_the_schema_refuses_what_a_reader_would_misread(results):
     no_trackers = copy.deepcopy(results)
     no_trackers["trackers"] = {}
     assert problems(no_trackers)
+
+
+def test_a_cell_of_results_is_typed_down_to_its_interval():
+    """TrackerResults.cell: a summary's mean, SD, interval, count and unit; a number
+    (a detection rate) as a cell of its mean; THD with the re-run interval beside it;
+    a metric with no value keeps its reason; a path to nothing is None."""
+    from twin.results import Cell, Results
+
+    tre = {"mean": 3e-4, "sd": 1e-4, "ci95": [2.5e-4, 3.5e-4], "n": 40, "unit": "m"}
+    raw = {"schema": "tracking-twin/results/1", "scenario": "s", "seed": 1, "trackers": {"t": {
+        "tool": "active", "stream": "ir1",
+        "static": {"configurations": {}, "overall": {"tre": {"norm": tre}, "detection_rate": 0.9,
+                                                      "fle": {"value": None, "reason": "2D"}}},
+        "dynamic": {"frames": 10, "detected": 10, "detection_rate": 1.0, "thd_h": 2e-3,
+                    "thd_ci95": {"thd_h": [1.8e-3, 2.4e-3], "thd_s": [1e-3, 2e-3]}},
+    }}}  # fmt: skip
+    t = Results.from_dict(raw).trackers["t"]
+    assert t.cell("static", "overall", "tre", "norm") == Cell(3e-4, 1e-4, (2.5e-4, 3.5e-4), 40, "m")
+    assert t.cell("static", "overall", "detection_rate") == Cell(0.9)
+    assert t.cell("dynamic", "thd_h") == Cell(2e-3, ci95=(1.8e-3, 2.4e-3))
+    fle = t.cell("static", "overall", "fle")
+    assert fle.mean is None and fle.reason == "2D"
+    assert t.cell("static", "overall", "toe", "angle") is None

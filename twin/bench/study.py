@@ -10,7 +10,6 @@ from __future__ import annotations
 import copy
 import csv
 import itertools
-import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -186,26 +185,20 @@ def tidy_rows(units: list[Unit], folders: dict[int, Path]) -> list[dict]:
     """A row per unit, tracker and metric, with its 95 % CI (Student t over the
     frames for a mean, Wilson for a detection rate, a parametric bootstrap of the
     run's noise for THD) and the unit's factor values."""
+    from twin.results import Results
+
     rows = []
     for u in units:
-        results = json.loads((folders[u.index] / "results.json").read_text())["trackers"]
-        for tracker, r in results.items():
+        for tracker, r in Results.load(folders[u.index]).trackers.items():
             for metric, path, unit in METRICS:
-                v, parent = r, None
-                for p in path:
-                    parent, v = v, (v.get(p) if isinstance(v, dict) else None)
-                value = v.get("mean") if isinstance(v, dict) else v
-                lo = hi = np.nan
-                if isinstance(v, dict) and v.get("ci95"):
-                    lo, hi = v["ci95"]
-                elif metric.startswith("thd") and isinstance(parent, dict):
-                    lo, hi = parent.get("thd_ci95", {}).get(metric, (np.nan, np.nan))
-                elif metric.endswith("detection") and isinstance(parent, dict):
-                    lo, hi = wilson_interval(parent.get("detected", 0), parent.get("frames", 0))
+                cell = r.cell(*path)
+                lo, hi = cell.ci95 if cell is not None and cell.ci95 else (np.nan, np.nan)
+                if metric.endswith("detection") and cell is not None:
+                    phase = r.node(*path[:-1]) or {}
+                    lo, hi = wilson_interval(phase.get("detected", 0), phase.get("frames", 0))
+                value = cell.mean if cell is not None and cell.mean is not None else np.nan
                 rows.append({"unit": u.index, "tracker": tracker, "metric": metric,
-                             "value": float(value) if value is not None else np.nan,
-                             "ci_low": float(lo) if lo is not None else np.nan,
-                             "ci_high": float(hi) if hi is not None else np.nan,
+                             "value": float(value), "ci_low": float(lo), "ci_high": float(hi),
                              "unit_of_value": unit, **u.values})  # fmt: skip
     return rows
 

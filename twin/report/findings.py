@@ -27,16 +27,6 @@ HEADLINES = (
 )
 
 
-def _value(summary) -> tuple[float | None, list | None]:
-    """(mean, ci95) of a summary, or (number, None) of a plain number."""
-    if isinstance(summary, dict):
-        mean = summary.get("mean")
-        return (None if mean is None else float(mean)), summary.get("ci95")
-    if isinstance(summary, int | float) and math.isfinite(summary):
-        return float(summary), None
-    return None, None
-
-
 def _shown(mean: float, ci: list | None, scale: float, unit: str) -> str:
     text = f"{mean * scale:.3g} {unit}"
     if ci and None not in ci:
@@ -61,12 +51,9 @@ def ranking(results: Results, path: str) -> list[tuple[str, float, list | None]]
     """Trackers with a value at ``path``, best (smallest) first."""
     rows = []
     for name, tracker in results.trackers.items():
-        mean, ci = _value(tracker.node(*path.split("/")))
-        *parent, leaf = path.split("/")
-        if ci is None and leaf.startswith("thd_"):  # a maximum: its interval beside it
-            ci = (tracker.node(*parent, "thd_ci95") or {}).get(leaf)
-        if mean is not None and math.isfinite(mean):
-            rows.append((name, mean, ci))
+        cell = tracker.cell(*path.split("/"))
+        if cell is not None and cell.mean is not None and math.isfinite(cell.mean):
+            rows.append((name, cell.mean, list(cell.ci95) if cell.ci95 else None))
     return sorted(rows, key=lambda r: r[1])
 
 
