@@ -1,10 +1,11 @@
 // Firmware of the benchmark arm: the line protocol of hardware/PROTOCOL.md.
-// Board: Arduino Uno/Nano (ATmega328P) or any AccelStepper-capable board.
-// Libraries: AccelStepper (Mike McCauley), Servo (Arduino).
-// Wiring: see README.md beside this file.
+// Board: Arduino Uno/Nano (ATmega328P, 16 MHz) with a CNC shield.
+// No libraries beyond the Arduino core: the slide's steps come from
+// step_generator.h, the servos' pulses from pulse_servo.h.
+// Wiring and the board build: README.md beside this file.
 
-#include <AccelStepper.h>
-#include <Servo.h>
+#include "pulse_servo.h"
+#include "step_generator.h"
 
 const char VERSION[] = "twin-arm 1.0";
 const float SLIDE_MAX_MM = 200.0;
@@ -34,8 +35,8 @@ bool known(int key) {
   return false;
 }
 
-AccelStepper slide(AccelStepper::DRIVER, PIN_STEP, PIN_DIR);
-Servo yawServo, pitchServo;
+StepGenerator slide(PIN_STEP, PIN_DIR);
+PulseServo yawServo, pitchServo;
 
 struct Move { float s, y, p, feed, t; };  // t > 0: a timed move (seconds), 0: untimed
 Move queue[QUEUE_SIZE];

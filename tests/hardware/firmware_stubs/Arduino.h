@@ -16,6 +16,7 @@ inline void pinMode(int, int) {}
 inline void digitalWrite(int, int) {}
 inline int digitalRead(int) { return LOW; }  // the homing switch is reached at once
 inline unsigned long micros() { static unsigned long t = 0; return t += 1000; }
+inline void delayMicroseconds(unsigned int) {}
 template <class A, class B, class C> inline A constrain(A x, B lo, C hi) { return x < lo ? lo : (x > hi ? hi : x); }
 template <class A, class B> inline auto min(A a, B b) -> decltype(a + b) { return a < b ? a : b; }
 inline char *dtostrf(double v, signed char, unsigned char p, char *b) { snprintf(b, 20, "%.*f", p, v); return b; }

@@ -1,2 +1,0 @@
-#pragma once
-struct Servo { void attach(int) {} void writeMicroseconds(int) {} };
