@@ -36,8 +36,12 @@ def frames(run: Path) -> list[dict]:
 def bench(args: list[str], out: Path, env: dict | None = None) -> tuple[float, dict]:
     """The whole command's wall time (s) and its run.json."""
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "twin.cli", "-q", "bench", *args, "--out", str(out)],
-                   check=True, env=env, stdout=subprocess.DEVNULL)  # fmt: skip
+    subprocess.run(
+        [sys.executable, "-m", "twin.cli", "-q", "bench", *args, "--out", str(out)],
+        check=True,
+        env=env,
+        stdout=subprocess.DEVNULL,
+    )
     return time.perf_counter() - start, json.loads((out / "run.json").read_text())
 
 
@@ -51,11 +55,17 @@ def main() -> None:
         help="llvmpipe on one thread per process (LP_NUM_THREADS=0)",
     )
     parser.add_argument("--no-quick", action="store_true", help="skip timing --quick")
+    parser.add_argument(
+        "--docs", action="store_true", help="also write benchmarks/results/workers.md"
+    )
     args = parser.parse_args()
+    rows: list[list[object]] = []
     env = {**os.environ, "LP_NUM_THREADS": "0"} if args.single_threaded else None
     threads = "llvmpipe single-threaded" if args.single_threaded else "llvmpipe's default threads"
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"MUJOCO_GL={os.environ['MUJOCO_GL']}, {threads}; scenario {args.scenario}")  # fmt: skip
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"MUJOCO_GL={os.environ['MUJOCO_GL']}, {threads}; scenario {args.scenario}"
+    )
     print(f"{'run':<28}{'command s':>10}{'runner s':>10}{'RTF':>7}{'speed-up':>10}")
     with tempfile.TemporaryDirectory() as tmp:
         runs = {}
@@ -64,17 +74,52 @@ def main() -> None:
             wall, meta = bench(["--scenario", args.scenario, "--workers", str(w)], out, env)
             runs[w] = (out, meta)
             speed = runs[args.workers[0]][1]["wall_s"] / meta["wall_s"]
-            print(f"{f'{w} worker(s)':<28}{wall:>10.1f}{meta['wall_s']:>10.1f}"
-                  f"{meta['real_time_factor']:>7.2f}{speed:>9.2f}x")  # fmt: skip
+            print(
+                f"{f'{w} worker(s)':<28}{wall:>10.1f}{meta['wall_s']:>10.1f}"
+                f"{meta['real_time_factor']:>7.2f}{speed:>9.2f}x"
+            )
+            rows.append(
+                [
+                    f"{args.scenario}, {w} worker(s)",
+                    f"{wall:.1f}",
+                    f"{meta['wall_s']:.1f}",
+                    f"{meta['real_time_factor']:.2f}",
+                    f"{speed:.2f}x",
+                ]
+            )
         first = runs[args.workers[0]][0]
         same = all(frames(first) == frames(out) for out, _ in runs.values())
         print(f"frames.csv identical on every worker count: {same}")
-        if args.no_quick:
-            return
-        wall, meta = bench(["--quick"], Path(tmp) / "quick", env)
-        print(
-            f"`twin bench --quick` ({meta['executor']['workers']} workers), start to report: "
-            f"{wall:.1f} s (runner {meta['wall_s']:.1f} s, RTF {meta['real_time_factor']:.2f})"
+        if not args.no_quick:
+            wall, meta = bench(["--quick"], Path(tmp) / "quick", env)
+            print(
+                f"`twin bench --quick` ({meta['executor']['workers']} workers), start to report: "
+                f"{wall:.1f} s (runner {meta['wall_s']:.1f} s, RTF {meta['real_time_factor']:.2f})"
+            )
+            rows.append(
+                [
+                    f"`twin bench --quick` ({meta['executor']['workers']} workers)",
+                    f"{wall:.1f}",
+                    f"{meta['wall_s']:.1f}",
+                    f"{meta['real_time_factor']:.2f}",
+                    "",
+                ]
+            )
+    if args.docs:
+        import record
+
+        record.write(
+            "workers",
+            f"MUJOCO_GL=egl python benchmarks/bench_workers.py --scenario {args.scenario}",
+            [
+                f"Wall time of the whole command and of the runner, the real-time factor (protocol "
+                f"seconds over wall seconds) and the speed-up over one worker ({threads}); "
+                f"frames.csv identical on every worker count: {same}.",
+                "",
+                *record.table(
+                    ["run", "command s", "runner s", "real-time factor", "speed-up"], rows
+                ),
+            ],
         )
 
 

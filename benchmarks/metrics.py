@@ -6,6 +6,7 @@ from __future__ import annotations
 import time
 
 import numpy as np  # noqa: E402
+import record  # noqa: I001  (this folder's, before unshadow takes it off sys.path)
 import unshadow  # noqa: F401  (before importing the metrics package)
 from scipy.spatial.distance import directed_hausdorff as scipy_directed_hausdorff  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
@@ -25,6 +26,13 @@ def timed(f, repeat: int = 1):
 
 
 def main() -> None:
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--docs", action="store_true", help="also write benchmarks/results/metrics.md"
+    )
+    args = parser.parse_args()
     rng = np.random.default_rng(0)
     s = np.linspace(0, 2 * np.pi, 1_000_000)
     path = np.c_[0.06 * np.sin(s), 0.03 * np.sin(2 * s), 0.42 + 0.02 * np.cos(s)]  # ~0.4 um spacing
@@ -78,6 +86,48 @@ def main() -> None:
         f"  TRE norm mean {res['tre']['norm']['mean'] * 1e3:.3f} mm"
         f" over {res['tre']['norm']['n']} frames"
     )
+    from metrics.trajectory import thd_interval
+
+    interval_n = 2000
+    small = thd(path[::500], tracked[:: len(tracked) // interval_n][:interval_n])
+    _, t_iv = timed(
+        lambda: thd_interval(
+            path[::500], tracked[:: len(tracked) // interval_n][:interval_n], small
+        )
+    )
+    print(f"THD's re-run interval, {interval_n} tracked points (100 draws): {t_iv:.2f} s")
+    if args.docs:
+        record.write(
+            "metrics",
+            "python benchmarks/metrics.py",
+            record.table(
+                ["computation", "seconds", "target"],
+                [
+                    [
+                        "THD, 1e5 tracked points against a 1e6-point path (ICP, THD_S/T/H, "
+                        "modified, Fréchet; best of 3)",
+                        f"{t_thd:.2f}",
+                        "<= 1",
+                    ],
+                    [
+                        "scipy's directed_hausdorff, h(T, S) and h(S, T), the same data",
+                        f"{t_ts:.2f} + {t_st:.2f}",
+                        "",
+                    ],
+                    [
+                        "static metrics of 1e6 frames (TRE, TOE, TJM, FLE, FRE and summaries; "
+                        "best of 3)",
+                        f"{t_static:.2f}",
+                        "<= 2",
+                    ],
+                    [
+                        f"THD's re-run interval, {interval_n} tracked points, 100 draws",
+                        f"{t_iv:.2f}",
+                        "",
+                    ],
+                ],
+            ),
+        )
 
 
 if __name__ == "__main__":

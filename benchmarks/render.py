@@ -50,9 +50,13 @@ def fps(
 ) -> float:
     multisamples = None if samples is None else {stream: samples}
     cam = SimCamera(
-        rig, streams=(stream,), emitter=emitter, sensor=sensor, multisamples=multisamples,
+        rig,
+        streams=(stream,),
+        emitter=emitter,
+        sensor=sensor,
+        multisamples=multisamples,
         reuse_still=reuse_still,
-    )  # fmt: skip
+    )
     with cam:
         cam.render_stream(stream)  # warm-up: context, textures
         start = time.perf_counter()
@@ -64,7 +68,11 @@ def fps(
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=60)
+    parser.add_argument(
+        "--docs", action="store_true", help="also write benchmarks/results/render.md"
+    )
     args = parser.parse_args()
+    rows: list[list[object]] = []
     print(
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
         f"MUJOCO_GL={os.environ['MUJOCO_GL']}"
@@ -92,6 +100,17 @@ def main() -> None:
                 f"{label:<22}{intr.width:>6}x{intr.height:<4}{exact:>9.1f}{noisy:>9.1f}"
                 f"{real:>11.1f}{cost:>7}{default:>16.1f}"
             )
+            rows.append(
+                [
+                    label,
+                    f"{intr.width}x{intr.height}",
+                    f"{exact:.1f}",
+                    f"{noisy:.1f}",
+                    f"{real:.1f}",
+                    cost,
+                    f"{default:.1f}",
+                ]
+            )
     rig = SimRig("passive")
     rig.set_configuration(CONFIGURATION)
     model = fps(rig, "depth", SensorModel(), True, args.frames)
@@ -99,11 +118,20 @@ def main() -> None:
     matcher = fps(rig, "depth", matched, True, args.frames // 3)
     d4 = SensorModel(depth=DepthNoise(source="matcher", matcher_noise="d4"))
     still = fps(rig, "depth", d4, True, args.frames, reuse_still=True)
-    print(f"depth (passive, emitter), frames/s: the disparity model {model:.1f}; the stereo "
-          f"matcher on the IR pair, every frame rendered and matched {matcher:.1f} "
-          f"({100 * (model / matcher - 1):+.0f}%), its \"d4\" noise on a still scene "
-          f"matched once {still:.1f} ({100 * (model / still - 1):+.0f}%)")  # fmt: skip
+    print(
+        f"depth (passive, emitter), frames/s: the disparity model {model:.1f}; the stereo "
+        f"matcher on the IR pair, every frame rendered and matched {matcher:.1f} "
+        f'({100 * (model / matcher - 1):+.0f}%), its "d4" noise on a still scene '
+        f"matched once {still:.1f} ({100 * (model / still - 1):+.0f}%)"
+    )
+    depth_rows = [
+        ["disparity model", f"{model:.1f}", ""],
+        ["stereo matcher, every frame", f"{matcher:.1f}", f"{100 * (model / matcher - 1):+.0f}%"],
+        ['matcher "d4" noise, still scene', f"{still:.1f}", f"{100 * (model / still - 1):+.0f}%"],
+    ]
     print("\nwhole FrameSets (camera.read(): all four streams, physics step included)")
+    set_rows: list[list[object]] = []
+    moving_rows: list[list[object]] = []
     for tool in ("image-target", "passive", "active"):
         rig = SimRig(tool)
         rig.set_configuration(CONFIGURATION)
@@ -117,6 +145,7 @@ def main() -> None:
                 rate = (args.frames // 2) / (time.perf_counter() - start)
             label = "sensor model" if sensor.image.enabled else "exact"
             print(f"  {tool:<13} {label:<13} {rate:6.1f} framesets/s")
+            set_rows.append([tool, label, f"{rate:.1f}"])
     ramp = JointTrajectory(np.array([0.0, 2.0]), np.array([[0.1, -0.5, 0.1], [0.1, 0.7, 0.1]]))
     motions = (
         ("along the paper's loop, from its fastest point (paper-v1's dynamic phase)", paper_loop()),
@@ -129,8 +158,60 @@ def main() -> None:
             for name, instance in (("ideal", None), ("realistic", RigInstance.draw(realism, tool))):
                 rates[name] = moving_rate(tool, streams, instance, trajectory, args.frames // 2)
             cost = f"{100 * (rates['ideal'] / rates['realistic'] - 1):+.0f}%"
-            print(f"  {tool:<8} {'+'.join(streams):<12} ideal {rates['ideal']:6.1f}  realistic "
-                  f"{rates['realistic']:6.1f} framesets/s  cost {cost}")  # fmt: skip
+            print(
+                f"  {tool:<8} {'+'.join(streams):<12} ideal {rates['ideal']:6.1f}  realistic "
+                f"{rates['realistic']:6.1f} framesets/s  cost {cost}"
+            )
+            moving_rows.append(
+                [
+                    title.split(" (")[0],
+                    tool,
+                    "+".join(streams),
+                    f"{rates['ideal']:.1f}",
+                    f"{rates['realistic']:.1f}",
+                    cost,
+                ]
+            )
+    if args.docs:
+        import record
+
+        record.write(
+            "render",
+            f"MUJOCO_GL=egl python benchmarks/render.py --frames {args.frames}",
+            [
+                "Frames per second of each stream at its default mode, one configuration of the "
+                "rig (cost: the realistic rig, paper-rig-v3's sources, over the ideal sensor "
+                "model):",
+                "",
+                *record.table(
+                    [
+                        "stream (tool)",
+                        "size",
+                        "twin renderer",
+                        "+ sensor model",
+                        "realistic rig",
+                        "cost",
+                        "MuJoCo default quality",
+                    ],
+                    rows,
+                ),
+                "",
+                "Depth (passive tool, emitter on), frames/s:",
+                "",
+                *record.table(["depth from", "frames/s", "cost over the model"], depth_rows),
+                "",
+                "Whole framesets (all four streams and the physics step), still:",
+                "",
+                *record.table(["tool", "sensor", "framesets/s"], set_rows),
+                "",
+                "Framesets while the arm moves (the realistic rig draws sub-frames over each "
+                "exposure):",
+                "",
+                *record.table(
+                    ["motion", "tool", "streams", "ideal", "realistic", "cost"], moving_rows
+                ),
+            ],
+        )
 
 
 def paper_loop() -> JointTrajectory:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 
+import record  # noqa: I001  (this folder's, before unshadow takes it off sys.path)
 import unshadow  # noqa: F401  (before importing the trackers package)
 
 for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -44,7 +45,15 @@ def render(tool: str, streams: tuple[str, ...]) -> list:
 
 
 def main() -> None:
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--docs", action="store_true", help="also write benchmarks/results/trackers.md"
+    )
+    args = parser.parse_args()
     cv2.setNumThreads(1)
+    rows: list[list[object]] = []
     import trackers  # noqa: F401
 
     print(
@@ -65,10 +74,22 @@ def main() -> None:
                 n += 1
         rate = n / (time.perf_counter() - start)
         print(f"{name:<14}{rate:>10.1f}{TARGET.get(name, 30):>8}{detected / n:>9.0%}")
+        rows.append([name, f"{rate:.1f}", TARGET.get(name, 30), f"{detected / n:.0%}"])
     print(
         f"({FRAMES_PER_CONFIGURATION} frames per configuration; "
         f"numpy {np.__version__}, OpenCV {cv2.__version__})"
     )
+    if args.docs:
+        record.write(
+            "trackers",
+            "MUJOCO_GL=egl python benchmarks/trackers.py",
+            [
+                f"Frames per second of each tracker on one core, over {FRAMES_PER_CONFIGURATION} "
+                "rendered frames of each of render-v1's five configurations (sensor model on):",
+                "",
+                *record.table(["tracker", "frames/s", "target", "detected"], rows),
+            ],
+        )
 
 
 if __name__ == "__main__":
