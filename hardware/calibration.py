@@ -72,7 +72,9 @@ class ArmCalibration:
 
     slide: SlideDrive = field(default_factory=SlideDrive)
     yaw: ServoDrive = field(default_factory=ServoDrive)
-    pitch: ServoDrive = field(default_factory=ServoDrive)
+    # the reference build's pitch servo is held to 1000-2000 us (PROTOCOL.md, the
+    # firmware's power-on values, calibration.toml); the emulator had 900-2100
+    pitch: ServoDrive = field(default_factory=lambda: ServoDrive(us_min=1000.0, us_max=2000.0))
     servo_speed_deg_s: float = 120.0
     servo_accel_deg_s2: float = 1200.0
 

@@ -172,7 +172,8 @@ class ArmEmulator:
             self.state, self.homed = "Idle", False
             return ["ok"]
         if cmd == "$$":
-            return [f"${k}={v:g}" for k, v in sorted(self.settings.items())] + ["ok"]
+            # as the firmware prints them (dtostrf, 4 decimals): the board is the reference
+            return [f"${k}={v:.4f}" for k, v in sorted(self.settings.items())] + ["ok"]
         if cmd.startswith("$") and "=" in cmd:
             return [self._setting(cmd)]
         if self.state == "Alarm":

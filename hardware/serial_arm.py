@@ -119,7 +119,8 @@ class SerialArm:
             key, _, value = line[1:].partition("=")
             held[int(key)] = float(value)
         for key, value in settings.items():
-            if key not in held or abs(held[key] - value) > 1e-6 * max(1.0, abs(value)):
+            # the firmware prints a setting to 4 decimals of its 32-bit float
+            if key not in held or abs(held[key] - value) > 5e-5 + 1e-6 * abs(value):
                 raise ArmError(
                     f"controller on {self.port} holds ${key}={held.get(key)} after "
                     f"${key}={value:g} was sent"

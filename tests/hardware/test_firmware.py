@@ -29,7 +29,10 @@ LINES = [
     number(6, "G1 S100 Y0 P0 T0.05"),
     number(7, "Q"),
     number(8, "M400"),
+    number(9, "$$"),  # the longest reply (every setting)...
+    number(9, "$$"),  # ...answered whole from memory
     "V",  # a plain line, as typed in a terminal
+    "?",
 ]
 
 
@@ -62,11 +65,14 @@ def test_the_sketch_answers_as_the_emulator_does(firmware):
     got = replies_of_firmware(firmware, LINES)
     assert got == expected
     # every reply to a numbered line carries a valid checksum, its last line the number
-    for reply in got[:-1]:
+    for reply in got[:-2]:
         assert all(verify(r) is not None for r in reply), reply
     assert got[4][-1].startswith("ok N3") and got[7] == got[6]
     assert got[3][0].startswith("rs 3") and got[5][0].startswith("rs 4")
-    assert verify(got[8][-1]) == "error:3 N5" and got[-1] == ["twin-arm 1.0", "ok"]
+    assert verify(got[8][-1]) == "error:3 N5" and got[-2] == ["twin-arm 1.0", "ok"]
+    # the longest reply kept whole for its resend: every setting, then its ok
+    assert got[12] == got[13] and len(got[12]) == 19 and verify(got[12][-1]) == "ok N9"
+    assert got[-1][0].startswith("<Idle|S:100.0000|")  # the moves were executed
 
 
 @pytest.fixture(scope="module")

@@ -49,46 +49,55 @@ unsigned long lastServoUs = 0;
 char line[72];
 int lineLen = 0;
 
-// Replies are built here, then sent: plain for a plain command, each line with
-// its checksum for a numbered one, the last reply kept to answer a resend of
-// the same line without executing it twice (PROTOCOL.md, line numbers).
-char out[420];
+// Replies go out a line at a time: plain for a plain command; for a numbered one
+// each line with its checksum, the terminal line (ok / error:K) tagged with the
+// command's number, and the whole signed reply kept to answer a resend of the
+// same line without executing it twice (PROTOCOL.md, line numbers). One line is
+// composed at a time, so only the kept reply needs room for the longest ($$).
+char out[64];             // the line being composed
 int outLen = 0;
 long lastLine = -1;       // the last numbered line executed (-1: none since power-on)
 char lastReply[420];      // its reply, signed
-void put(const char *s) { while (*s && outLen < (int)sizeof(out) - 2) out[outLen++] = *s++; }
+int lastLen = 0;
+long replyN = 0;          // the reply being sent: its number, numbered, kept
+bool replyNumbered = false, replyKeep = false;
+void put(const char *s) { while (*s && outLen < (int)sizeof(out) - 1) out[outLen++] = *s++; }
 void putNum(float v, int digits) { char b[20]; dtostrf(v, 1, digits, b); put(b); }
 void putInt(long v) { char b[12]; ltoa(v, b, 10); put(b); }
-void say(const char *s) { put(s); put("\n"); }
 
 byte checksum(const char *s, int n) { byte cs = 0; for (int i = 0; i < n; i++) cs ^= s[i]; return cs; }
 
-// Send the buffered reply: as it is (plain), or each line signed, the last
-// line (ok / error:K) tagged with the command's number.
-void flush(long n, bool numbered, bool keep = true) {
+// Begin a reply: numbered (and kept) or plain.
+void reply(long n, bool numbered, bool keep) {
+  replyN = n; replyNumbered = numbered; replyKeep = keep;
+  if (keep) { lastLen = 0; lastReply[0] = 0; }
+}
+
+// Send the line composed so far, signed when the reply is numbered.
+void say(const char *s) {
+  put(s);
   out[outLen] = 0;
-  if (!numbered) { Serial.print(out); outLen = 0; return; }
-  int len = 0;
-  char *start = out;
-  for (char *nl = strchr(start, '\n'); nl; start = nl + 1, nl = strchr(start, '\n')) {
-    *nl = 0;
-    char signedLine[80];
-    int k = strlen(start);
-    if (k > 60) k = 60;
-    memcpy(signedLine, start, k);
-    if (!strchr(nl + 1, '\n')) {  // the terminal line
-      signedLine[k++] = ' '; signedLine[k++] = 'N';
-      char b[12]; ltoa(n, b, 10); for (char *c = b; *c; c++) signedLine[k++] = *c;
-    }
-    byte cs = checksum(signedLine, k);
-    signedLine[k++] = '*';
-    char b[5]; itoa(cs, b, 10); for (char *c = b; *c; c++) signedLine[k++] = *c;
-    signedLine[k] = 0;
-    Serial.println(signedLine);
-    if (keep && len + k + 2 < (int)sizeof(lastReply)) { memcpy(lastReply + len, signedLine, k); len += k; lastReply[len++] = '\n'; }
-  }
-  if (keep) lastReply[len] = 0;
   outLen = 0;
+  if (!replyNumbered) { Serial.print(out); Serial.print("\n"); return; }
+  char signedLine[80];
+  int k = strlen(out);
+  if (k > 60) k = 60;
+  memcpy(signedLine, out, k);
+  if (strcmp(out, "ok") == 0 || strncmp(out, "error:", 6) == 0) {  // the terminal line
+    signedLine[k++] = ' '; signedLine[k++] = 'N';
+    char b[12]; ltoa(replyN, b, 10); for (char *c = b; *c; c++) signedLine[k++] = *c;
+  }
+  byte cs = checksum(signedLine, k);
+  signedLine[k++] = '*';
+  char b[5]; itoa(cs, b, 10); for (char *c = b; *c; c++) signedLine[k++] = *c;
+  signedLine[k] = 0;
+  Serial.println(signedLine);
+  if (replyKeep && lastLen + k + 2 < (int)sizeof(lastReply)) {
+    memcpy(lastReply + lastLen, signedLine, k);
+    lastLen += k;
+    lastReply[lastLen++] = '\n';
+    lastReply[lastLen] = 0;
+  }
 }
 
 // The servo pulse for a joint angle; base is 130 (yaw) or 140 (pitch).
@@ -238,21 +247,25 @@ void handle(char *cmd) {
 // for the expected line (rs); a resent line already executed is answered from
 // memory, not executed again; N<n> M110 sets the line number.
 void dispatch(char *text) {
-  if (text[0] != 'N') { handle(text); flush(0, false); return; }
+  if (text[0] != 'N') { reply(0, false, false); handle(text); return; }
   char *star = strrchr(text, '*');
   char *space = strchr(text, ' ');
   long n = atol(text + 1);
   if (!star || !space || space > star || checksum(text, star - text) != atoi(star + 1)) {
-    put("rs "); putInt(lastLine + 1); say(""); say("error:5"); flush(lastLine + 1, true, false); return;
+    reply(lastLine + 1, true, false);
+    put("rs "); putInt(lastLine + 1); say(""); say("error:5"); return;
   }
   *star = 0;
   char *cmd = space + 1;
-  if (strncmp(cmd, "M110", 4) == 0) { lastLine = n; say("ok"); flush(n, true); return; }
+  if (strncmp(cmd, "M110", 4) == 0) { lastLine = n; reply(n, true, true); say("ok"); return; }
   if (n == lastLine) { Serial.print(lastReply); return; }  // a resend: the reply again
-  if (n != lastLine + 1) { put("rs "); putInt(lastLine + 1); say(""); say("error:6"); flush(n, true, false); return; }
-  handle(cmd);
+  if (n != lastLine + 1) {
+    reply(n, true, false);
+    put("rs "); putInt(lastLine + 1); say(""); say("error:6"); return;
+  }
+  reply(n, true, true);
   lastLine = n;
-  flush(n, true);
+  handle(cmd);
 }
 
 void setup() {
