@@ -27,12 +27,12 @@ HEADLINES = (
 )
 
 
-def _shown(mean: float, ci: list | None, scale: float, unit: str) -> str:
+def _shown(mean: float, ci: list | None, scale: float, unit: str, what: str = "CI") -> str:
     text = f"{mean * scale:.3g} {unit}"
     if ci and None not in ci:
         # every metric here is a norm or a spread, never below 0: a t interval that
         # reaches below is cut there rather than shown as a negative error
-        text += f" (95 % CI {max(ci[0], 0.0) * scale:.3g} to {ci[1] * scale:.3g})"
+        text += f" (95 % {what} {max(ci[0], 0.0) * scale:.3g} to {ci[1] * scale:.3g})"
     return text
 
 
@@ -70,10 +70,12 @@ def findings(
         if not rows:
             continue
         best, worst = rows[0], rows[-1]
-        text = f"- **{label}**: best `{best[0]}`, {_shown(best[1], best[2], scale, unit)}"
+        # THD is a maximum: its interval is where a re-run would put it, not a CI
+        what = "of a re-run" if "thd" in path else "CI"
+        text = f"- **{label}**: best `{best[0]}`, {_shown(best[1], best[2], scale, unit, what)}"
         if len(rows) > 1:
             second = rows[1]
-            text += f"; worst `{worst[0]}`, {_shown(worst[1], worst[2], scale, unit)}"
+            text += f"; worst `{worst[0]}`, {_shown(worst[1], worst[2], scale, unit, what)}"
             if path.startswith("static/overall/tre"):
                 test = _test(results.comparisons, best[0], second[0])
                 text += f". Against the runner-up `{second[0]}`: {test or 'no test recorded'}"
@@ -88,8 +90,9 @@ def findings(
     lines += [
         "",
         "Intervals are over frames (a frame's errors are autocorrelated within a "
-        "configuration: the configuration-unit test is the conservative one). "
-        "Lower is better for every figure above.",
+        "configuration: the configuration-unit test is the conservative one); THD's is "
+        "where another run with this run's noise would put it. Lower is better for every "
+        "figure above.",
         "",
     ]
     return lines
