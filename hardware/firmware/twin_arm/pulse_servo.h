@@ -9,6 +9,10 @@
 const int PULSE_SERVOS = 2;                   // yaw and pitch
 const unsigned int PULSE_FRAME_TICKS = 40000;  // 20 ms
 const unsigned int PULSE_MIN_US = 500, PULSE_MAX_US = 2500;
+// The compare interrupt's entry and its pin lookup come between the compare and
+// the pin going low: the pulse is that much longer than its count. Measured on
+// the simulated board (simavr, hardware/board_sim.py): 3.8 us at 16 MHz.
+const unsigned int PULSE_TRIM_TICKS = 8;
 
 namespace pulse_servo {
 static volatile unsigned int ticks[PULSE_SERVOS] = {3000, 3000};  // 1500 us
@@ -33,7 +37,7 @@ ISR(TIMER1_COMPA_vect) {
   channel++;
   if (channel < attached) {
     *ports[channel] |= masks[channel];
-    OCR1A = TCNT1 + ticks[channel];
+    OCR1A = TCNT1 + ticks[channel] - PULSE_TRIM_TICKS;
   } else {
     unsigned int now = TCNT1;
     OCR1A = now + 8 < PULSE_FRAME_TICKS ? PULSE_FRAME_TICKS : now + 8;

@@ -1,0 +1,124 @@
+"""The firmware on a simulated board: the ATmega328P's ``.elf``
+(``hardware.board_build``) run cycle by cycle in simavr by a small harness
+(``hardware/firmware/board_sim/board_sim.c``, built here from Debian's
+``libsimavr-dev``), its UART0 on a pseudo-terminal that ``SerialArm`` opens like
+a real port, its limit switch closed while the slide is at or behind home, and
+every change of its STEP, DIR, ENABLE and servo pins logged with its cycle;
+``read_pins`` turns that log into what the board executed.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+HARNESS = Path(__file__).parent / "firmware" / "board_sim" / "board_sim.c"
+PACKAGES = ("simavr", "libsimavr-dev", "libsimavrparts1", "libelf-dev", "pkg-config")
+CLOCK_HZ = 16_000_000
+
+
+class BoardSimError(RuntimeError):
+    """The simulator is missing, its harness did not build, or it did not start."""
+
+
+def build_harness(out: Path) -> Path:
+    """Compile the harness against simavr into ``out/board_sim``."""
+    gcc, pkg = shutil.which("gcc"), shutil.which("pkg-config")
+    if gcc is None or pkg is None:
+        raise BoardSimError(f"gcc or pkg-config is missing: apt-get install {' '.join(PACKAGES)}")
+    flags = subprocess.run([pkg, "--cflags", "--libs", "simavr", "simavrparts"],
+                           capture_output=True, text=True)  # fmt: skip
+    if flags.returncode:
+        raise BoardSimError(f"simavr is missing: apt-get install {' '.join(PACKAGES)}")
+    out.mkdir(parents=True, exist_ok=True)
+    exe = out / "board_sim"
+    done = subprocess.run([gcc, "-O2", "-Wall", "-Wextra", "-Werror", str(HARNESS), "-o", str(exe),
+                           *flags.stdout.split(), "-lpthread", "-lutil", "-lelf"],
+                          capture_output=True, text=True)  # fmt: skip
+    if done.returncode:
+        raise BoardSimError(f"the harness did not build:\n{done.stderr.strip()}")
+    return exe
+
+
+class SimulatedBoard:
+    """The board running: ``port`` its UART's pty, ``pins`` the log of its pins.
+    ``start_steps``: where the slide starts, steps from the switch."""
+
+    def __init__(self, harness: Path, elf: Path, pins: Path, start_steps: int = 800) -> None:
+        self.pins = Path(pins)
+        self._proc = subprocess.Popen([str(harness), str(elf), str(pins), str(start_steps)],
+                                      stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                                      text=True)  # fmt: skip
+        self.port = ""
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            line = self._proc.stdout.readline()
+            if line.startswith("board_sim: pty "):
+                self.port = line.split()[-1]
+                break
+            if not line and self._proc.poll() is not None:
+                break
+        if not self.port:
+            self.close()
+            raise BoardSimError(f"the simulated board did not start ({harness} {elf})")
+
+    def close(self) -> None:
+        if self._proc.poll() is None:
+            self._proc.terminate()
+            try:
+                self._proc.wait(5)
+            except subprocess.TimeoutExpired:
+                self._proc.kill()
+                self._proc.wait()
+
+    def __enter__(self) -> SimulatedBoard:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+@dataclass(frozen=True)
+class PinLog:
+    """What the board executed, from its pins: each step's time (s of the board's
+    clock) and direction (+1 forward), and each servo pulse's start (s) and width (us)."""
+
+    step_t: np.ndarray
+    step_dir: np.ndarray
+    pulses: dict[str, tuple[np.ndarray, np.ndarray]]
+
+    def slide_steps(self, start: int = 0) -> np.ndarray:
+        """The slide's position after each step, steps from ``start``."""
+        return start + np.cumsum(self.step_dir)
+
+
+def read_pins(path: Path) -> PinLog:
+    """The harness's log (``<cycle> <pin> <level>`` per change) as a PinLog."""
+    direction, steps_t, steps_d = 1, [], []
+    rising: dict[str, int] = {}
+    pulses: dict[str, list[tuple[float, float]]] = {"YAW": [], "PITCH": []}
+    for line in Path(path).read_text().splitlines():
+        parts = line.split()
+        if len(parts) != 3 or not parts[0].isdigit():
+            continue  # a line cut by the simulation's end
+        cycle, pin, level = int(parts[0]), parts[1], parts[2] == "1"
+        if pin == "DIR":
+            direction = 1 if level else -1
+        elif pin == "STEP" and level:
+            steps_t.append(cycle / CLOCK_HZ)
+            steps_d.append(direction)
+        elif pin in pulses:
+            if level:
+                rising[pin] = cycle
+            elif pin in rising:
+                start = rising.pop(pin)
+                pulses[pin].append((start / CLOCK_HZ, (cycle - start) * 1e6 / CLOCK_HZ))
+    return PinLog(
+        np.array(steps_t), np.array(steps_d, int),
+        {k: (np.array([p[0] for p in v]), np.array([p[1] for p in v])) for k, v in pulses.items()},
+    )  # fmt: skip

@@ -1,0 +1,98 @@
+/* The firmware's board, simulated cycle by cycle: simavr runs the ATmega328P's
+ * .elf at 16 MHz with UART0 on a pseudo-terminal, closes the slide's limit
+ * switch (D9, normally closed to GND) while the slide is at or behind home, and
+ * logs the pins the arm is driven by: STEP (D2), DIR (D5), ENABLE (D8) and the
+ * two servo signals (D10 yaw, D11 pitch), each change with its cycle.
+ *
+ * Usage: board_sim FIRMWARE.elf PINS.log [START_STEPS]
+ * Prints "board_sim: pty <name>" (simavr prints notes of its own around it),
+ * then runs until killed. The log has
+ * one line per pin change: "<cycle> <pin> <level>"; START_STEPS (default 800)
+ * is where the slide starts, in steps from the switch.
+ *
+ * Written for this project (MIT); it links simavr (GPL-3), so a binary of it is
+ * under the GPL. Built by hardware/board_sim.py from Debian's libsimavr-dev. */
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <avr_ioport.h>
+#include <sim_avr.h>
+#include <sim_elf.h>
+#include <uart_pty.h>
+
+static avr_t *avr;
+static FILE *pins;
+static long slide_steps;    /* the slide's position, steps from the switch */
+static int dir_forward = 0; /* DIR's level: high is forward */
+static avr_irq_t *limit_irq;
+
+static void set_limit(void) {
+  /* the switch is closed (pin low) at or behind home, open (pulled up) elsewhere */
+  avr_raise_irq(limit_irq, slide_steps <= 0 ? 0 : 1);
+}
+
+static void on_pin(struct avr_irq_t *irq, uint32_t value, void *param) {
+  (void)irq;
+  const char *name = (const char *)param;
+  fprintf(pins, "%llu %s %u\n", (unsigned long long)avr->cycle, name, value);
+  if (strcmp(name, "DIR") == 0) dir_forward = value != 0;
+  if (strcmp(name, "STEP") == 0 && value) {
+    slide_steps += dir_forward ? 1 : -1;
+    set_limit();
+  }
+}
+
+static void watch(char port, int bit, const char *name) {
+  avr_irq_t *irq = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ(port), bit);
+  avr_irq_register_notify(irq, on_pin, (void *)name);
+}
+
+static volatile sig_atomic_t stopping = 0;
+static void on_signal(int sig) { (void)sig; stopping = 1; }
+
+int main(int argc, char **argv) {
+  if (argc < 3) {
+    fprintf(stderr, "usage: %s FIRMWARE.elf PINS.log [START_STEPS]\n", argv[0]);
+    return 2;
+  }
+  elf_firmware_t firmware;
+  memset(&firmware, 0, sizeof(firmware));
+  if (elf_read_firmware(argv[1], &firmware) != 0) {
+    fprintf(stderr, "board_sim: %s: not an AVR ELF\n", argv[1]);
+    return 2;
+  }
+  strcpy(firmware.mmcu, "atmega328p");
+  firmware.frequency = 16000000;
+  avr = avr_make_mcu_by_name(firmware.mmcu);
+  if (!avr) return 2;
+  avr_init(avr);
+  avr_load_firmware(avr, &firmware);
+  pins = fopen(argv[2], "w");
+  if (!pins) {
+    fprintf(stderr, "board_sim: %s: cannot write\n", argv[2]);
+    return 2;
+  }
+  setvbuf(pins, NULL, _IOLBF, 0);  /* whole lines, whenever the simulation is stopped */
+  slide_steps = argc > 3 ? atol(argv[3]) : 800;
+  watch('D', 2, "STEP");
+  watch('D', 5, "DIR");
+  watch('B', 0, "ENABLE");
+  watch('B', 2, "YAW");
+  watch('B', 3, "PITCH");
+  limit_irq = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('B'), 1);  /* D9 */
+  set_limit();
+  uart_pty_t pty;
+  uart_pty_init(avr, &pty);
+  uart_pty_connect(&pty, '0');
+  printf("board_sim: pty %s\n", pty.pty.slavename);
+  fflush(stdout);
+  signal(SIGTERM, on_signal);
+  signal(SIGINT, on_signal);
+  int state = cpu_Running;
+  while (!stopping && state != cpu_Done && state != cpu_Crashed) state = avr_run(avr);
+  fclose(pins);
+  uart_pty_stop(&pty);
+  return state == cpu_Crashed ? 1 : 0;
+}

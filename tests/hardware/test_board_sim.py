@@ -1,0 +1,63 @@
+"""The firmware's own binary on a simulated ATmega328P (simavr): it answers the
+protocol over its UART's pty, homes against its limit switch, and its pins carry
+what was commanded: the slide's steps to the step, the servos' pulses within
+1 us of the calibration's map."""
+
+import time
+
+import needs
+import numpy as np
+import pytest
+import serial
+
+from hardware.board_build import build
+from hardware.board_sim import SimulatedBoard, build_harness, read_pins
+from hardware.calibration import ArmCalibration
+
+
+@pytest.fixture(scope="module")
+def board(tmp_path_factory):
+    needs.program("avr-g++")
+    needs.program("pkg-config")
+    root = tmp_path_factory.mktemp("board")
+    firmware = build(root / "firmware")
+    harness = build_harness(root / "sim")
+    with SimulatedBoard(harness, firmware.elf, root / "pins.log", start_steps=800) as b:
+        yield b
+
+
+def _command(port: serial.Serial, line: str) -> list[str]:
+    port.write(line.encode() + b"\n")
+    got = []
+    while True:
+        text = port.readline().decode().strip()
+        assert text, f"no reply to {line!r} (so far {got})"
+        got.append(text)
+        if text.startswith(("ok", "error")):
+            return got
+
+
+def test_the_board_homes_moves_and_its_pins_are_what_was_commanded(board):
+    cal = ArmCalibration()  # the firmware's power-on values are the reference build's
+    with serial.Serial(board.port, 115200, timeout=10) as port:
+        time.sleep(0.2)
+        assert _command(port, "V") == ["twin-arm 1.0", "ok"]
+        assert _command(port, "G1 S10") == ["error:9"]  # not homed
+        assert _command(port, "H") == ["ok"]
+        assert _command(port, "G1 S10 Y5 P-5") == ["ok"]
+        assert _command(port, "G1 S250") == ["error:3"]  # beyond the slide: refused
+        assert _command(port, "M400") == ["ok"]
+        assert _command(port, "?")[0] == "<Idle|S:10.0000|Y:5.00|P:-5.00>"
+        time.sleep(0.3)  # a few more servo frames at the goal
+    pins = read_pins(board.pins)
+    slide = pins.slide_steps(start=800)
+    homed = int(np.argmax(slide == 0))  # homing: from 800 steps back to the switch
+    assert (pins.step_dir[: homed + 1] == -1).all()
+    assert slide[-1] == round(10 * cal.slide.steps_per_mm)  # 800 steps: 0 off the command
+    assert (pins.step_dir[homed + 1 :] == 1).all()
+    for name, deg, drive in (("YAW", 5.0, cal.yaw), ("PITCH", -5.0, cal.pitch)):
+        t, width = pins.pulses[name]
+        expected = drive.us_at_zero + drive.direction * drive.us_per_deg * deg
+        settled = width[-5:]  # the last frames, at the goal
+        assert np.abs(settled - expected).max() <= 1.0, (name, settled, expected)
+        assert np.median(np.diff(t[-5:])) == pytest.approx(0.020, abs=1e-4)  # 50 Hz frames
