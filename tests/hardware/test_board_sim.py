@@ -61,3 +61,43 @@ def test_the_board_homes_moves_and_its_pins_are_what_was_commanded(board):
         settled = width[-5:]  # the last frames, at the goal
         assert np.abs(settled - expected).max() <= 1.0, (name, settled, expected)
         assert np.median(np.diff(t[-5:])) == pytest.approx(0.020, abs=1e-4)  # 50 Hz frames
+
+
+def test_twin_hw_emulate_board_serves_the_firmware_to_serial_arm(tmp_path):
+    """`twin hw emulate --board`: the firmware on the simulated board, on a pty that
+    SerialArm (the hardware backend's arm) connects to as to a real port: it uploads
+    the calibration and reads it back, homes and moves to the step and microsecond;
+    Ctrl-C leaves no simulator behind."""
+    import signal
+    import subprocess
+    import sys
+
+    from processes import alive, descendants
+
+    from hardware.serial_arm import SerialArm
+
+    needs.program("avr-g++")
+    needs.program("pkg-config")
+    proc = subprocess.Popen([sys.executable, "-m", "twin.cli", "hw", "emulate", "--board"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=tmp_path)  # fmt: skip
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("arm board on /dev/pts/"), line + proc.stderr.read()
+        arm = SerialArm(line.split()[3])  # configure: the calibration uploaded, read back
+        try:
+            arm.home()
+            state = arm.move_to((0.05, 0.1, -0.1))
+        finally:
+            arm.close()
+        # the slide to 1/80 mm, the servos to 1 us of 10 us/deg: 0.1 deg
+        error = np.abs(np.asarray(state.q) - [0.05, 0.1, -0.1])
+        assert (error <= [1.3e-5, 1.8e-3, 1.8e-3]).all(), state.q
+        children = descendants(proc.pid)
+        assert children  # the simulator
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(20)
+    time.sleep(0.5)
+    assert not alive(children), "a simulator outlived Ctrl-C"
+    assert proc.returncode == 0

@@ -3,24 +3,41 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from twin.api import scenario_source
 from twin.cli.common import UsageError, bench_scenario, out_dir, progress_bar
 
 
 def cmd_hw_emulate(args: argparse.Namespace) -> int:
-    """Serve the arm firmware's emulator on a pseudo-terminal until Ctrl-C."""
+    """Serve the arm firmware's emulator, or with --board the firmware itself on a
+    simulated board (simavr), on a pseudo-terminal until Ctrl-C."""
+    import tempfile
     import time
 
     from hardware.emulator import ArmEmulator
 
-    emulator = ArmEmulator()
-    print(f"arm emulator on {emulator.port} (twin-arm 1.0); Ctrl-C to stop", flush=True)
+    if args.board:
+        from hardware.board_build import BoardBuildError, build
+        from hardware.board_sim import BoardSimError, SimulatedBoard, build_harness
+
+        work = Path(tempfile.mkdtemp(prefix="twin-board-"))
+        try:
+            firmware = build(work / "firmware")
+            server = SimulatedBoard(build_harness(work / "sim"), firmware.elf, work / "pins.log")
+        except (BoardBuildError, BoardSimError) as e:
+            raise UsageError(f"--board: {str(e).splitlines()[0]}") from None
+        what = f"the firmware on a simulated ATmega328P; its pins logged to {server.pins}"
+    else:
+        server = ArmEmulator()
+        what = "twin-arm 1.0"
+    print(f"arm {'board' if args.board else 'emulator'} on {server.port} ({what}); Ctrl-C to "
+          "stop", flush=True)  # fmt: skip
     try:
         while True:
             time.sleep(0.5)
     except KeyboardInterrupt:
-        emulator.close()
+        server.close()
     return 0
 
 
@@ -104,6 +121,10 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p = hsub.add_parser(
         "emulate", help="serve the arm firmware emulator on a pty and print its port"
     )
+    p.add_argument(
+        "--board", action="store_true",
+        help="run the firmware itself on a simulated ATmega328P (simavr) instead",
+    )  # fmt: skip
     p.set_defaults(func=cmd_hw_emulate)
     p = hsub.add_parser(
         "rehearse", help="run a scenario on the twin and record its frames (.db3) and GT file"

@@ -16,6 +16,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include <avr_ioport.h>
 #include <sim_avr.h>
@@ -93,6 +94,7 @@ int main(int argc, char **argv) {
   int state = cpu_Running;
   while (!stopping && state != cpu_Done && state != cpu_Crashed) state = avr_run(avr);
   fclose(pins);
-  uart_pty_stop(&pty);
-  return state == cpu_Crashed ? 1 : 0;
+  /* not uart_pty_stop: it joins the pty's thread, which can wait in select() for
+     ever; the process's end closes the pty */
+  _exit(state == cpu_Crashed ? 1 : 0);
 }
