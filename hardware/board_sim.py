@@ -49,9 +49,17 @@ class SimulatedBoard:
     """The board running: ``port`` its UART's pty, ``pins`` the log of its pins.
     ``start_steps``: where the slide starts, steps from the switch."""
 
-    def __init__(self, harness: Path, elf: Path, pins: Path, start_steps: int = 800) -> None:
+    def __init__(
+        self, harness: Path, elf: Path, pins: Path, start_steps: int = 800,
+        static_ram: int | None = None,
+    ) -> None:  # fmt: skip
         self.pins = Path(pins)
-        self._proc = subprocess.Popen([str(harness), str(elf), str(pins), str(start_steps)],
+        #: The stack's deepest reach and the room it had (bytes), read when closed
+        #: from the firmware's stack painting (given ``static_ram``, its data + bss).
+        self.stack: tuple[int, int] | None = None
+        argv = [str(harness), str(elf), str(pins), str(start_steps)]
+        argv += [str(static_ram)] if static_ram is not None else []
+        self._proc = subprocess.Popen(argv,
                                       stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                                       text=True)  # fmt: skip
         self.port = ""
@@ -71,10 +79,14 @@ class SimulatedBoard:
         if self._proc.poll() is None:
             self._proc.terminate()
             try:
-                self._proc.wait(5)
+                rest, _ = self._proc.communicate(timeout=5)
             except subprocess.TimeoutExpired:
                 self._proc.kill()
-                self._proc.wait()
+                rest, _ = self._proc.communicate()
+            for line in rest.splitlines():
+                if line.startswith("board_sim: stack "):
+                    words = line.split()
+                    self.stack = (int(words[2]), int(words[5]))
 
     def __enter__(self) -> SimulatedBoard:
         return self

@@ -16,13 +16,19 @@ from hardware.calibration import ArmCalibration
 
 
 @pytest.fixture(scope="module")
-def board(tmp_path_factory):
+def built(tmp_path_factory):
+    """The firmware's .elf and the simulator's harness, built once."""
     needs.program("avr-g++")
     needs.program("pkg-config")
     root = tmp_path_factory.mktemp("board")
-    firmware = build(root / "firmware")
-    harness = build_harness(root / "sim")
-    with SimulatedBoard(harness, firmware.elf, root / "pins.log", start_steps=800) as b:
+    return build(root / "firmware"), build_harness(root / "sim")
+
+
+@pytest.fixture
+def board(built, tmp_path):
+    firmware, harness = built
+    with SimulatedBoard(harness, firmware.elf, tmp_path / "pins.log", start_steps=800,
+                        static_ram=firmware.static_ram) as b:  # fmt: skip
         yield b
 
 
@@ -101,3 +107,40 @@ def test_twin_hw_emulate_board_serves_the_firmware_to_serial_arm(tmp_path):
     time.sleep(0.5)
     assert not alive(children), "a simulator outlived Ctrl-C"
     assert proc.returncode == 0
+
+
+def test_every_configuration_of_the_paper_is_reached_to_the_step_and_microsecond(board, built):
+    """SerialArm drives the board through paper-v1's five static configurations: at
+    each, the slide's executed steps equal the commanded (0 off) and both servos'
+    pulses are within 1 us of the calibration's map. The stack, read from the
+    firmware's painting when the board stops, stayed within its room."""
+    from hardware.serial_arm import SerialArm
+    from twin.bench_scenario import read_bench
+
+    cal = ArmCalibration()
+    arm = SerialArm(board.port)
+    worst_us = 0.0
+    try:
+        arm.home()
+        for c in read_bench("paper-v1").static.configurations:
+            arm.move_to(c.q)
+            time.sleep(0.15)  # a few servo frames at the goal
+            pins = read_pins(board.pins)
+            steps = int(pins.slide_steps(start=800)[-1])
+            assert steps == round(c.q[0] * 1000 * cal.slide.steps_per_mm), (c.name, steps)
+            for name, angle, drive in (("YAW", c.q[1], cal.yaw), ("PITCH", c.q[2], cal.pitch)):
+                commanded = round(np.degrees(angle), 3)  # the wire's 3 decimals of a degree
+                expected = round(drive.us_at_zero + drive.direction * drive.us_per_deg * commanded)
+                last = pins.pulses[name][1][-3:]
+                worst_us = max(worst_us, float(np.abs(last - expected).max()))
+                assert np.abs(last - expected).max() <= 1.0, (c.name, name, last, expected)
+    finally:
+        arm.close()
+    board.close()
+    deepest, free = board.stack
+    # painted and read back: some use, and the static data never reached
+    assert free == 2048 - built[0].static_ram and 32 < deepest < free, board.stack
+    print(
+        f"worst servo pulse off the map: {worst_us:.2f} us; stack {deepest} B deepest of "
+        f"{free} B free"
+    )

@@ -4,11 +4,14 @@
  * logs the pins the arm is driven by: STEP (D2), DIR (D5), ENABLE (D8) and the
  * two servo signals (D10 yaw, D11 pitch), each change with its cycle.
  *
- * Usage: board_sim FIRMWARE.elf PINS.log [START_STEPS]
+ * Usage: board_sim FIRMWARE.elf PINS.log [START_STEPS [STATIC_RAM]]
  * Prints "board_sim: pty <name>" (simavr prints notes of its own around it),
  * then runs until killed. The log has
  * one line per pin change: "<cycle> <pin> <level>"; START_STEPS (default 800)
- * is where the slide starts, in steps from the switch.
+ * is where the slide starts, in steps from the switch. With STATIC_RAM (the
+ * firmware's data + bss, bytes), its end prints the stack's deepest reach, read
+ * from the firmware's stack painting (0xC5 above the static data):
+ * "board_sim: stack <bytes> deepest of <bytes> free".
  *
  * Written for this project (MIT); it links simavr (GPL-3), so a binary of it is
  * under the GPL. Built by hardware/board_sim.py from Debian's libsimavr-dev. */
@@ -94,6 +97,13 @@ int main(int argc, char **argv) {
   int state = cpu_Running;
   while (!stopping && state != cpu_Done && state != cpu_Crashed) state = avr_run(avr);
   fclose(pins);
+  if (argc > 4) {  /* the lowest byte the stack has overwritten */
+    unsigned start = 0x100 + (unsigned)atol(argv[4]), top = avr->ramend;
+    unsigned a = start;
+    while (a <= top && avr->data[a] == 0xC5) a++;
+    printf("board_sim: stack %u deepest of %u free\n", top + 1 - a, top + 1 - start);
+    fflush(stdout);
+  }
   /* not uart_pty_stop: it joins the pty's thread, which can wait in select() for
      ever; the process's end closes the pty */
   _exit(state == cpu_Crashed ? 1 : 0);

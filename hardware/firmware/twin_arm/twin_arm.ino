@@ -268,6 +268,19 @@ void dispatch(char *text) {
   handle(cmd);
 }
 
+#if defined(__AVR__)
+// Stack painting: before the static data is set up, every byte between its end
+// and the top of RAM is filled with 0xC5, so the simulated board (board_sim.c)
+// can tell how deep the stack has reached: the lowest byte no longer painted.
+extern "C" {
+extern uint8_t _end, __stack;
+void paintStack(void) __attribute__((naked, used, section(".init3")));
+void paintStack(void) {
+  for (uint8_t *p = &_end; p <= &__stack; p++) *p = 0xC5;
+}
+}
+#endif
+
 void setup() {
   Serial.begin(115200);
   pinMode(PIN_ENABLE, OUTPUT);
