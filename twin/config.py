@@ -108,6 +108,25 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: not readable (permission denied)") from None
 
 
+def read_json_table(path: Path, error: type[Exception], missing: str) -> dict[str, Any]:
+    """A JSON file that holds a table (a project's own record: study.json, rigs.json);
+    ``error`` with ``missing`` when there is none, naming the file when it is not
+    JSON or not a table."""
+    import json
+
+    path = Path(path)
+    try:
+        raw = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise error(missing) from None
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        why = e.strerror if isinstance(e, OSError) else "not JSON"
+        raise error(f"{path}: cannot be read ({why})") from None
+    if not isinstance(raw, dict):
+        raise error(f"{path}: not a table of keys")
+    return raw
+
+
 def load_file(cls: type[T], path: Path, table: dict[str, Any] | None = None) -> T:
     """``cls`` from a TOML file (or its already-read ``table``); errors start with the path."""
     table = read_toml(path) if table is None else table

@@ -154,17 +154,12 @@ def write_record(folder: Path, study: Study) -> Path:
 def read_record(folder: Path) -> StudyRecord:
     """The study record of a study folder (the one reader); StudyRecordError names
     what is wrong. A record of before the schema key is read as one."""
-    import json
+    from twin.config import read_json_table
 
     path = Path(folder) / STUDY_RECORD
-    try:
-        raw = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise StudyRecordError(f"{folder} has no {STUDY_RECORD}: not a study folder") from None
-    except (OSError, UnicodeDecodeError, ValueError) as e:
-        why = e.strerror if isinstance(e, OSError) else "not JSON"
-        raise StudyRecordError(f"{path}: cannot be read ({why})") from None
-    if not isinstance(raw, dict) or not isinstance(raw.get("study"), dict):
+    missing = f"{folder} has no {STUDY_RECORD}: not a study folder"
+    raw = read_json_table(path, StudyRecordError, missing)
+    if not isinstance(raw.get("study"), dict):
         raise StudyRecordError(f"{path}: not a study record (no 'study' table)")
     if raw.get("schema", RECORD_SCHEMA) != RECORD_SCHEMA:
         raise StudyRecordError(f"{path}: schema {raw['schema']!r}, expected {RECORD_SCHEMA!r}")

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from twin.config import read_json_table
 from twin.errors import TwinError
 from twin.output import write_text
 from twin.results import Results
@@ -55,16 +56,9 @@ class RigsSummary:
 def read_rigs(folder: str | Path) -> RigsSummary:
     """The one reader of ``folder/rigs.json``; RigsError names what is wrong."""
     path = Path(folder) / "rigs.json"
-    try:
-        raw = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise RigsError(f"{folder} has no rigs.json: not a run of --rigs N") from None
-    except (OSError, UnicodeDecodeError, ValueError) as e:
-        why = e.strerror if isinstance(e, OSError) else "not JSON"
-        raise RigsError(f"{path}: cannot be read ({why})") from None
-    if not isinstance(raw, dict) or raw.get("schema") != SCHEMA:
-        got = raw.get("schema") if isinstance(raw, dict) else None
-        raise RigsError(f"{path}: schema {got!r}, expected {SCHEMA!r}")
+    raw = read_json_table(path, RigsError, f"{folder} has no rigs.json: not a run of --rigs N")
+    if raw.get("schema") != SCHEMA:
+        raise RigsError(f"{path}: schema {raw.get('schema')!r}, expected {SCHEMA!r}")
     keys = ("median", "p05", "p95", "n", "values")
     try:
         trackers = {
