@@ -24,6 +24,7 @@ from twin.errors import TwinError, UsageError
 from twin.results import Results
 
 if TYPE_CHECKING:  # the plan and the runner bring the trackers and the twin: not at import
+    from twin.bench.calibrate import Fit
     from twin.bench.plan import RunPlan
     from twin.bench.runner import Progress
     from twin.interfaces import JointLimits
@@ -270,7 +271,7 @@ class Calibration(NamedTuple):
     started from, and the paper-format cells of its best evaluation."""
 
     profile: Path
-    fit: object  # twin.bench.calibrate.FitResult
+    fit: Fit
     base: BenchScenario
     best_cells: list
 
