@@ -98,11 +98,37 @@ class SimulatedBoard:
 @dataclass(frozen=True)
 class PinLog:
     """What the board executed, from its pins: each step's time (s of the board's
-    clock) and direction (+1 forward), and each servo pulse's start (s) and width (us)."""
+    clock) and direction (+1 forward), each servo pulse's start (s) and width (us),
+    and the bytes through its UART with their times."""
 
     step_t: np.ndarray
     step_dir: np.ndarray
     pulses: dict[str, tuple[np.ndarray, np.ndarray]]
+    rx: list[tuple[float, int]]  # each byte into UART0: (s, byte)
+    tx: list[tuple[float, int]]  # each byte out
+
+    def reply_times(self) -> list[float]:
+        """For each command (a line in), the time (s) from its last byte in to the last
+        byte of its reply's terminal line (``ok`` or ``error:``) out."""
+        ends = [t for t, b in self.rx if b == 0x0A]
+        done, line = [], b""
+        for t, b in self.tx:
+            if b == 0x0A:
+                text = line.strip()
+                # a numbered reply's terminal line is "ok N<n>*<cs>" or "error:K N<n>*<cs>"
+                if text == b"ok" or text.startswith((b"ok ", b"error:")):
+                    done.append(t)
+                line = b""
+            else:
+                line += bytes([b])
+        out, k = [], 0
+        for end in ends:
+            while k < len(done) and done[k] < end:
+                k += 1
+            if k < len(done):
+                out.append(done[k] - end)
+                k += 1
+        return out
 
     def slide_steps(self, start: int = 0) -> np.ndarray:
         """The slide's position after each step, steps from ``start``."""
@@ -112,6 +138,8 @@ class PinLog:
 def read_pins(path: Path) -> PinLog:
     """The harness's log (``<cycle> <pin> <level>`` per change) as a PinLog."""
     direction, steps_t, steps_d = 1, [], []
+    rx: list[tuple[float, int]] = []
+    tx: list[tuple[float, int]] = []
     rising: dict[str, int] = {}
     pulses: dict[str, list[tuple[float, float]]] = {"YAW": [], "PITCH": []}
     for line in Path(path).read_text().splitlines():
@@ -119,7 +147,9 @@ def read_pins(path: Path) -> PinLog:
         if len(parts) != 3 or not parts[0].isdigit():
             continue  # a line cut by the simulation's end
         cycle, pin, level = int(parts[0]), parts[1], parts[2] == "1"
-        if pin == "DIR":
+        if pin in ("RX", "TX"):
+            (rx if pin == "RX" else tx).append((cycle / CLOCK_HZ, int(parts[2])))
+        elif pin == "DIR":
             direction = 1 if level else -1
         elif pin == "STEP" and level:
             steps_t.append(cycle / CLOCK_HZ)
@@ -133,4 +163,5 @@ def read_pins(path: Path) -> PinLog:
     return PinLog(
         np.array(steps_t), np.array(steps_d, int),
         {k: (np.array([p[0] for p in v]), np.array([p[1] for p in v])) for k, v in pulses.items()},
+        rx, tx,
     )  # fmt: skip

@@ -144,3 +144,31 @@ def test_every_configuration_of_the_paper_is_reached_to_the_step_and_microsecond
         f"worst servo pulse off the map: {worst_us:.2f} us; stack {deepest} B deepest of "
         f"{free} B free"
     )
+
+
+def test_replies_while_the_slide_runs_at_its_top_speed(board):
+    """At 115200 baud, 20 status queries while the slide is commanded at 50 mm/s (4000
+    steps/s): each reply's time from the command's last byte in to its ok out, in the
+    board's own clock; every step delivered; the rate the slide really runs at and
+    what answering costs the steps (their longest gap)."""
+    with serial.Serial(board.port, 115200, timeout=10) as port:
+        time.sleep(0.2)
+        assert _command(port, "H") == ["ok"]
+        assert _command(port, "G1 S150 F100") == ["ok"]  # 150 mm at the top speed: 3.4 s
+        time.sleep(0.3)
+        for _ in range(20):
+            assert _command(port, "?")[0].startswith("<Run|")
+        assert _command(port, "M400") == ["ok"]
+    pins = read_pins(board.pins)
+    forward = pins.step_t[pins.step_dir == 1]
+    assert len(forward) == 150 * 80  # every step of the move, none lost
+    gaps = np.diff(forward)
+    cruise = gaps[len(gaps) // 4 : -len(gaps) // 4]  # the middle half: at the top speed
+    replies = np.array(pins.reply_times()[-22:-1])  # the queries (after H and G1)
+    print(f"reply to ? while stepping: median {np.median(replies) * 1e3:.2f} ms, longest "
+          f"{replies.max() * 1e3:.2f} ms; step gap at cruise: mean {cruise.mean() * 1e6:.1f} "
+          f"us, longest {cruise.max() * 1e6:.0f} us")  # fmt: skip
+    # the shortfall this measures: the loop's float maths per step holds the slide
+    # below the 4000 steps/s commanded (issue 29, open); a floor against it growing
+    assert 250e-6 <= cruise.mean() < 250e-6 / 0.8
+    assert replies.max() < 0.02  # a status line at 115200 baud is ~3 ms of its own

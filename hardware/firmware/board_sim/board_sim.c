@@ -2,7 +2,8 @@
  * .elf at 16 MHz with UART0 on a pseudo-terminal, closes the slide's limit
  * switch (D9, normally closed to GND) while the slide is at or behind home, and
  * logs the pins the arm is driven by: STEP (D2), DIR (D5), ENABLE (D8) and the
- * two servo signals (D10 yaw, D11 pitch), each change with its cycle.
+ * two servo signals (D10 yaw, D11 pitch), each change with its cycle, and every
+ * byte through UART0 ("RX" in, "TX" out, with its cycle).
  *
  * Usage: board_sim FIRMWARE.elf PINS.log [START_STEPS [STATIC_RAM]]
  * Prints "board_sim: pty <name>" (simavr prints notes of its own around it),
@@ -22,6 +23,7 @@
 #include <unistd.h>
 
 #include <avr_ioport.h>
+#include <avr_uart.h>
 #include <sim_avr.h>
 #include <sim_elf.h>
 #include <uart_pty.h>
@@ -46,6 +48,11 @@ static void on_pin(struct avr_irq_t *irq, uint32_t value, void *param) {
     slide_steps += dir_forward ? 1 : -1;
     set_limit();
   }
+}
+
+static void on_uart(struct avr_irq_t *irq, uint32_t value, void *param) {
+  (void)irq;
+  fprintf(pins, "%llu %s %u\n", (unsigned long long)avr->cycle, (const char *)param, value);
 }
 
 static void watch(char port, int bit, const char *name) {
@@ -87,6 +94,10 @@ int main(int argc, char **argv) {
   watch('B', 3, "PITCH");
   limit_irq = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('B'), 1);  /* D9 */
   set_limit();
+  avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT),
+                          on_uart, (void *)"RX");
+  avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT),
+                          on_uart, (void *)"TX");
   uart_pty_t pty;
   uart_pty_init(avr, &pty);
   uart_pty_connect(&pty, '0');

@@ -9,10 +9,12 @@
 const int PULSE_SERVOS = 2;                   // yaw and pitch
 const unsigned int PULSE_FRAME_TICKS = 40000;  // 20 ms
 const unsigned int PULSE_MIN_US = 500, PULSE_MAX_US = 2500;
-// The compare interrupt's entry and its pin lookup come between the compare and
-// the pin going low: the pulse is that much longer than its count. Measured on
-// the simulated board (simavr, hardware/board_sim.py): 3.8 us at 16 MHz.
-const unsigned int PULSE_TRIM_TICKS = 8;
+// The compare fires this early, and the interrupt then waits for the exact tick:
+// another interrupt running at the compare (the millis timer, the UART) would
+// otherwise delay the pin's fall by its own length (5 us seen on the simulated
+// board). The pulse's instructions between the count and the pins take the rest.
+const unsigned int PULSE_EARLY_TICKS = 32;  // 16 us
+const unsigned int PULSE_TRIM_TICKS = 1;  // 0.5 us: measured +0.56 to +0.94 us without it
 
 namespace pulse_servo {
 static volatile unsigned int ticks[PULSE_SERVOS] = {3000, 3000};  // 1500 us
@@ -21,6 +23,7 @@ static int attached = 0;
 static volatile uint8_t *ports[PULSE_SERVOS];
 static uint8_t masks[PULSE_SERVOS];
 static volatile int8_t channel = -1;  // the pin high now; -1: the frame's rest
+static volatile unsigned int fallAt = 0;  // the count at which the high pin falls
 #endif
 }  // namespace pulse_servo
 
@@ -32,12 +35,18 @@ static volatile int8_t channel = -1;  // the pin high now; -1: the frame's rest
 // after the last, the compare waits for the frame's end.
 ISR(TIMER1_COMPA_vect) {
   using namespace pulse_servo;
-  if (channel < 0) TCNT1 = 0;
-  else *ports[channel] &= ~masks[channel];
+  if (channel < 0) {
+    TCNT1 = 0;
+  } else {
+    while ((int)(TCNT1 - fallAt) < 0) {}  // the compare came early: to the tick
+    *ports[channel] &= ~masks[channel];
+  }
   channel++;
   if (channel < attached) {
+    unsigned int rise = TCNT1;
     *ports[channel] |= masks[channel];
-    OCR1A = TCNT1 + ticks[channel] - PULSE_TRIM_TICKS;
+    fallAt = rise + ticks[channel] - PULSE_TRIM_TICKS;
+    OCR1A = fallAt - PULSE_EARLY_TICKS;
   } else {
     unsigned int now = TCNT1;
     OCR1A = now + 8 < PULSE_FRAME_TICKS ? PULSE_FRAME_TICKS : now + 8;

@@ -20,11 +20,17 @@ class StepGenerator {
 
   void setMaxSpeed(float stepsPerS) {
     maxSpeed_ = fabs(stepsPerS);
-    if (fabs(speed_) > maxSpeed_) speed_ = speed_ < 0 ? -maxSpeed_ : maxSpeed_;
+    if (fabs(speed_) > maxSpeed_) {
+      speed_ = speed_ < 0 ? -maxSpeed_ : maxSpeed_;
+      interval_ = (unsigned long)(1e6 / maxSpeed_);
+    }
   }
   void setAcceleration(float stepsPerS2) { accel_ = fabs(stepsPerS2); }
   // A constant speed for runSpeedToPosition (its sign is ignored: it goes to the target).
-  void setSpeed(float stepsPerS) { constant_ = fabs(stepsPerS); }
+  void setSpeed(float stepsPerS) {
+    constant_ = fabs(stepsPerS);
+    constantUs_ = constant_ > 0 ? (unsigned long)(1e6 / constant_) : 0;
+  }
 
   void moveTo(long target) { target_ = target; }
   void move(long steps) { target_ = pos_ + steps; }
@@ -50,10 +56,15 @@ class StepGenerator {
     if (speed_ == 0) {  // from rest: the speed of the first step
       if (accel_ <= 0 || maxSpeed_ <= 0) return false;
       speed_ = min(sqrt(2 * accel_), maxSpeed_) * (left > 0 ? 1 : -1);
-      lastUs_ = micros() - (unsigned long)(1e6 / fabs(speed_));  // due now
+      interval_ = (unsigned long)(1e6 / fabs(speed_));
+      lastUs_ = micros() - interval_;  // due now
     }
+    // the check a loop makes most often is an integer one: the float maths (a
+    // division and a root, ~60 us on the AVR) runs once per step, not per call
     unsigned long now = micros();
-    if (now - lastUs_ < (unsigned long)(1e6 / fabs(speed_))) return true;
+    if (now - lastUs_ < interval_) return true;
+    // from when the step went out: a late loop slows the slide rather than making
+    // it catch up in a burst a motor at its top speed could not follow
     lastUs_ = now;
     pulse(speed_ > 0);
     left = target_ - pos_;
@@ -67,6 +78,7 @@ class StepGenerator {
       float v = min(sqrt(v2 + 2 * accel_), maxSpeed_);
       speed_ = speed_ > 0 ? v : -v;
     }
+    interval_ = (unsigned long)(1e6 / fabs(speed_));
     return true;
   }
 
@@ -75,7 +87,7 @@ class StepGenerator {
     long left = target_ - pos_;
     if (left == 0 || constant_ <= 0) return false;
     unsigned long now = micros();
-    if (now - lastUs_ < (unsigned long)(1e6 / constant_)) return true;
+    if (now - lastUs_ < constantUs_) return true;
     lastUs_ = now;
     pulse(left > 0);
     return true;
@@ -95,5 +107,5 @@ class StepGenerator {
   long pos_ = 0, target_ = 0;
   float speed_ = 0;  // signed, steps/s, of the next step
   float maxSpeed_ = 1, accel_ = 1, constant_ = 0;
-  unsigned long lastUs_ = 0;
+  unsigned long lastUs_ = 0, interval_ = 0, constantUs_ = 0;  // us between steps
 };

@@ -140,8 +140,8 @@ void startNext() {
 // Servos have no speed control of their own: step their command towards the goal.
 void stepServos() {
   unsigned long now = micros();
+  if (now - lastServoUs < 2000) return;  // every 2 ms; an integer test, each loop
   float dt = (now - lastServoUs) * 1e-6;
-  if (dt < 0.002) return;
   lastServoUs = now;
   yawNow += constrain(yawGoal - yawNow, -yawSpeed * dt, yawSpeed * dt);
   pitchNow += constrain(pitchGoal - pitchNow, -pitchSpeed * dt, pitchSpeed * dt);
