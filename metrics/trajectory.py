@@ -334,7 +334,9 @@ def thd_interval(
     if truth is not None:
         truth = checks.points(truth, "truth")
         if len(truth) != len(kept):
-            raise ValueError(f"truth has {len(truth)} points: expected {len(kept)}, one a tip")
+            raise ValueError(
+                f"truth has {len(truth)} points: expected {len(kept)}, one per tracked point"
+            )
         truth = truth[kept]
         systematic, share = _local_fit(tracked - truth, window, THD_NOISE_ORDER)
         sigma = np.cov((tracked - truth - systematic).T) / (1.0 - share)

@@ -11,7 +11,7 @@ a symlink, never out of the folder it belongs to, never over a command's inputs.
   and a rewritten frames.csv, whose loss would lose recorded frames.
 - :func:`open_append` appends (frames.csv while a run records) without following
   a symlink; :func:`not_an_input` refuses an output that is one of the command's
-  inputs or holds one.
+  inputs or holds one, and :func:`out_file` also a folder or a missing parent.
 """
 
 from __future__ import annotations
@@ -137,6 +137,18 @@ def not_an_input(out: str | Path, inputs: Iterable[str | Path], option: str = "-
         if source == target or _inside(source, target):
             raise UnsafeWrite(f"{option} {out} would overwrite the input {given}: "
                               "choose another place")  # fmt: skip
+
+
+def out_file(path: str | Path, inputs: Iterable[str | Path] = (), option: str = "--out") -> Path:
+    """A file to write: UsageError for a folder, a missing parent folder, or one of the
+    command's ``inputs`` (or a folder holding one)."""
+    p = Path(path)
+    if p.is_dir():
+        raise UsageError(f"{option} {p} is a folder: expected a file name")
+    if not p.parent.is_dir():
+        raise UsageError(f"{option} {p}: its folder {p.parent} does not exist")
+    not_an_input(p, inputs, option)
+    return p
 
 
 #: the lock file of a folder being written (hidden: not part of what the run holds)

@@ -334,7 +334,7 @@ def calibrate(
     )
     from twin.bench.plan import load_bench, tracker_config, validate
     from twin.config import ConfigError
-    from twin.output import not_an_input
+    from twin.output import out_file
     from twin.report import paper
     from twin.report.rigs import aggregate, lookup_of
     from twin.sim.rig import joint_limits
@@ -345,12 +345,7 @@ def calibrate(
     if not metrics or any(m not in STATIC_METRICS for m in metrics):
         raise UsageError(f"--metrics {','.join(metrics)!r}: expected a comma list of "
                          f"{', '.join(STATIC_METRICS)}")  # fmt: skip
-    out = Path(out)
-    not_an_input(out, [Path(scenario)] if Path(scenario).is_file() else [])
-    if out.is_dir():
-        raise UsageError(f"--out {out} is a folder: expected a file name")
-    if not out.parent.is_dir():
-        raise UsageError(f"--out {out}: its folder {out.parent} does not exist")
+    out = out_file(out, [Path(scenario)] if Path(scenario).is_file() else [])
     if out.exists() and not force:
         raise UsageError(f"--out {out} exists: choose a new file or pass --force")
     ref = calibration_reference(reference)

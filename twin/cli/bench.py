@@ -79,10 +79,9 @@ def live_observers(args: argparse.Namespace, plan) -> list:
                 out_file(args.rrd)
             from twin.sim.tool_mesh import model_mesh
 
-            meshes = {}
-            for t in plan.trackers:
-                mesh = model_mesh(t.run.tool)
-                meshes[t.run.name] = (mesh.vertices, mesh.faces)
+            by_tool = {tool: model_mesh(tool) for tool in {t.run.tool for t in plan.trackers}}
+            meshes = {t.run.name: (by_tool[t.run.tool].vertices, by_tool[t.run.tool].faces)
+                      for t in plan.trackers}  # fmt: skip
             quality = 85 if args.viewer_quality is None else args.viewer_quality
             stride = 1 if args.viewer_stride is None else args.viewer_stride
             observers.append(RerunView(args.rrd, args.viewer_url, meshes=meshes, quality=quality,

@@ -7,10 +7,10 @@ import argparse
 import hashlib
 import os
 import sys
-from collections.abc import Iterable
 from pathlib import Path
 
 from twin.errors import UsageError
+from twin.output import out_file  # noqa: F401  (the commands import it from here)
 from twin.run_folder import make_out_dir as out_dir  # noqa: F401  (the commands import it from here)
 
 
@@ -28,20 +28,6 @@ def finite_nonneg(values: float | list[float], flag: str, what: str = "a finite 
     if not all(math.isfinite(v) and v >= 0 for v in vals):
         shown = " ".join(map(str, vals))
         raise UsageError(f"{flag} {shown}: expected {what} >= 0")
-
-
-def out_file(path: str, inputs: Iterable[str | Path] = (), option: str = "--out") -> Path:
-    """A file to write: UsageError for a folder, a missing parent folder, or one of the
-    command's ``inputs`` (or a folder holding one)."""
-    from twin.output import not_an_input
-
-    p = Path(path)
-    if p.is_dir():
-        raise UsageError(f"{option} {p} is a folder: expected a file name")
-    if not p.parent.is_dir():
-        raise UsageError(f"{option} {p}: its folder {p.parent} does not exist")
-    not_an_input(p, inputs, option)
-    return p
 
 
 def bench_scenario(args: argparse.Namespace):

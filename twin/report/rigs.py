@@ -115,19 +115,15 @@ def write_rigs(out: Path, run_dirs: list[Path]) -> dict:
     return summary
 
 
-def lookup_of(summary: dict | RigsSummary):
-    """A ``twin.report.paper.Lookup`` over the rigs: each rig's value of a cell."""
+def lookup_of(summary: dict):
+    """A ``twin.report.paper.Lookup`` over the rigs (``aggregate``'s summary): each
+    rig's value of a cell."""
 
     def lookup(tracker: str, path: str) -> np.ndarray | None:
-        if isinstance(summary, RigsSummary):
-            found = summary.cell(tracker, path)
-            values = None if found is None else found.values
-        else:
-            found = summary["trackers"].get(tracker, {}).get(path)
-            values = None if found is None else found["values"]
-        if values is None:
+        cell = summary["trackers"].get(tracker, {}).get(path)
+        if cell is None:
             return None
-        return np.array([np.nan if v is None else v for v in values], float)
+        return np.array([np.nan if v is None else v for v in cell["values"]], float)
 
     return lookup
 

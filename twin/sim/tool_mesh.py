@@ -16,9 +16,8 @@ from twin.transforms import invert
 G = mujoco.mjtGeom
 
 
-def tool_geoms(rig: SimRig) -> list[int]:
-    """Geom ids of the tool: every geom in the subtree of the tool frame's body."""
-    m, root = rig.model, rig._tool_body
+def _subtree_geoms(m: mujoco.MjModel, root: int) -> list[int]:
+    """Geom ids of every geom in the subtree of body ``root``."""
 
     def under(body: int) -> bool:
         while body > 0:
@@ -28,6 +27,11 @@ def tool_geoms(rig: SimRig) -> list[int]:
         return False
 
     return [g for g in range(m.ngeom) if under(int(m.geom_bodyid[g]))]
+
+
+def tool_geoms(rig: SimRig) -> list[int]:
+    """Geom ids of the tool: every geom in the subtree of the tool frame's body."""
+    return _subtree_geoms(rig.model, rig._tool_body)
 
 
 def _primitive(m: mujoco.MjModel, g: int) -> trimesh.Trimesh:
@@ -83,13 +87,7 @@ def model_mesh(tool: str) -> trimesh.Trimesh:
     frame = m.body("frame").id
     T_M_T = np.eye(4)
     T_M_T[:3, :3], T_M_T[:3, 3] = d.xmat[frame].reshape(3, 3), d.xpos[frame]
-
-    def under(body: int) -> bool:
-        while body > 0 and body != frame:
-            body = int(m.body_parentid[body])
-        return body == frame
-
-    return _mesh(m, d, [g for g in range(m.ngeom) if under(int(m.geom_bodyid[g]))], invert(T_M_T))
+    return _mesh(m, d, _subtree_geoms(m, frame), invert(T_M_T))
 
 
 #: The silhouette is filled on a grid this much finer than the image, then read at
