@@ -215,6 +215,7 @@ class BopDatasetWriter:
                 "cam_t_m2c": _mm(gt.T_L_T[:3, 3]),
             }]  # fmt: skip
             n_all, n_visib = int(whole.sum()), int(visib.sum())
+            fract = n_visib / n_all if n_all else 0.0
             valid = depth_valid if s == "depth" else None
             seen = n_visib > 0  # calc_gt_info gives a tool it cannot see no box at all
             scene["info"][sensor][key] = [{
@@ -222,9 +223,9 @@ class BopDatasetWriter:
                 "bbox_visib": _bbox(visib),
                 "px_count_all": n_all, "px_count_visib": n_visib,
                 "px_count_valid": int((visib & valid).sum()) if valid is not None else n_visib,
-                "visib_fract": n_visib / n_all if n_all else 0.0,
+                "visib_fract": fract,
             }]  # fmt: skip
-            if s == self.eval_stream and n_all and n_visib / n_all >= MIN_VISIB_FRACT:
+            if s == self.eval_stream and fract >= MIN_VISIB_FRACT:
                 self.targets.append({"scene_id": scene["id"], "im_id": image_id,
                                      "obj_id": TOOL_OBJ_ID, "inst_count": 1})  # fmt: skip
 
