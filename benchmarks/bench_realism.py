@@ -14,13 +14,14 @@ from __future__ import annotations
 import argparse
 import csv
 import os
-import platform
 import tempfile
 from pathlib import Path
 
 from bench_workers import bench
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+import record  # noqa: E402  (this folder's: the machine line)
 
 
 def frame_count(run: Path) -> int:
@@ -34,8 +35,7 @@ def main() -> None:
     parser.add_argument("--realistic", default="paper-rig-matcher-v1")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"MUJOCO_GL={os.environ['MUJOCO_GL']}; {args.workers} workers")  # fmt: skip
+    print(f"machine: {record.machine()}; {args.workers} workers")
     print(f"{'run':<34}{'command s':>10}{'runner s':>10}{'frames':>8}{'ms/frame':>10}")
     per_frame = {}
     with tempfile.TemporaryDirectory() as tmp:

@@ -18,7 +18,6 @@ import argparse
 import csv
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -26,6 +25,8 @@ import time
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+import record  # noqa: E402  (this folder's: the machine line)
 
 
 def frames(run: Path) -> list[dict]:
@@ -62,10 +63,7 @@ def main() -> None:
     rows: list[list[object]] = []
     env = {**os.environ, "LP_NUM_THREADS": "0"} if args.single_threaded else None
     threads = "llvmpipe single-threaded" if args.single_threaded else "llvmpipe's default threads"
-    print(
-        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-        f"MUJOCO_GL={os.environ['MUJOCO_GL']}, {threads}; scenario {args.scenario}"
-    )
+    print(f"machine: {record.machine()}; {threads}; scenario {args.scenario}")
     print(f"{'run':<28}{'command s':>10}{'runner s':>10}{'RTF':>7}{'speed-up':>10}")
     with tempfile.TemporaryDirectory() as tmp:
         runs = {}
@@ -106,8 +104,6 @@ def main() -> None:
                 ]
             )
     if args.docs:
-        import record
-
         record.write(
             "workers",
             f"MUJOCO_GL=egl python benchmarks/bench_workers.py --scenario {args.scenario}",

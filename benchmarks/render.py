@@ -20,12 +20,12 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
+import record  # noqa: E402  (this folder's: the machine line)
 
 from twin.bench_scenario import read_bench  # noqa: E402
 from twin.interfaces import JointTrajectory  # noqa: E402
@@ -73,10 +73,7 @@ def main() -> None:
     )
     args = parser.parse_args()
     rows: list[list[object]] = []
-    print(
-        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-        f"MUJOCO_GL={os.environ['MUJOCO_GL']}"
-    )
+    print(f"machine: {record.machine()}")
     realism = read_bench("paper-rig-v3").realism
     print(
         f"{'stream':<22}{'size':>11}{'twin':>9}{'ideal':>9}{'realistic':>11}{'cost':>7}"
@@ -173,8 +170,6 @@ def main() -> None:
                 ]
             )
     if args.docs:
-        import record
-
         record.write(
             "render",
             f"MUJOCO_GL=egl python benchmarks/render.py --frames {args.frames}",

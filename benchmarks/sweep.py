@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+import record  # noqa: E402  (this folder's: the machine line)
 
 # benchmarks/trackers.py would shadow the trackers package: this folder off the path, here
 # rather than by `import unshadow`, since a spawned worker re-imports this file without it
@@ -36,8 +37,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--study", default="smoke-study")
     args = parser.parse_args()
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"MUJOCO_GL={os.environ['MUJOCO_GL']}")  # fmt: skip
+    print(f"machine: {record.machine()}")
     study, base = read_study(args.study)
     n = len(prepare(study, base)[0])
     results, tables = {}, []
