@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hardware.calibration import ArmCalibration
+
 HARNESS = Path(__file__).parent / "firmware" / "board_sim" / "board_sim.c"
 PACKAGES = ("simavr", "libsimavr-dev", "libsimavrparts1", "libelf-dev", "pkg-config")
 CLOCK_HZ = 16_000_000
@@ -57,6 +59,9 @@ class SimulatedBoard:
         #: The stack's deepest reach and the room it had (bytes), read when closed
         #: from the firmware's stack painting (given ``static_ram``, its data + bss).
         self.stack: tuple[int, int] | None = None
+        #: The board's time and the wall time it ran (s), read when closed; the
+        #: simulation is paced to real time, so they differ only where it fell behind.
+        self.ran: tuple[float, float] | None = None
         argv = [str(harness), str(elf), str(pins), str(start_steps)]
         argv += [str(static_ram)] if static_ram is not None else []
         self._proc = subprocess.Popen(argv,
@@ -84,9 +89,11 @@ class SimulatedBoard:
                 self._proc.kill()
                 rest, _ = self._proc.communicate()
             for line in rest.splitlines():
+                words = line.split()
                 if line.startswith("board_sim: stack "):
-                    words = line.split()
                     self.stack = (int(words[2]), int(words[5]))
+                elif line.startswith("board_sim: ran "):
+                    self.ran = (float(words[2]), float(words[8]))
 
     def __enter__(self) -> SimulatedBoard:
         return self
@@ -135,33 +142,146 @@ class PinLog:
         return start + np.cumsum(self.step_dir)
 
 
+class _Series:
+    """A growing column of floats (amortised appends, a view of what is filled)."""
+
+    def __init__(self) -> None:
+        self._a, self.n = np.empty(1024), 0
+
+    def append(self, v: float) -> None:
+        if self.n == len(self._a):
+            self._a = np.resize(self._a, 2 * self.n)
+        self._a[self.n] = v
+        self.n += 1
+
+    @property
+    def values(self) -> np.ndarray:
+        return self._a[: self.n]
+
+
+class _PinParser:
+    """The harness's log (``<cycle> <pin> <level>`` per change), read as it grows:
+    each ``update`` takes the whole lines written since the last."""
+
+    def __init__(self, path: Path) -> None:
+        self.path, self._offset, self._rest = Path(path), 0, b""
+        self.direction = 1
+        self.step_t, self.step_dir = _Series(), _Series()
+        self.step_pos = _Series()  # steps from where the log began, after each step
+        self._pos = 0
+        self.pulses = {k: (_Series(), _Series()) for k in ("YAW", "PITCH")}  # start s, width us
+        self.rx: list[tuple[float, int]] = []
+        self.tx: list[tuple[float, int]] = []
+        self.last_cycle = 0
+        self._rising: dict[str, int] = {}
+
+    def update(self) -> None:
+        try:
+            with open(self.path, "rb") as f:
+                f.seek(self._offset)
+                chunk = f.read()
+        except FileNotFoundError:
+            return
+        self._offset += len(chunk)
+        *lines, self._rest = (self._rest + chunk).split(b"\n")
+        for line in lines:
+            parts = line.split()
+            if len(parts) != 3 or not parts[0].isdigit():
+                continue
+            cycle, pin, level = int(parts[0]), parts[1].decode(), parts[2]
+            self.last_cycle = cycle
+            if pin in ("RX", "TX"):
+                (self.rx if pin == "RX" else self.tx).append((cycle / CLOCK_HZ, int(level)))
+            elif pin == "DIR":
+                self.direction = 1 if level == b"1" else -1
+            elif pin == "STEP" and level == b"1":
+                self.step_t.append(cycle / CLOCK_HZ)
+                self.step_dir.append(self.direction)
+                self._pos += self.direction
+                self.step_pos.append(self._pos)
+            elif pin in self.pulses:
+                if level == b"1":
+                    self._rising[pin] = cycle
+                elif pin in self._rising:
+                    rise = self._rising.pop(pin)
+                    starts, widths = self.pulses[pin]
+                    starts.append(rise / CLOCK_HZ)
+                    widths.append((cycle - rise) * 1e6 / CLOCK_HZ)
+
+
 def read_pins(path: Path) -> PinLog:
     """The harness's log (``<cycle> <pin> <level>`` per change) as a PinLog."""
-    direction, steps_t, steps_d = 1, [], []
-    rx: list[tuple[float, int]] = []
-    tx: list[tuple[float, int]] = []
-    rising: dict[str, int] = {}
-    pulses: dict[str, list[tuple[float, float]]] = {"YAW": [], "PITCH": []}
-    for line in Path(path).read_text().splitlines():
-        parts = line.split()
-        if len(parts) != 3 or not parts[0].isdigit():
-            continue  # a line cut by the simulation's end
-        cycle, pin, level = int(parts[0]), parts[1], parts[2] == "1"
-        if pin in ("RX", "TX"):
-            (rx if pin == "RX" else tx).append((cycle / CLOCK_HZ, int(parts[2])))
-        elif pin == "DIR":
-            direction = 1 if level else -1
-        elif pin == "STEP" and level:
-            steps_t.append(cycle / CLOCK_HZ)
-            steps_d.append(direction)
-        elif pin in pulses:
-            if level:
-                rising[pin] = cycle
-            elif pin in rising:
-                start = rising.pop(pin)
-                pulses[pin].append((start / CLOCK_HZ, (cycle - start) * 1e6 / CLOCK_HZ))
+    log = _PinParser(path)
+    log.update()
     return PinLog(
-        np.array(steps_t), np.array(steps_d, int),
-        {k: (np.array([p[0] for p in v]), np.array([p[1] for p in v])) for k, v in pulses.items()},
-        rx, tx,
+        log.step_t.values.copy(), log.step_dir.values.astype(int),
+        {k: (t.values.copy(), w.values.copy()) for k, (t, w) in log.pulses.items()},
+        log.rx, log.tx,
     )  # fmt: skip
+
+
+class ExecutedMotion:
+    """The arm's joints (m, rad) as the board's pins moved them, on the board's clock
+    (s), read from the harness's log as the board runs.
+
+    The slide is where its steps put it: ``start_steps`` from the limit switch
+    before the first, through the calibration's ``mm = home_mm + direction * steps /
+    steps_per_mm`` (the switch is the firmware's step 0). A servo is at the angle
+    of each pulse (the calibration's map, inverted) when the pulse ends, and moves
+    linearly to the next pulse's angle by that pulse's end: its own response to a
+    new pulse (its deadband and lag) is not modelled."""
+
+    def __init__(self, pins: Path, calibration: ArmCalibration, start_steps: int = 800) -> None:
+        self._log = _PinParser(pins)
+        self.calibration, self.start_steps = calibration, start_steps
+
+    def update(self) -> None:
+        """Read what the board has logged since the last call."""
+        self._log.update()
+
+    @property
+    def now(self) -> float:
+        """The board's time of the last change logged (s)."""
+        return self._log.last_cycle / CLOCK_HZ
+
+    @property
+    def known_until(self) -> float:
+        """The time (s) up to which ``q`` is final: the last pulse end of both servos."""
+        ends = []
+        for starts, widths in self._log.pulses.values():
+            if starts.n == 0:
+                return 0.0
+            ends.append(starts.values[-1] + widths.values[-1] * 1e-6)
+        return min(ends)
+
+    def q(self, t: np.ndarray | float) -> np.ndarray:
+        """The joints (slide m, yaw rad, pitch rad) at board time(s) ``t`` (s):
+        shape (3,) for a scalar, (n, 3) for n times."""
+        t = np.asarray(t, float)
+        log, slide = self._log, self.calibration.slide
+        k = np.searchsorted(log.step_t.values, t, side="right")
+        steps = self.start_steps + np.concatenate([[0], log.step_pos.values])[k]
+        joints = [(slide.home_mm + slide.direction * steps / slide.steps_per_mm) / 1000]
+        for name, drive in (("YAW", self.calibration.yaw), ("PITCH", self.calibration.pitch)):
+            starts, widths = log.pulses[name]
+            if starts.n == 0:
+                joints.append(np.zeros_like(t))
+                continue
+            ends = starts.values + widths.values * 1e-6
+            deg = (widths.values - drive.us_at_zero) / (drive.direction * drive.us_per_deg)
+            joints.append(np.radians(np.interp(t, ends, deg)))
+        return np.stack(joints, axis=-1)
+
+    def wait_until(self, t: float, timeout: float = 5.0) -> None:
+        """Block until the board has executed up to ``t`` (s of its clock); BoardSimError
+        when it has not within ``timeout`` s of wall time (a board that stopped)."""
+        deadline = time.monotonic() + timeout
+        self.update()
+        while self.known_until < t:
+            if time.monotonic() > deadline:
+                raise BoardSimError(
+                    f"the simulated board stopped at {self.known_until:.3f} s of its clock; a "
+                    f"frame at {t:.3f} s waited {timeout:g} s for it"
+                )
+            time.sleep(0.002)
+            self.update()

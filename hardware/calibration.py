@@ -112,6 +112,21 @@ class ArmCalibration:
             144: p.us_max,
         }
 
+    def too_fast(self, t: np.ndarray, q: np.ndarray) -> str | None:
+        """Why a trajectory (times s, joints m and rad) is beyond this build's top speeds,
+        which the firmware holds each joint to (so it runs slower than programmed); None
+        when it is within them."""
+        v = np.abs(np.diff(q, axis=0) / np.diff(t)[:, None]).max(axis=0)
+        over = []
+        if v[0] * 1e3 > self.slide.max_speed_mm_s * 1.001:
+            over.append(f"{v[0] * 1e3:.0f} mm/s of the slide (slide.max_speed_mm_s = "
+                        f"{self.slide.max_speed_mm_s:g})")  # fmt: skip
+        for name, w in (("yaw", v[1]), ("pitch", v[2])):
+            if math.degrees(w) > self.servo_speed_deg_s * 1.001:
+                over.append(f"{math.degrees(w):.0f} deg/s of {name} (servo_speed_deg_s = "
+                            f"{self.servo_speed_deg_s:g})")  # fmt: skip
+        return f"asks for {' and '.join(over)}" if over else None
+
     def resolution(self) -> np.ndarray:
         """The smallest joint step: (m, rad, rad)."""
         servo = [math.radians(1 / d.us_per_deg) for d in (self.yaw, self.pitch)]

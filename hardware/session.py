@@ -128,6 +128,13 @@ class HardwareBackend(Backend):
         return LIMITS
 
     @property
+    def drive_calibration(self) -> ArmCalibration:
+        """The arm's drive calibration the run uploads (read by ``check``)."""
+        if self._calibration is None:
+            self._calibration = ArmCalibration.load(self.calibration or DEFAULT_FILE)
+        return self._calibration
+
+    @property
     def playback(self) -> bool:
         return self.camera.endswith(".db3")
 

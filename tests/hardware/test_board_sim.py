@@ -149,8 +149,8 @@ def test_every_configuration_of_the_paper_is_reached_to_the_step_and_microsecond
 def test_replies_while_the_slide_runs_at_its_top_speed(board):
     """At 115200 baud, 20 status queries while the slide is commanded at 50 mm/s (4000
     steps/s): each reply's time from the command's last byte in to its ok out, in the
-    board's own clock; every step delivered; the rate the slide really runs at and
-    what answering costs the steps (their longest gap)."""
+    board's own clock; every step delivered, at the commanded rate, and answering
+    costs no step (their longest gap)."""
     with serial.Serial(board.port, 115200, timeout=10) as port:
         time.sleep(0.2)
         assert _command(port, "H") == ["ok"]
@@ -167,8 +167,10 @@ def test_replies_while_the_slide_runs_at_its_top_speed(board):
     replies = np.array(pins.reply_times()[-22:-1])  # the queries (after H and G1)
     print(f"reply to ? while stepping: median {np.median(replies) * 1e3:.2f} ms, longest "
           f"{replies.max() * 1e3:.2f} ms; step gap at cruise: mean {cruise.mean() * 1e6:.1f} "
-          f"us, longest {cruise.max() * 1e6:.0f} us")  # fmt: skip
-    # the shortfall this measures: the loop's float maths per step holds the slide
-    # below the 4000 steps/s commanded (issue 29, open); a floor against it growing
-    assert 250e-6 <= cruise.mean() < 250e-6 / 0.8
+          f"us, {cruise.min() * 1e6:.0f}-{cruise.max() * 1e6:.0f} us")  # fmt: skip
+    # the commanded 4000 steps/s (was 86 % of it with the float servo update in the
+    # loop); the loop's own time jitters each step, but none is missed (a gap of two
+    # intervals) and none bunched up (half of one)
+    assert cruise.mean() == pytest.approx(250e-6, rel=0.005)
+    assert 0.5 * 250e-6 < cruise.min() and cruise.max() < 1.5 * 250e-6
     assert replies.max() < 0.02  # a status line at 115200 baud is ~3 ms of its own

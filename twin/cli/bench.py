@@ -24,9 +24,53 @@ from twin.cli.common import (
 from twin.limits import MAX_RIGS
 
 
+def speed_note(plan, limits, calibration) -> None:
+    """A note when the plan's loop is beyond the arm's top speeds: the firmware holds
+    each joint to its own, so the loop runs slower than programmed."""
+    from twin.bench.motion import dynamic_trajectory
+
+    scenario = plan.scenario
+    if "dynamic" not in scenario.phases or scenario.dynamic is None or not plan.groups:
+        return
+    trajectory, _ = dynamic_trajectory(scenario.dynamic, plan.groups[0].group.tool,
+                                       limits, scenario.scene)  # fmt: skip
+    why = calibration.too_fast(trajectory.t, trajectory.q)
+    if why:
+        note(f"note: the loop of {scenario.id} {why}: the arm runs it slower than programmed")
+
+
+def board_backend(args: argparse.Namespace, scenario):
+    """--board: the firmware on a simulated board as the arm, the twin's frames of what
+    its pins executed; the run plan on the firmware's limits. The board is started and
+    homed here, so a missing toolchain fails before anything is written."""
+    given = [f for f, v in (("--port", args.port), ("--camera", args.camera), ("--gt", args.gt),
+                            ("--record", args.record)) if v]  # fmt: skip
+    if given:
+        raise UsageError(f"--board is the arm, the camera and the GT: not with {', '.join(given)}")
+    from twin.bench.board_twin import BoardSetupError, BoardTwinBackend
+    from twin.bench.plan import make_plan
+
+    try:
+        from hardware.serial_arm import ArmError
+    except ImportError as e:
+        raise UsageError(f'--board: {e}; pip install ".[hardware]"') from None
+    backend = BoardTwinBackend(args.calibration)
+    try:
+        plan = make_plan(scenario, backend.limits)
+        backend.check(scenario, [g.group for g in plan.groups])
+        backend.arm()
+    except (BoardSetupError, ArmError) as e:
+        backend.close()
+        raise UsageError(str(e)) from None
+    speed_note(plan, backend.limits, backend.drive_calibration)
+    return backend, plan
+
+
 def hardware_backend(args: argparse.Namespace, scenario):
     """The hardware backend from --port, --camera, --gt, --record, and the scenario's run
     plan on the real arm's limits, checked against what the backend was given."""
+    if args.board:
+        return board_backend(args, scenario)
     if not args.port or not args.camera:
         raise UsageError(
             "--backend hardware needs --port PORT (the arm; `twin hw check` lists them, "
@@ -50,6 +94,7 @@ def hardware_backend(args: argparse.Namespace, scenario):
         backend.arm()  # connect and home now: a wrong port fails before anything is written
     except (HardwareSetupError, ArmError) as e:
         raise UsageError(str(e)) from None
+    speed_note(plan, backend.limits, backend.drive_calibration)
     return backend, plan
 
 
@@ -120,10 +165,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     if args.rigs is not None:
         return bench_rigs(args)
-    hardware_only = (args.port, args.camera, args.gt, args.record, args.calibration)
+    hardware_only = (args.port, args.camera, args.gt, args.record, args.calibration, args.board)
     if args.backend == "sim" and any(hardware_only):
         raise UsageError(
-            "--port, --camera, --gt, --record and --calibration are for --backend hardware"
+            "--port, --camera, --gt, --record, --calibration and --board are for --backend hardware"
         )
     if args.resume:
         out = Path(args.resume)
@@ -177,10 +222,11 @@ def cmd_bench(args: argparse.Namespace) -> int:
         raise
     errors: tuple[type[BaseException], ...] = (StreamEnded, UnitFailed)
     if backend is not None:
+        from hardware.board_sim import BoardSimError
         from hardware.realsense import CameraError
         from hardware.serial_arm import ArmError
 
-        errors = (StreamEnded, ArmError, CameraError)  # a bug stays a traceback
+        errors = (StreamEnded, ArmError, CameraError, BoardSimError)  # a bug stays a traceback
     try:
         meta = twin.api.run(plan, out, progress=progress_bar, resume=bool(args.resume),
                             source=scenario_source(source), backend=backend,
@@ -291,6 +337,11 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--calibration", help="hardware: the arm's drive calibration (hardware/calibration.toml)"
     )
+    p.add_argument(
+        "--board", action="store_true",
+        help="hardware: the firmware on a simulated board (simavr) is the arm, and the twin "
+        "renders what its pins executed (no --port, --camera or --gt)",
+    )  # fmt: skip
     p.add_argument("--viewer", choices=("rerun",), help="show the run live in Rerun")
     p.add_argument("--rrd", help="--viewer rerun: write the recording to this .rrd file")
     p.add_argument(

@@ -124,7 +124,24 @@ def run_summary(meta: RunInfo, results: Results) -> Lines:
         "",
     ]
     hw = meta.backend_info
-    if meta.backend == "hardware" and hw:
+    if meta.backend == "hardware" and hw and hw.get("camera_kind") == "twin":
+        loop = hw.get("loop")
+        lines += [
+            f"Rig: the firmware ({hw.get('arm') or '?'}) on a simulated board "
+            f"({hw.get('board')}), and the twin's frames of what its pins executed: "
+            f"{hw.get('frames_delivered', 0)} framesets, {hw.get('frames_dropped', 0)} dropped "
+            "(frames the host rendered too late for the board's clock); GT the twin's, of the "
+            "executed motion."
+            + (
+                f" The loop ran {loop['executed_s']:.2f} s of its {loop['programmed_s']:.2f} s "
+                f"programmed; its executed tooltip path is THD_S {loop['thd_s_mm']:.2f} mm, "
+                f"THD_H {loop['thd_h_mm']:.2f} mm from the programmed one."
+                if loop
+                else ""
+            ),
+            "",
+        ]
+    elif meta.backend == "hardware" and hw:
         lines += [
             f"Rig: arm on {hw['port']} ({hw.get('arm') or '?'}), camera {hw['camera']} "
             f"({hw['camera_kind']}): {hw.get('frames_delivered', 0)} framesets, "

@@ -9,7 +9,7 @@ frame of a stream (OpenCV convention).  All poses in metres.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from xml.etree import ElementTree
 
@@ -304,6 +304,7 @@ class SimRig:
         self._ctrl_lo, self._ctrl_hi = m.actuator_ctrlrange[act].T
         self._reference: JointTrajectory | None = None
         self._reference_start = 0.0
+        self._motion: Callable[[float], np.ndarray] | None = None
         self._target = np.zeros(len(JOINT_NAMES))
         self.data.ctrl[self._actuators] = self._target
         mujoco.mj_forward(m, self.data)
@@ -395,9 +396,25 @@ class SimRig:
             return self.time
         return self._reference_start + self._reference.duration
 
+    def follow_motion(self, motion: Callable[[float], np.ndarray] | None) -> None:
+        """From now on the joints are where ``motion(t)`` puts them (m, rad at time t, s),
+        set kinematically: what an outside controller executed (the simulated board's
+        pins); ``motion`` may block until that controller has reached ``t``. None hands
+        the joints back to the actuators."""
+        self._motion = motion
+
     def step_to(self, t: float) -> None:
-        """Advance the physics to time ``t`` (s), the actuators tracking the reference."""
+        """Advance the physics to time ``t`` (s), the actuators tracking the reference
+        (or the joints following ``follow_motion``'s motion)."""
         m, d = self.model, self.data
+        if self._motion is not None:
+            if t > d.time:
+                before, dt = self.q, t - d.time
+                d.qpos[self._joint_qpos] = self._motion(t)
+                d.qvel[self._joint_dof] = (d.qpos[self._joint_qpos] - before) / dt
+                d.time = t
+                mujoco.mj_forward(m, d)
+            return
         while d.time < t - 0.5 * m.opt.timestep:
             if self._reference is not None:
                 s = d.time - self._reference_start

@@ -7,7 +7,8 @@
  *
  * Usage: board_sim FIRMWARE.elf PINS.log [START_STEPS [STATIC_RAM]]
  * Prints "board_sim: pty <name>" (simavr prints notes of its own around it),
- * then runs until killed. The log has
+ * then runs, paced to real time, until killed; at its end it prints the board's
+ * time and the wall time it ran ("board_sim: ran <s> s of the board in <s> s"). The log has
  * one line per pin change: "<cycle> <pin> <level>"; START_STEPS (default 800)
  * is where the slide starts, in steps from the switch. With STATIC_RAM (the
  * firmware's data + bss, bytes), its end prints the stack's deepest reach, read
@@ -17,9 +18,11 @@
  * Written for this project (MIT); it links simavr (GPL-3), so a binary of it is
  * under the GPL. Built by hardware/board_sim.py from Debian's libsimavr-dev. */
 #include <signal.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <avr_ioport.h>
@@ -58,6 +61,12 @@ static void on_uart(struct avr_irq_t *irq, uint32_t value, void *param) {
 static void watch(char port, int bit, const char *name) {
   avr_irq_t *irq = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ(port), bit);
   avr_irq_register_notify(irq, on_pin, (void *)name);
+}
+
+static double wall_s(void) {
+  struct timespec t;
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return t.tv_sec + t.tv_nsec * 1e-9;
 }
 
 static volatile sig_atomic_t stopping = 0;
@@ -105,9 +114,23 @@ int main(int argc, char **argv) {
   fflush(stdout);
   signal(SIGTERM, on_signal);
   signal(SIGINT, on_signal);
+  /* Paced to real time, as a board is: every simulated millisecond, the simulation
+     sleeps while it is ahead of the wall clock (it runs ~1.8x faster here), so the
+     host's timeouts and a camera on the host's clock see a board's timing. */
   int state = cpu_Running;
-  while (!stopping && state != cpu_Done && state != cpu_Crashed) state = avr_run(avr);
+  const double start = wall_s();
+  avr_cycle_count_t check = 16000;
+  while (!stopping && state != cpu_Done && state != cpu_Crashed) {
+    state = avr_run(avr);
+    if (avr->cycle >= check) {
+      check = avr->cycle + 16000;
+      double ahead = avr->cycle / 16e6 - (wall_s() - start);
+      if (ahead > 0.001) usleep((useconds_t)(ahead * 1e6));
+    }
+  }
   fclose(pins);
+  printf("board_sim: ran %.3f s of the board in %.3f s\n", avr->cycle / 16e6, wall_s() - start);
+  fflush(stdout);
   if (argc > 4) {  /* the lowest byte the stack has overwritten */
     unsigned start = 0x100 + (unsigned)atol(argv[4]), top = avr->ramend;
     unsigned a = start;

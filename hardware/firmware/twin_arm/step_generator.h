@@ -63,9 +63,7 @@ class StepGenerator {
     // division and a root, ~60 us on the AVR) runs once per step, not per call
     unsigned long now = micros();
     if (now - lastUs_ < interval_) return true;
-    // from when the step went out: a late loop slows the slide rather than making
-    // it catch up in a burst a motor at its top speed could not follow
-    lastUs_ = now;
+    lastUs_ = due(now, interval_);
     pulse(speed_ > 0);
     left = target_ - pos_;
     float v2 = speed_ * speed_;
@@ -88,12 +86,21 @@ class StepGenerator {
     if (left == 0 || constant_ <= 0) return false;
     unsigned long now = micros();
     if (now - lastUs_ < constantUs_) return true;
-    lastUs_ = now;
+    lastUs_ = due(now, constantUs_);
     pulse(left > 0);
     return true;
   }
 
  private:
+  // When the step going out now was due: on its schedule (the last one's time plus
+  // the interval) while the loop is late by less than an interval, so the loop's
+  // own time (~40 us a pass) does not add to every step's; from now when it is later
+  // than that (a long reply), so the slide never catches up in a burst a motor at
+  // its top speed could not follow.
+  unsigned long due(unsigned long now, unsigned long interval) const {
+    return now - lastUs_ - interval < interval ? lastUs_ + interval : now;
+  }
+
   // One step: DIR first (the drivers want it 200 ns before STEP), then a 2 us pulse.
   void pulse(bool forward) {
     digitalWrite(dirPin_, forward ? HIGH : LOW);

@@ -42,10 +42,45 @@ struct Move { float s, y, p, feed, t; };  // t > 0: a timed move (seconds), 0: u
 Move queue[QUEUE_SIZE];
 int qHead = 0, qCount = 0;
 bool homed = false, alarm = false, moving = false;
-float yawNow = 0, pitchNow = 0, yawGoal = 0, pitchGoal = 0;
-float yawSpeed = 0, pitchSpeed = 0;  // deg/s of the current move
 bool timed = false;
 unsigned long lastServoUs = 0;
+
+// A servo joint in integer units of 1/256 mdeg (the wire gives 3 decimals of a
+// degree): where its pulse commands it, its goal and how far it may go per 2 ms
+// tick (a fraction of a mdeg, so a slow timed move keeps its time), and its pulse
+// map in Q16 us per mdeg. The loop's servo update is integer maths: the float
+// update of both servos took ~250 us, a whole step interval at 4000 steps/s.
+const long PER_MDEG = 256;
+struct Joint {
+  int base;  // its settings: 130 yaw, 140 pitch
+  long now, goal, perTick;  // 1/256 mdeg, and 1/256 mdeg per tick
+  long zeroQ16, q16PerMdeg;  // pulse at 0 deg (us << 16), and per mdeg
+};
+Joint yaw = {130, 0, 0, 0, 1500L << 16, 655}, pitch = {140, 0, 0, 0, 1500L << 16, 655};
+const float TICK_S = 0.002;
+
+// The pulse map from the $ settings (after an upload or a change).
+void mapJoint(Joint &j) {
+  j.zeroQ16 = lround(setting(j.base) * 65536.0);
+  j.q16PerMdeg = lround(setting(j.base + 2) * setting(j.base + 1) * 65.536);
+}
+float angle(const Joint &j) { return j.now / (1000.0 * PER_MDEG); }
+long units(float deg) { return lround(deg * 1000) * PER_MDEG; }
+// A speed (deg/s) per tick, at least one unit.
+long perTick(float degPerS) { long v = lround(degPerS * 1000 * PER_MDEG * TICK_S); return v > 1 ? v : 1; }
+// The step per tick that covers the joint's way in t seconds (rounded up: never
+// later than t), at most the top speed.
+long perTickWithin(const Joint &j, float t) {
+  long ticks = lround(t / TICK_S);
+  long way = labs(j.goal - j.now);
+  long v = ticks > 1 ? (way + ticks - 1) / ticks : way;
+  long top = perTick(setting(111));
+  return v < 1 ? 1 : (v > top ? top : v);
+}
+void advance(Joint &j, PulseServo &servo) {
+  j.now += constrain(j.goal - j.now, -j.perTick, j.perTick);
+  servo.writeMicroseconds((j.zeroQ16 + j.q16PerMdeg * (j.now / PER_MDEG) + 32768L) >> 16);
+}
 char line[72];
 int lineLen = 0;
 
@@ -121,36 +156,35 @@ void startNext() {
   Move &m = queue[qHead];
   applySpeeds(m.feed);
   slide.moveTo(mmToSteps(m.s));
-  yawGoal = m.y;
-  pitchGoal = m.p;
+  yaw.goal = units(m.y);
+  pitch.goal = units(m.p);
   timed = m.t > 0;
   if (timed) {
     // every joint at the constant speed that arrives after t seconds (a streamed
     // trajectory segment: no stop between segments)
     float steps = fabs((float)slide.distanceToGo());
     slide.setSpeed(min(steps / m.t, setting(110) * setting(100)) * (slide.distanceToGo() < 0 ? -1 : 1));
-    yawSpeed = min(fabs(yawGoal - yawNow) / m.t, setting(111));
-    pitchSpeed = min(fabs(pitchGoal - pitchNow) / m.t, setting(111));
+    yaw.perTick = perTickWithin(yaw, m.t);
+    pitch.perTick = perTickWithin(pitch, m.t);
   } else {
-    yawSpeed = pitchSpeed = setting(111) * m.feed;
+    yaw.perTick = pitch.perTick = perTick(setting(111) * m.feed);
   }
   moving = true;
 }
 
-// Servos have no speed control of their own: step their command towards the goal.
+// Servos have no speed control of their own: step their command towards the goal,
+// a tick every 2 ms on the clock (a late loop's tick is not lost, so a timed move
+// arrives on time; after a long stall the ticks restart from now).
 void stepServos() {
   unsigned long now = micros();
-  if (now - lastServoUs < 2000) return;  // every 2 ms; an integer test, each loop
-  float dt = (now - lastServoUs) * 1e-6;
-  lastServoUs = now;
-  yawNow += constrain(yawGoal - yawNow, -yawSpeed * dt, yawSpeed * dt);
-  pitchNow += constrain(pitchGoal - pitchNow, -pitchSpeed * dt, pitchSpeed * dt);
-  yawServo.writeMicroseconds(degToUs(yawNow, 130));
-  pitchServo.writeMicroseconds(degToUs(pitchNow, 140));
+  if (now - lastServoUs < 2000) return;
+  lastServoUs = now - lastServoUs < 20000 ? lastServoUs + 2000 : now;
+  advance(yaw, yawServo);
+  advance(pitch, pitchServo);
 }
 
 bool idle() {
-  return slide.distanceToGo() == 0 && fabs(yawGoal - yawNow) < 0.05 && fabs(pitchGoal - pitchNow) < 0.05;
+  return slide.distanceToGo() == 0 && yaw.goal == yaw.now && pitch.goal == pitch.now;
 }
 
 void service() {
@@ -169,9 +203,9 @@ void home() {
   slide.move(-(long)(setting(101) * (SLIDE_MAX_MM + 10) * setting(100)));  // towards the switch
   while (digitalRead(PIN_LIMIT) == HIGH && slide.distanceToGo() != 0) slide.run();
   slide.setCurrentPosition(0);  // the switch is at home_mm ($102)
-  yawGoal = pitchGoal = 0;
+  yaw.goal = pitch.goal = 0;
   timed = false;
-  yawSpeed = pitchSpeed = setting(111);
+  yaw.perTick = pitch.perTick = perTick(setting(111));
   while (!idle()) service();
   homed = true;
 }
@@ -180,8 +214,8 @@ void status() {
   const char *state = alarm ? "Alarm" : (moving ? "Run" : "Idle");
   put("<"); put(state);
   put("|S:"); putNum(stepsToMm(slide.currentPosition()), 4);
-  put("|Y:"); putNum(yawNow, 2);
-  put("|P:"); putNum(pitchNow, 2);
+  put("|Y:"); putNum(angle(yaw), 2);
+  put("|P:"); putNum(angle(pitch), 2);
   say(">");
 }
 
@@ -196,7 +230,7 @@ void handle(char *cmd) {
   if (strcmp(cmd, "?") == 0) { status(); say("ok"); return; }
   if (strcmp(cmd, "!") == 0) {
     slide.stop(); slide.setCurrentPosition(slide.currentPosition());
-    yawGoal = yawNow; pitchGoal = pitchNow; qCount = 0; moving = false; alarm = true;
+    yaw.goal = yaw.now; pitch.goal = pitch.now; qCount = 0; moving = false; alarm = true;
     say("ok"); return;
   }
   if (strcmp(cmd, "X") == 0) { alarm = false; homed = false; say("ok"); return; }
@@ -216,6 +250,7 @@ void handle(char *cmd) {
       say("error:2"); return;
     }
     setting(key) = v;
+    mapJoint(yaw); mapJoint(pitch);
     say("ok"); return;
   }
   if (alarm) { say("error:9"); return; }
@@ -223,7 +258,8 @@ void handle(char *cmd) {
   if (strcmp(cmd, "M400") == 0) { while ((moving || qCount) && !alarm) service(); say(alarm ? "error:9" : "ok"); return; }
   if (cmd[0] == 'G' && cmd[1] == '1') {
     if (!homed) { say("error:9"); return; }
-    Move m = {stepsToMm(slide.targetPosition()), yawGoal, pitchGoal, 1.0, 0.0};
+    Move m = {stepsToMm(slide.targetPosition()), yaw.goal / (1000.0f * PER_MDEG),
+              pitch.goal / (1000.0f * PER_MDEG), 1.0, 0.0};
     for (char *w = strtok(cmd + 2, " "); w; w = strtok(NULL, " ")) {
       float v;
       if (!number(w + 1, v)) { say("error:2"); return; }
@@ -288,6 +324,7 @@ void setup() {
   yawServo.attach(PIN_YAW);
   pitchServo.attach(PIN_PITCH);
   applySpeeds(1.0);
+  mapJoint(yaw); mapJoint(pitch);
 }
 
 void loop() {
