@@ -193,6 +193,10 @@ class ArmEmulator:
         if cmd == "G1":
             if not self.homed:
                 return ["error:9"]
+            with self._lock:
+                if len(self._queue) >= QUEUE:  # before the words, as the firmware does
+                    self.refused += 1
+                    return ["error:4"]
             target, feed, duration = {}, 100.0, 0.0
             try:
                 for word in line.split()[1:]:
@@ -216,9 +220,6 @@ class ArmEmulator:
             # the drives move whole steps and microseconds: the goal is the nearest one
             goal = {k: self.actuator_goal(k, v) for k, v in target.items()}
             with self._lock:
-                if len(self._queue) >= QUEUE:
-                    self.refused += 1
-                    return ["error:4"]
                 # [target, feed, duration (0: untimed), start time once running]
                 self._queue.append([goal, max(min(feed, 100.0), 1.0) / 100.0, duration, None])
             return ["ok"]

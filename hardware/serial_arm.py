@@ -174,11 +174,11 @@ class SerialArm:
         ``error:K``; or why it must be sent again (a garbled line, a resend request,
         no reply in time)."""
         data: list[str] = []
-        garbled = ""
+        garbled = asked = ""
         while True:
             raw = self._readline(deadline)
             if raw is None:
-                return garbled or f"no reply within {deadline - self._sent_at:.1f} s"
+                return asked or garbled or f"no reply within {deadline - self._sent_at:.1f} s"
             if raw == wire:  # a terminal that echoes: not the controller's answer
                 continue
             reply = verify(raw)
@@ -187,7 +187,11 @@ class SerialArm:
                 deadline = min(deadline, time.monotonic() + GARBLED_SETTLE_S)
                 continue
             if reply.startswith("rs "):
-                return f"a resend request ({reply})"
+                # its terminal line (error:5 or 6) follows: sent again before it came, the
+                # line would read that error as its own answer and be sent a third time
+                asked = f"a resend request ({reply})"
+                deadline = min(deadline, time.monotonic() + GARBLED_SETTLE_S)
+                continue
             head, _, tag = reply.rpartition(" ")
             if tag != f"N{n}":
                 if reply.startswith(("ok", "error:")):
@@ -197,7 +201,7 @@ class SerialArm:
             if head.startswith("error:"):
                 code = int(head[6:]) if head[6:].isdigit() else 0
                 if code in (5, 6):  # the line arrived damaged or out of turn
-                    return f"a resend request ({reply})"
+                    return asked or f"a resend request ({reply})"
                 raise ArmError(
                     f"controller refused {line!r}: error:{code} ({ERRORS.get(code, 'unknown')})"
                 )

@@ -1,5 +1,6 @@
-"""One conformance suite that every Arm backend passes: the simulated arm and
-the serial arm against the firmware emulator."""
+"""One conformance suite that every Arm backend passes: the simulated arm, and
+the serial arm against the firmware emulator and against the firmware itself on
+the simulated board."""
 
 import math
 import time
@@ -18,10 +19,21 @@ SERIAL_STEP = np.array(
 )
 
 
-@pytest.fixture(params=["sim", "serial"])
+#: The firmware's status line: the slide in 4 decimals of a mm, the servos in 2 of a
+#: degree (they reach the wire's 3 decimals exactly).
+BOARD_STEP = np.array([1e-3 / 80, math.radians(0.01), math.radians(0.01)])
+
+
+@pytest.fixture(params=["sim", "serial", "board"])
 def backend(request):
     if request.param == "sim":
         yield SimArm(SimRig("active")), np.full(3, 1e-5)
+        return
+    if request.param == "board":  # the firmware itself on the simulated ATmega328P
+        board = request.getfixturevalue("simulated_board")
+        arm = SerialArm(board.port, timeout=1.0, move_timeout=10.0)
+        yield arm, BOARD_STEP / 2 + np.radians([0, 5e-4, 5e-4]) + 1e-9
+        arm.close()
         return
     emulator = ArmEmulator()
     arm = SerialArm(emulator.port, timeout=1.0, move_timeout=10.0)

@@ -10,18 +10,13 @@ import numpy as np
 import pytest
 import serial
 
-from hardware.board_build import build
-from hardware.board_sim import SimulatedBoard, build_harness, read_pins
+from hardware.board_sim import SimulatedBoard, read_pins
 from hardware.calibration import ArmCalibration
 
 
-@pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    """The firmware's .elf and the simulator's harness, built once."""
-    needs.program("avr-g++")
-    needs.program("pkg-config")
-    root = tmp_path_factory.mktemp("board")
-    return build(root / "firmware"), build_harness(root / "sim")
+@pytest.fixture
+def built(board_build):
+    return board_build
 
 
 @pytest.fixture

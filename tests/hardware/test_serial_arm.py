@@ -1,10 +1,16 @@
-"""SerialArm against the firmware emulator over a real pseudo-terminal."""
+"""SerialArm over a real pseudo-terminal, against the firmware emulator and against
+the firmware itself on the simulated board (through a wire that injects the same
+faults): the protocol's line numbers, checksums and resends, refusals, alarms, a
+full queue, and a controller that dies, freezes or is unplugged."""
 
 import math
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
+from faulty_wire import FaultyWire
 
 from hardware.emulator import RESOLUTION, ArmEmulator  # noqa: E402
 from hardware.serial_arm import ArmError, SerialArm  # noqa: E402
@@ -14,15 +20,49 @@ from twin.scenario import load_scenario  # noqa: E402
 STEP = np.array(
     [RESOLUTION["S"] / 1000, math.radians(RESOLUTION["Y"]), math.radians(RESOLUTION["P"])]
 )
+#: How far the firmware's reported position may be from a command: half a step of the
+#: slide (1/80 mm), and for a servo the wire's 3 decimals of a degree and the status
+#: line's 2.
+BOARD_TOL = np.array([0.5e-3 / 80, math.radians(0.0055), math.radians(0.0055)]) + 1e-9
 
 
-@pytest.fixture
-def link():
-    emulator = ArmEmulator()
-    arm = SerialArm(emulator.port, timeout=1.0, move_timeout=10.0)
-    yield emulator, arm
+@dataclass
+class Link:
+    """A SerialArm on a controller: ``faults`` has the knobs (``garble_next``,
+    ``garble_every``, ``corrupt_next``, ``frozen``) and the lines sent (``commands``);
+    ``tol`` how far the position it reports may be from a command (m, rad, rad)."""
+
+    faults: ArmEmulator | FaultyWire
+    arm: SerialArm
+    tol: np.ndarray
+    kill: Callable[[], None]  # the controller dies; the port stays
+    unplug: Callable[[], None]  # the port goes away
+    emulator: ArmEmulator | None = None  # its move log, where a test reads it
+
+    def __iter__(self):  # ``faults, arm = link``
+        return iter((self.faults, self.arm))
+
+
+@pytest.fixture(params=["emulator", "board"])
+def link(request):
+    if request.param == "emulator":
+        emulator = ArmEmulator()
+        arm = SerialArm(emulator.port, timeout=1.0, move_timeout=10.0)
+        yield Link(emulator, arm, STEP / 2 + 1e-9, emulator.close, emulator.close, emulator)
+        arm.close()
+        emulator.close()
+        return
+    board = request.getfixturevalue("simulated_board")
+    wire = FaultyWire(board.port)
+    arm = SerialArm(wire.port, timeout=1.0, move_timeout=10.0)
+
+    def kill():  # the board stops, and its USB serial port goes with it
+        board.close()
+        wire.close()
+
+    yield Link(wire, arm, BOARD_TOL, kill, wire.close)
     arm.close()
-    emulator.close()
+    wire.close()
 
 
 def test_handshake_home_and_the_five_configurations(link):
@@ -32,7 +72,7 @@ def test_handshake_home_and_the_five_configurations(link):
     for c in load_scenario("render-v1").configurations:
         state = arm.move_to(c.q)
         # reported positions match the command within the step resolution
-        assert np.all(np.abs(state.q - np.array(c.q)) <= STEP / 2 + 1e-9), (c.name, state.q)
+        assert np.all(np.abs(state.q - np.array(c.q)) <= link.tol), (c.name, state.q)
         assert not state.moving
 
 
@@ -54,7 +94,7 @@ def test_follow_the_dynamic_trajectory(link):
     ]
     arm.follow(JointTrajectory(t, q))
     end = arm.wait()
-    assert np.all(np.abs(end.q - q[-1]) <= STEP / 2 + 1e-9)
+    assert np.all(np.abs(end.q - q[-1]) <= link.tol)
     assert sum(line.startswith("G1") for line in emulator.commands()) >= 20
 
 
@@ -62,7 +102,7 @@ def test_a_killed_controller_is_a_clear_error_within_the_timeout(link):
     emulator, arm = link
     arm.home()
     arm._command("G1 S150 Y50 P40 F5")  # a slow move, then the controller dies
-    emulator.close()
+    link.kill()
     start = time.monotonic()
     with pytest.raises(ArmError, match=r"serial port .* (went away|no reply within)"):
         arm.wait()
@@ -79,36 +119,44 @@ def test_a_garbled_reply_is_resent_under_its_number_and_executed_once(link):
     arm.home()
     emulator.garble_next = 2  # the status line and its ok
     assert not arm.state().moving  # asked again: a data line may be the one lost
-    before, answered = len(moves(emulator)), emulator.resends_answered
+    log = link.emulator  # the emulator's move log; the board's own is its pins
+    before, answered = (len(moves(log)), log.resends_answered) if log else (0, 0)
     emulator.garble_next = 1  # the ok of a motion command
     state = arm.move_to([0.12, 0.1, -0.1])
-    assert np.all(np.abs(state.q - [0.12, 0.1, -0.1]) <= STEP / 2 + 1e-9)
+    assert np.all(np.abs(state.q - [0.12, 0.1, -0.1]) <= link.tol)
     # sent twice, executed once: the resend was answered from the controller's memory
     assert [c for c in emulator.commands() if c.startswith("G1 S120")] == [
         "G1 S120.0000 Y5.730 P-5.730 F100"
     ] * 2
-    assert len(moves(emulator)) == before + 1 and emulator.resends_answered == answered + 1
+    if log:
+        assert len(moves(log)) == before + 1 and log.resends_answered == answered + 1
 
 
 def test_a_damaged_command_is_asked_for_again(link):
     emulator, arm = link
     arm.home()
     emulator.corrupt_next = 1  # the move's line loses a byte on the way in
-    arm.move_to([0.08, -0.2, 0.0])
-    g1 = [c for _, c in moves(emulator) if c.startswith("G1")]
-    assert g1 == ["G1 S80.0000 Y-11.459 P0.000 F100"]  # refused (rs), resent, run once
+    state = arm.move_to([0.08, -0.2, 0.0])
+    assert np.all(np.abs(state.q - [0.08, -0.2, 0.0]) <= link.tol)
+    sent = [c for c in emulator.commands() if "G1 S80" in c]
+    assert len(sent) == 2 and sent[1] == "G1 S80.0000 Y-11.459 P0.000 F100"  # damaged, resent
+    if link.emulator:
+        g1 = [c for _, c in moves(link.emulator) if c.startswith("G1")]
+        assert g1 == ["G1 S80.0000 Y-11.459 P0.000 F100"]  # refused (rs), resent, run once
 
 
 def test_every_reply_garbled_is_an_error_within_the_resends(link):
     emulator, arm = link
     arm.home()
-    before = len(moves(emulator))
+    before = len(moves(link.emulator)) if link.emulator else 0
     emulator.garble_every = 1
     start = time.monotonic()
     with pytest.raises(ArmError, match=r"a garbled reply .* to 'G1 S50.0000 .*3 resends\)"):
         arm.move_to([0.05, 0.0, 0.0])
     assert time.monotonic() - start < 4 * arm.timeout + 1
-    assert len(moves(emulator)) == before + 1  # four sends, one motion
+    assert sum("G1 S50" in c for c in emulator.commands()) == 4
+    if link.emulator:
+        assert len(moves(link.emulator)) == before + 1  # four sends, one motion
 
 
 def test_a_frozen_controller_is_an_error_after_its_timeout(link):
@@ -130,7 +178,7 @@ def test_an_unplugged_port_is_one_clear_error_in_every_phase(link, phase):
     elif phase == "streaming":
         t = np.linspace(0, 2.0, 41)
         arm.follow(JointTrajectory(t, np.c_[0.1 + 0.02 * t, 0.1 * t, 0.05 * t]))
-    emulator.close()
+    link.unplug()
     start = time.monotonic()
     with pytest.raises(ArmError, match=r"(serial port .* went away|no reply within)"):
         arm.wait() if phase != "idle" else arm.move_to([0.1, 0.0, 0.0])
@@ -194,7 +242,13 @@ def test_a_streamed_trajectory_runs_on_its_own_clock(link):
         time.sleep(0.02)
     took = time.monotonic() - start
     end = arm.wait()
+    # the look-ahead kept the controller's queue full: moves were refused (error:4)
+    # and sent again, and none was lost
+    if link.emulator:
+        assert link.emulator.refused > 0
+    else:
+        assert any(r.startswith("error:4") for r in emulator.replies)
     assert 0.9 * T < took < T + 0.6
     lag = np.max(lag, axis=0)
     assert lag[0] < 1e-3 and np.degrees(lag[1:]).max() < 1.0, lag  # measured 0.11 mm, 0.1 deg
-    assert np.all(np.abs(end.q - q[-1]) <= STEP / 2 + 1e-9)
+    assert np.all(np.abs(end.q - q[-1]) <= link.tol)

@@ -20,6 +20,7 @@ class StepGenerator {
 
   void setMaxSpeed(float stepsPerS) {
     maxSpeed_ = fabs(stepsPerS);
+    gapUs_ = maxSpeed_ > 0 ? (unsigned long)(1e6 / maxSpeed_) : 0;
     if (fabs(speed_) > maxSpeed_) {
       speed_ = speed_ < 0 ? -maxSpeed_ : maxSpeed_;
       interval_ = (unsigned long)(1e6 / maxSpeed_);
@@ -30,6 +31,7 @@ class StepGenerator {
   void setSpeed(float stepsPerS) {
     constant_ = fabs(stepsPerS);
     constantUs_ = constant_ > 0 ? (unsigned long)(1e6 / constant_) : 0;
+    nextUs_ = micros() + constantUs_;  // the first step one interval from now
   }
 
   void moveTo(long target) { target_ = target; }
@@ -80,13 +82,16 @@ class StepGenerator {
     return true;
   }
 
-  // The constant speed of setSpeed towards the target: false once there.
+  // The constant speed of setSpeed towards the target: false once there. A timed
+  // move has a deadline, so its steps keep their schedule from setSpeed: a stall
+  // (a line being parsed) is caught up, never faster than the top speed.
   bool runSpeedToPosition() {
     long left = target_ - pos_;
     if (left == 0 || constant_ <= 0) return false;
     unsigned long now = micros();
-    if (now - lastUs_ < constantUs_) return true;
-    lastUs_ = due(now, constantUs_);
+    if ((long)(now - nextUs_) < 0 || now - lastUs_ < gapUs_) return true;
+    nextUs_ += constantUs_;
+    lastUs_ = now;
     pulse(left > 0);
     return true;
   }
@@ -115,4 +120,5 @@ class StepGenerator {
   float speed_ = 0;  // signed, steps/s, of the next step
   float maxSpeed_ = 1, accel_ = 1, constant_ = 0;
   unsigned long lastUs_ = 0, interval_ = 0, constantUs_ = 0;  // us between steps
+  unsigned long nextUs_ = 0, gapUs_ = 0;  // a timed step's due time; the top speed's gap
 };

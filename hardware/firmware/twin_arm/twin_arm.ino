@@ -258,6 +258,9 @@ void handle(char *cmd) {
   if (strcmp(cmd, "M400") == 0) { while ((moving || qCount) && !alarm) service(); say(alarm ? "error:9" : "ok"); return; }
   if (cmd[0] == 'G' && cmd[1] == '1') {
     if (!homed) { say("error:9"); return; }
+    // a full queue first: the streaming host sends again until there is room, and
+    // parsing its numbers (~3 ms) each time would stall the steps for nothing
+    if (qCount >= QUEUE_SIZE) { say("error:4"); return; }
     Move m = {stepsToMm(slide.targetPosition()), yaw.goal / (1000.0f * PER_MDEG),
               pitch.goal / (1000.0f * PER_MDEG), 1.0, 0.0};
     for (char *w = strtok(cmd + 2, " "); w; w = strtok(NULL, " ")) {
@@ -270,7 +273,6 @@ void handle(char *cmd) {
     }
     if (m.s < 0 || m.s > SLIDE_MAX_MM || fabs(m.y) > YAW_LIMIT || fabs(m.p) > PITCH_LIMIT ||
         !pulseOk(m.y, 130) || !pulseOk(m.p, 140)) { say("error:3"); return; }
-    if (qCount >= QUEUE_SIZE) { say("error:4"); return; }
     queue[(qHead + qCount) % QUEUE_SIZE] = m;
     qCount++;
     if (!moving) startNext();
