@@ -263,30 +263,10 @@ class BoardTwinBackend:
         return info
 
     def executed_loop(self) -> dict:
-        """The last followed trajectory as the board executed it, against the programmed:
-        its tip paths' THD (no alignment, mm), the time shift that best lays the executed
-        joints on the programmed (ms), and both durations (s)."""
-        from metrics.trajectory import thd
-        from twin.bench.runner import programmed_path
-
+        """The last followed trajectory as the board executed it (``executed_path``)."""
         loop = self._arm.loops[-1]
-        programmed = loop.trajectory
-        duration = float(programmed.t[-1] - programmed.t[0])
-        t = np.arange(loop.start, loop.end, 0.01)
-        executed = JointTrajectory(t - loop.start, self.motion.q(t))
-        lag = _lag(programmed, executed)
-        stream = "ir1"
-        path = programmed_path(self._tool, stream, programmed, self._intrinsics, self._scene)
-        tips = programmed_path(self._tool, stream, executed, self._intrinsics, self._scene)
-        r = thd(path, tips, align=False)
-        return {
-            "programmed_s": duration,
-            "executed_s": float(loop.end - loop.start),
-            "lag_ms": lag * 1e3,
-            "thd_s_mm": r.thd_s * 1e3,
-            "thd_h_mm": r.thd_h * 1e3,
-            "stream": stream,
-        }
+        return executed_path(self.motion, loop.trajectory, loop.start, loop.end, self._tool,
+                             self._intrinsics, self._scene)  # fmt: skip
 
     def close(self) -> None:
         """Stop the arm if it still moves, release the port, stop the board."""
@@ -321,3 +301,29 @@ def _lag(programmed: JointTrajectory, executed: JointTrajectory) -> float:
         ref = np.interp(s, tp, programmed.q[:, j]) * scale[j]
         err += (executed.q[None, :, j] * scale[j] - ref) ** 2
     return float(shifts[np.argmin(err.mean(axis=1))])
+
+
+def executed_path(
+    motion, programmed: JointTrajectory, start: float, end: float, tool: str,
+    intrinsics: Mapping[str, Intrinsics] | None = None, scene=None, stream: str = "ir1",
+) -> dict:  # fmt: skip
+    """A trajectory as the board executed it from ``start`` to ``end`` (s of its clock;
+    ``motion``: its ExecutedMotion) against the programmed one: both tooltip paths in
+    ``stream``'s lens frame and the THD between them (no alignment, mm), the time shift
+    that best lays the executed joints on the programmed (ms), both durations (s)."""
+    from metrics.trajectory import thd
+    from twin.bench.runner import programmed_path
+
+    t = np.arange(start, end, 0.01)
+    executed = JointTrajectory(t - start, motion.q(t))
+    path = programmed_path(tool, stream, programmed, intrinsics or {}, scene)
+    tips = programmed_path(tool, stream, executed, intrinsics or {}, scene)
+    r = thd(path, tips, align=False)
+    return {
+        "programmed_s": float(programmed.t[-1] - programmed.t[0]),
+        "executed_s": float(end - start),
+        "lag_ms": _lag(programmed, executed) * 1e3,
+        "thd_s_mm": r.thd_s * 1e3,
+        "thd_h_mm": r.thd_h * 1e3,
+        "stream": stream,
+    }
