@@ -64,11 +64,12 @@ def test_the_board_homes_moves_and_its_pins_are_what_was_commanded(board):
         assert np.median(np.diff(t[-5:])) == pytest.approx(0.020, abs=1e-4)  # 50 Hz frames
 
 
-def test_twin_hw_emulate_board_serves_the_firmware_to_serial_arm(tmp_path):
+@pytest.mark.parametrize("stop", ["SIGINT", "SIGTERM", "SIGKILL"])
+def test_twin_hw_emulate_board_serves_the_firmware_to_serial_arm(tmp_path, stop):
     """`twin hw emulate --board`: the firmware on the simulated board, on a pty that
     SerialArm (the hardware backend's arm) connects to as to a real port: it uploads
     the calibration and reads it back, homes and moves to the step and microsecond;
-    Ctrl-C leaves no simulator behind."""
+    Ctrl-C, a kill, even one it cannot catch, leaves no simulator behind."""
     import signal
     import subprocess
     import sys
@@ -97,11 +98,11 @@ def test_twin_hw_emulate_board_serves_the_firmware_to_serial_arm(tmp_path):
         children = descendants(proc.pid)
         assert children  # the simulator
     finally:
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(getattr(signal, stop))
         proc.wait(20)
     time.sleep(0.5)
-    assert not alive(children), "a simulator outlived Ctrl-C"
-    assert proc.returncode == 0
+    assert not alive(children), f"a simulator outlived {stop}"
+    assert proc.returncode == (-9 if stop == "SIGKILL" else 0)
 
 
 def test_every_configuration_of_the_paper_is_reached_to_the_step_and_microsecond(board, built):

@@ -125,3 +125,33 @@ def test_what_the_board_cannot_serve_is_one_line_before_anything_runs(
 def test_board_is_for_the_hardware_backend(tmp_path, capsys):
     assert main(["bench", "--quick", "--board", "--out", str(tmp_path / "run")]) == 2
     assert "--board are for --backend hardware" in capsys.readouterr().err
+
+
+def test_a_rehearsal_on_the_board_records_what_the_board_executed(tmp_path, capsys):
+    """`twin hw rehearse --board`: the twin's run driven by the board, its frames as a
+    .db3 and each static configuration's GT (taken at its first frame) as a GT file:
+    the GT the rows of that configuration carry, the executed one."""
+    import os
+
+    try:
+        import pyrealsense2  # noqa: F401
+    except ImportError as e:
+        if os.environ.get("CI") == "true":
+            raise  # CI installs it
+        pytest.skip(f"pyrealsense2 unavailable: {e}")
+    needs.program("avr-g++")
+    out = tmp_path / "rehearsal"
+    assert main(["hw", "rehearse", "--board", "--quick", "--trackers", TRACKER,
+                 "--out", str(out)]) == 0  # fmt: skip
+    meta = json.loads((out / "sim" / "run.json").read_text())
+    assert meta["backend_info"]["camera_kind"] == "twin" and meta["status"] == "complete"
+    frames = read_frames(out / "sim")
+    gt = json.loads((out / "gt.json").read_text())["configurations"]
+    assert sorted(gt) == ["C1", "C2", "C3", "C4", "C5"]
+    config, phase = np.asarray(frames["config"]), np.asarray(frames["phase"])
+    for name, lenses in gt.items():
+        first = np.flatnonzero((phase == "static") & (config == name))[0]
+        row = [frames[f"gt_{a}"][first] for a in "xyz"]
+        np.testing.assert_allclose(np.asarray(lenses["ir1"]["T_L_T"])[:3, 3], row, atol=1e-8)
+    # every frameset of the run is in the recording (one tracker: a row each)
+    assert f", {len(frames['t'])} framesets to {out / 'camera.db3'}" in capsys.readouterr().out

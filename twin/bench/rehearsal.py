@@ -17,12 +17,13 @@ from pathlib import Path
 import numpy as np
 
 from twin.backend import CaptureGroup, SessionSettings
+from twin.bench.board_twin import BoardTwinBackend
 from twin.bench.plan import RunPlan, make_plan
 from twin.bench.runner import Progress, run_bench
 from twin.bench_scenario import BenchScenario
 from twin.config import ConfigError
 from twin.gt_file import entry, new_gt_file
-from twin.interfaces import STREAMS, CameraContext, FrameSet
+from twin.interfaces import STREAMS, CameraContext, FrameSet, JointLimits
 from twin.output import write_text
 from twin.sim.backend import SimBackend, SimSession
 
@@ -50,21 +51,28 @@ class _RecordedCamera(CameraContext):
         return frames
 
 
-class _RecordingSession(SimSession):
-    """The twin's session, recording frames and each static configuration's GT."""
+class _RecordingSession:
+    """A session of the twin (or of the twin driven by the simulated board), recording
+    its frames and each static configuration's GT."""
 
-    def __init__(self, group: CaptureGroup, intrinsics: dict, settings: SessionSettings,
-                 backend: RecordingBackend):  # fmt: skip
-        super().__init__(group, intrinsics, backend.spec, settings.sensor)
-        self.backend = backend
+    def __init__(self, inner: SimSession, backend: RecordingBackend) -> None:
+        self.inner, self.backend = inner, backend
+        self.arm, self.rig, self.group = inner.arm, inner.rig, inner.group
         self._pending: str | None = None
 
     def begin_unit(self, previous_q, clock: float, phase: str, config: str) -> None:
-        super().begin_unit(previous_q, clock, phase, config)
+        self.inner.begin_unit(previous_q, clock, phase, config)
         self._pending = config if phase == "static" else None
 
     def camera(self, rng: np.random.Generator) -> _RecordedCamera:
-        return _RecordedCamera(super().camera(rng), self.backend.recorder(self.group), self._gt)
+        return _RecordedCamera(self.inner.camera(rng), self.backend.recorder(self.group),
+                               self._gt)  # fmt: skip
+
+    def ground_truth(self, stream: str):
+        return self.inner.ground_truth(stream)
+
+    def close(self) -> None:
+        self.inner.close()
 
     def _gt(self) -> None:
         """At a static configuration's first frame (the arm has settled): its GT, every lens."""
@@ -78,14 +86,22 @@ class _RecordingSession(SimSession):
         self._pending = None
 
 
-class RecordingBackend(SimBackend):
-    """The twin, also recording the camera to ``recording`` and the GT to ``gt_file``."""
+class RecordingBackend:
+    """The twin, also recording the camera to ``recording`` and the GT to ``gt_file``;
+    with ``board`` (a started BoardTwinBackend), the twin driven by the firmware on
+    the simulated board."""
 
-    def __init__(self, recording: Path) -> None:
-        super().__init__()
+    def __init__(self, recording: Path, board: BoardTwinBackend | None = None) -> None:
+        self.twin = SimBackend()
+        self.board = board
+        self.name = board.name if board is not None else self.twin.name
         self.recording = Path(recording)
         self.gt_file = new_gt_file()
         self._recorder = None
+
+    @property
+    def limits(self):
+        return (self.board or self.twin).limits
 
     def recorder(self, group: CaptureGroup):
         if self._recorder is None:
@@ -96,7 +112,14 @@ class RecordingBackend(SimBackend):
 
     def session(self, group: CaptureGroup, intrinsics: dict,
                 settings: SessionSettings) -> _RecordingSession:  # fmt: skip
-        return _RecordingSession(group, intrinsics, settings, self)
+        if self.board is not None:
+            inner = self.board.session(group, intrinsics, settings)
+        else:  # the ideal twin, whatever the scenario's realism: the recording's GT is exact
+            inner = SimSession(group, intrinsics, self.twin.spec, settings.sensor)
+        return _RecordingSession(inner, self)
+
+    def describe(self) -> dict:
+        return (self.board or self.twin).describe()
 
     def close(self) -> int:
         """Finish the recording; returns the framesets written."""
@@ -106,12 +129,12 @@ class RecordingBackend(SimBackend):
         return self._recorder.count
 
 
-def check_rehearsal(scenario: BenchScenario) -> RunPlan:
-    """The scenario's run plan on the twin; ConfigError unless its trackers share one
-    tool and camera setting (one recording)."""
+def check_rehearsal(scenario: BenchScenario, limits: JointLimits | None = None) -> RunPlan:
+    """The scenario's run plan on the twin (or an arm of ``limits``); ConfigError unless
+    its trackers share one tool and camera setting (one recording)."""
     from twin.sim.rig import joint_limits
 
-    plan = make_plan(scenario, joint_limits())
+    plan = make_plan(scenario, limits or joint_limits())
     groups = [g.group for g in plan.groups]
     if len(groups) != 1:
         raise ConfigError(
@@ -126,11 +149,13 @@ def rehearse(
     out: Path,
     progress: Progress | None = None,
     source: dict | None = None,
+    board: BoardTwinBackend | None = None,
 ) -> dict:
-    """Run ``scenario`` on the twin into ``out/sim``; write ``out/camera.db3`` and
-    ``out/gt.json``.  Returns the twin run's metadata with the recording's paths."""
-    plan = check_rehearsal(scenario)
-    backend = RecordingBackend(out / "camera.db3")
+    """Run ``scenario`` on the twin (driven by ``board``, a started BoardTwinBackend,
+    when given) into ``out/sim``; write ``out/camera.db3`` and ``out/gt.json``.
+    Returns the twin run's metadata with the recording's paths."""
+    plan = check_rehearsal(scenario, board.limits if board is not None else None)
+    backend = RecordingBackend(out / "camera.db3", board)
     try:
         meta = run_bench(plan, out / "sim", progress, source=source, backend=backend)
     finally:

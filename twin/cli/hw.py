@@ -12,6 +12,7 @@ from twin.cli.common import UsageError, bench_scenario, out_dir, progress_bar
 def cmd_hw_emulate(args: argparse.Namespace) -> int:
     """Serve the arm firmware's emulator, or with --board the firmware itself on a
     simulated board (simavr), on a pseudo-terminal until Ctrl-C."""
+    import signal
     import tempfile
     import time
 
@@ -33,6 +34,11 @@ def cmd_hw_emulate(args: argparse.Namespace) -> int:
         what = "twin-arm 1.0"
     print(f"arm {'board' if args.board else 'emulator'} on {server.port} ({what}); Ctrl-C to "
           "stop", flush=True)  # fmt: skip
+
+    def stop(signum, frame):  # a kill is a Ctrl-C: the simulator is stopped with this
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, stop)
     try:
         while True:
             time.sleep(0.5)
@@ -51,27 +57,40 @@ def cmd_hw_rehearse(args: argparse.Namespace) -> int:
     from twin.sim.rig import joint_limits
 
     scenario, source = bench_scenario(args)
-    validate(scenario, joint_limits())
-    check_rehearsal(scenario)
+    board = None
+    if args.board:  # the twin driven by the firmware on the simulated board
+        from twin.bench.board_twin import BoardSetupError, BoardTwinBackend
+
+        board = BoardTwinBackend(args.calibration)
+    elif args.calibration:
+        raise UsageError("--calibration is the simulated board's: with --board")
+    validate(scenario, board.limits if board else joint_limits())
+    plan = check_rehearsal(scenario, board.limits if board else None)
     if unavailable():  # the recording needs librealsense: known before the twin runs
         raise UsageError(f"twin hw rehearse records a .db3 with librealsense: {unavailable()}")
-    out = out_dir(args.out, args.force)
+    if board is not None:
+        try:
+            board.check(scenario, [g.group for g in plan.groups])
+            board.arm()
+        except BoardSetupError as e:
+            board.close()
+            raise UsageError(str(e)) from None
     try:
-        meta = rehearse(
-            scenario,
-            out,
-            progress_bar,
-            source=scenario_source(source),
-        )
+        out = out_dir(args.out, args.force)
+        meta = rehearse(scenario, out, progress_bar, source=scenario_source(source), board=board)
     except ImportError as e:
         raise UsageError(str(e)) from None
+    finally:
+        if board is not None:
+            board.close()
     analyse(out / "sim")
     write_report(out / "sim")
     names = ",".join(r.name for r in scenario.trackers)
     print(
         f"\nwrote the twin's run to {out / 'sim'}, {meta['framesets']} framesets to "
         f"{meta['recording']} and the GT to {out / 'gt.json'}; replay them on the hardware "
-        f"path with `twin hw emulate` and\n  twin bench --backend hardware --scenario "
+        f"path with `twin hw emulate{' --board' if args.board else ''}` and\n  twin bench "
+        f"--backend hardware --scenario "
         f"{source} --trackers {names} --seed {scenario.seed} --port PORT "
         f"--camera {meta['recording']} --gt {out / 'gt.json'} --out {out / 'hardware'}"
     )
@@ -135,6 +154,11 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, help="override the scenario's seed")
     p.add_argument("--out", required=True, help="folder for sim/, camera.db3 and gt.json")
     p.add_argument("--force", action="store_true", help="write into a non-empty --out")
+    p.add_argument(
+        "--board", action="store_true",
+        help="drive the twin's arm by the firmware on a simulated board (simavr)",
+    )  # fmt: skip
+    p.add_argument("--calibration", help="--board: the arm's drive calibration file")
     p.set_defaults(func=cmd_hw_rehearse)
     p = hsub.add_parser("check", help="list serial ports and RealSense devices with their versions")
     p.add_argument(

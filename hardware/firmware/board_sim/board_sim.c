@@ -22,6 +22,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/prctl.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -73,6 +74,9 @@ static volatile sig_atomic_t stopping = 0;
 static void on_signal(int sig) { (void)sig; stopping = 1; }
 
 int main(int argc, char **argv) {
+  /* the simulator ends with the process that started it, however that one ends */
+  prctl(PR_SET_PDEATHSIG, SIGTERM);
+  if (getppid() == 1) return 2;
   if (argc < 3) {
     fprintf(stderr, "usage: %s FIRMWARE.elf PINS.log [START_STEPS]\n", argv[0]);
     return 2;
