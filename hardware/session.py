@@ -23,7 +23,7 @@ from hardware.realsense import RealSenseCamera, connected_serials
 from hardware.serial_arm import LIMITS, ArmError, SerialArm
 from twin.backend import Backend, CaptureGroup, Session, SessionSettings
 from twin.bench_scenario import BenchScenario
-from twin.camera_spec import load_camera_spec
+from twin.camera_spec import CameraSpec, load_camera_spec
 from twin.errors import TwinError
 from twin.gt_file import GtFile, GtFileError, unknown_ground_truth
 from twin.interfaces import CameraContext, FrameSet, GroundTruth, Intrinsics, JointLimits
@@ -120,6 +120,7 @@ class HardwareBackend(Backend):
     _arm: SerialArm | None = None
     _gt: GtFile | None = None
     _calibration: ArmCalibration | None = None
+    _spec: CameraSpec | None = None
     _cameras: list[RealSenseCamera] = field(default_factory=list)
 
     @property
@@ -143,6 +144,12 @@ class HardwareBackend(Backend):
         moves or is written."""
         self._calibration = ArmCalibration.load(self.calibration or DEFAULT_FILE)
         self._calibration.check(LIMITS.lower, LIMITS.upper)
+        self._spec = load_camera_spec(scenario.camera)
+        if not self._spec.device.startswith("Intel RealSense"):
+            raise HardwareSetupError(
+                f"camera = {scenario.camera!r}: the {self._spec.label} is the twin's; the "
+                "hardware backend drives a RealSense"
+            )
         tools = {g.tool for g in groups}
         if len(tools) > 1:
             by_tool = "; ".join(
@@ -189,7 +196,7 @@ class HardwareBackend(Backend):
                 )
             return
         g = groups[0]
-        probe = RealSenseCamera(self.camera, g.streams, _modes(g), g.fps)
+        probe = RealSenseCamera(self.camera, g.streams, _modes(g, self._spec), g.fps)
         try:
             probe.start()
         except (ValueError, RuntimeError) as e:
@@ -255,8 +262,7 @@ class HardwareBackend(Backend):
             self._arm = None
 
 
-def _modes(group: CaptureGroup) -> dict[str, tuple[int, int]]:
+def _modes(group: CaptureGroup, spec: CameraSpec) -> dict[str, tuple[int, int]]:
     """(width, height) of each stream of a group: its scenario setting, else the
-    D435i mode the twin renders by default (models/d435i/d435i.toml)."""
-    spec = load_camera_spec()
+    camera's default mode (its camera.toml)."""
     return {s: spec.mode(s, group.sizes[s]).size for s in group.streams}

@@ -28,19 +28,21 @@ if TYPE_CHECKING:
 class SessionSettings:
     """What a backend's sessions take of a scenario, and nothing more: the twin's
     sensor model, realistic rig and surroundings (``free_tool``: an imported path
-    the tool follows without the arm), the real rig's camera settings."""
+    the tool follows without the arm), the real rig's camera settings, the camera."""
 
     sensor: SensorModel
     realism: Realism
     scene: Scene
     hardware: HardwareSettings
     free_tool: bool = False
+    camera: str = "d435i"  # the camera's name in the registry (twin/camera_spec.py)
 
     @classmethod
     def of(cls, scenario: BenchScenario) -> SessionSettings:
         dyn = scenario.dynamic
         free = dyn is not None and dyn.imported is not None and dyn.imported.free
-        return cls(scenario.sensor, scenario.realism, scenario.scene, scenario.hardware, free)
+        return cls(scenario.sensor, scenario.realism, scenario.scene, scenario.hardware, free,
+                   scenario.camera)  # fmt: skip
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from twin.camera_spec import DEFAULT_CAMERA, camera_folder
 from twin.config import ConfigError, check_distinct, load_file, read_toml
 from twin.interfaces import ImagerSettings, JointTrajectory
 from twin.limits import MAX_FRAMES
@@ -260,6 +261,8 @@ class BenchScenario:
     gt: GtSettings = field(default_factory=GtSettings)
     hardware: HardwareSettings = field(default_factory=HardwareSettings)
     reference: str = ""
+    #: the camera, by its name in the registry (``models/cameras/<name>/``)
+    camera: str = DEFAULT_CAMERA
 
     def __post_init__(self) -> None:
         bad = [p for p in self.phases if p not in PHASES]
@@ -273,6 +276,10 @@ class BenchScenario:
         if not 0 <= self.seed < 2**63:
             raise ConfigError(f"seed = {self.seed}: expected an integer >= 0")
         check_distinct([t.name for t in self.trackers], "trackers")
+        try:
+            camera_folder(self.camera)
+        except ValueError as e:
+            raise ConfigError(f"camera = {self.camera!r}: {e}") from None
 
     def select(self, names: list[str] | None) -> BenchScenario:
         """Only the trackers in ``names`` (ConfigError names an unknown one)."""

@@ -1,23 +1,37 @@
-"""The D435i camera specification file (``models/d435i/d435i.toml``).
+"""The camera registry: every folder ``models/cameras/<name>/`` with a
+``camera.toml`` is a camera, named by its folder, and every such folder in a package
+another project declares in the entry-point group ``tracking_twin.cameras``. Adding
+a camera is adding its folder: ``camera.toml`` (the streams' modes with their
+intrinsics, each lens's pose, the shutters, the depth method and its constants,
+the projector), ``camera.xml`` (its body and one MuJoCo camera per stream) and a
+README naming each value's source.
 
-It is the one source of the twin's intrinsics (per stream mode) and
-extrinsics (each lens in the ir1 = depth optical frame, metres).
+A camera's specification is the one source of the twin's intrinsics (per stream
+mode) and extrinsics (each lens in the depth frame, metres: ir1's for a stereo
+camera, the colour lens's for a camera without depth).
 """
 
 from __future__ import annotations
 
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cache
+from importlib.metadata import entry_points
+from importlib.resources import files
 from pathlib import Path
 
 import numpy as np
 
-from twin.interfaces import Intrinsics
+from twin.interfaces import STREAMS, Intrinsics
 from twin.paths import models_dir
 from twin.transforms import make_T, rotation_from_rpy
 
 #: Which mode table a stream draws from: ir1 and ir2 share theirs.
 MODE_KIND = {"color": "color", "ir1": "ir", "ir2": "ir", "depth": "depth"}
+#: The camera of a scenario that names none: the paper's.
+DEFAULT_CAMERA = "d435i"
+CAMERA_GROUP = "tracking_twin.cameras"
+SHUTTERS = ("global", "rolling")
 
 
 @dataclass(frozen=True)
@@ -35,22 +49,53 @@ class StreamMode:
 
 @dataclass(frozen=True)
 class CameraSpec:
-    """Modes, extrinsics and device constants of the D435i."""
+    """Modes, extrinsics and device constants of one camera.
+
+    ``shutter``: per mode kind (``color``, ``ir``), ``global`` or ``rolling``;
+    ``depth_method``: how its depth is made (``active stereo``), None without
+    depth; the stereo constants (``baseline`` m, ``depth_units`` m, ``subpixel``
+    px RMS, ``disparity_search`` px) and the projector are None where it has none."""
 
     modes: dict[str, tuple[StreamMode, ...]]
     T_depth_lens: dict[str, np.ndarray]
-    baseline: float
-    depth_units: float
-    subpixel: float
-    disparity_search: int
-    projector_dots: int
-    projector_fov_deg: tuple[float, float]
-    projector_seed: int
+    baseline: float | None
+    depth_units: float | None
+    subpixel: float | None
+    disparity_search: int | None
+    projector_dots: int | None
+    projector_fov_deg: tuple[float, float] | None
+    projector_seed: int | None
+    name: str = DEFAULT_CAMERA
+    device: str = "Intel RealSense D435i"
+    label: str = "D435i"  # the short name messages use
+    folder: Path | None = None
+    shutter: dict[str, str] = field(default_factory=dict)
+    depth_method: str | None = "active stereo"
+
+    @property
+    def streams(self) -> tuple[str, ...]:
+        """The streams it delivers, in the twin's order."""
+        return tuple(s for s in STREAMS if MODE_KIND[s] in self.modes)
+
+    @property
+    def reference(self) -> str:
+        """The stream whose lens frame is the camera's own (the depth frame): ir1 for a
+        stereo camera, the colour lens for one without."""
+        return "ir1" if "ir1" in self.streams else self.streams[0]
+
+    @property
+    def mjcf(self) -> Path:
+        """Its body and cameras, ``camera.xml``."""
+        return (self.folder or camera_folder(self.name)) / "camera.xml"
 
     def mode(self, stream: str, size: tuple[int, int] | None = None) -> StreamMode:
         """The mode of ``stream`` at ``size`` (width, height), or its default mode."""
         if stream not in MODE_KIND:
             raise ValueError(f"stream {stream!r}: expected one of {', '.join(MODE_KIND)}")
+        if MODE_KIND[stream] not in self.modes:
+            raise ValueError(
+                f"the {self.label} has no {stream} stream (it has {', '.join(self.streams)})"
+            )
         modes = self.modes[MODE_KIND[stream]]
         if size is None:
             return next(m for m in modes if m.default)
@@ -60,7 +105,7 @@ class CameraSpec:
         offered = ", ".join(f"{w}x{h}" for w, h in (m.size for m in modes))
         w, h = size
         raise ValueError(
-            f"{stream} resolution {w}x{h} is not a D435i mode: expected one of {offered}"
+            f"{stream} resolution {w}x{h} is not a {self.label} mode: expected one of {offered}"
         )
 
 
@@ -78,33 +123,117 @@ def _mode(entry: dict) -> StreamMode:
     return StreamMode(intr, tuple(int(f) for f in entry["fps"]), bool(entry.get("default", False)))
 
 
-def spec_path() -> Path:
-    """The shipped specification, ``models/d435i/d435i.toml``."""
-    return models_dir() / "d435i" / "d435i.toml"
+def cameras_dir() -> Path:
+    """``models/cameras/``: one folder per camera."""
+    return models_dir() / "cameras"
 
 
-def load_camera_spec(path: Path | None = None) -> CameraSpec:
-    """Read and check the specification file (default: the shipped one)."""
-    path = path or spec_path()
+#: Entry-point name -> why its cameras could not be read.
+CAMERA_PLUGIN_ERRORS: dict[str, str] = {}
+
+
+@cache
+def camera_folders() -> dict[str, Path]:
+    """Every camera's folder by name: the shipped ones, then the plugins' (a plugin's
+    camera whose name is taken is left out and named in CAMERA_PLUGIN_ERRORS)."""
+    found = {p.parent.name: p.parent for p in sorted(cameras_dir().glob("*/camera.toml"))}
+    for ep in entry_points(group=CAMERA_GROUP):
+        try:
+            root = Path(str(files(ep.value)))
+            tomls = sorted(root.glob("*/camera.toml"))
+            if not tomls:
+                raise ValueError(f"{root} holds no <folder>/camera.toml")
+            for t in tomls:
+                if t.parent.name in found:
+                    raise ValueError(f"the name {t.parent.name!r} is taken by "
+                                     f"{found[t.parent.name]}")  # fmt: skip
+                found[t.parent.name] = t.parent
+        except Exception as e:  # a broken plugin is named, never fatal to the others
+            CAMERA_PLUGIN_ERRORS[ep.name] = f"{ep.value}: {type(e).__name__}: {e}"
+    return found
+
+
+def camera_names() -> tuple[str, ...]:
+    """The registered cameras' names."""
+    return tuple(camera_folders())
+
+
+def camera_folder(name: str) -> Path:
+    """The folder of camera ``name``; ValueError lists the cameras there are."""
+    folders = camera_folders()
+    if name not in folders:
+        broken = "; ".join(f"{k} ({v})" for k, v in sorted(CAMERA_PLUGIN_ERRORS.items()))
+        broken = f"; camera plugins that failed to load: {broken}" if broken else ""
+        raise ValueError(f"camera {name!r} is unknown: expected one of "
+                         f"{', '.join(folders)}{broken}")  # fmt: skip
+    return folders[name]
+
+
+def spec_path(name: str = DEFAULT_CAMERA) -> Path:
+    """The specification file of camera ``name``, its folder's ``camera.toml``."""
+    return camera_folder(name) / "camera.toml"
+
+
+def load_camera_spec(name: str | None = None, path: Path | None = None) -> CameraSpec:
+    """The specification of camera ``name`` (default the D435i), or of the file
+    ``path``; ValueError names the file and the key."""
+    if path is None:
+        return _load_named(name or DEFAULT_CAMERA)
+    return _read(Path(path), name or Path(path).parent.name)
+
+
+@cache
+def _load_named(name: str) -> CameraSpec:
+    return _read(spec_path(name), name)
+
+
+def _read(path: Path, name: str) -> CameraSpec:
     with open(path, "rb") as f:
         raw = tomllib.load(f)
     modes = {kind: tuple(_mode(e) for e in entries) for kind, entries in raw["modes"].items()}
     for kind, ms in modes.items():
+        if kind not in ("color", "ir", "depth"):
+            raise ValueError(f"{path}: modes.{kind}: expected color, ir or depth")
         if sum(m.default for m in ms) != 1:
             raise ValueError(f"{path}: modes.{kind} must mark exactly one mode default = true")
     T = {
-        name: make_T(rotation_from_rpy(*np.radians(e["rotation_deg"])), e["translation"])
-        for name, e in raw["extrinsics"].items()
+        lens: make_T(rotation_from_rpy(*np.radians(e["rotation_deg"])), e["translation"])
+        for lens, e in raw["extrinsics"].items()
     }
-    dev, proj = raw["device"], raw["projector"]
+    dev = raw["device"]
+    streams = [s for s in STREAMS if MODE_KIND[s] in modes]
+    missing = [s for s in streams if s not in T]
+    if missing:
+        raise ValueError(f"{path}: no [extrinsics.{missing[0]}] for its {missing[0]} stream")
+    shutter = dict(raw.get("shutter", {}))
+    for kind in {MODE_KIND[s] for s in streams} - {"depth"}:
+        if shutter.get(kind) not in SHUTTERS:
+            raise ValueError(f"{path}: shutter.{kind} = {shutter.get(kind)!r}: expected one of "
+                             f"{', '.join(SHUTTERS)}")  # fmt: skip
+    stereo = "depth" in modes
+    if stereo and "ir" not in modes:
+        raise ValueError(f"{path}: depth modes need the ir modes of the stereo pair")
+
+    def need(table: dict, key: str, kind=float):
+        if key not in table:
+            raise ValueError(f"{path}: device.{key} is missing (a depth camera needs it)")
+        return kind(table[key])
+
+    proj = raw.get("projector")
     return CameraSpec(
         modes=modes,
         T_depth_lens=T,
-        baseline=float(dev["baseline"]),
-        depth_units=float(dev["depth_units"]),
-        subpixel=float(dev["subpixel"]),
-        disparity_search=int(dev["disparity_search"]),
-        projector_dots=int(proj["dots"]),
-        projector_fov_deg=(float(proj["hfov_deg"]), float(proj["vfov_deg"])),
-        projector_seed=int(proj["pattern_seed"]),
+        baseline=need(dev, "baseline") if stereo else None,
+        depth_units=need(dev, "depth_units") if stereo else None,
+        subpixel=need(dev, "subpixel") if stereo else None,
+        disparity_search=need(dev, "disparity_search", int) if stereo else None,
+        projector_dots=int(proj["dots"]) if proj else None,
+        projector_fov_deg=(float(proj["hfov_deg"]), float(proj["vfov_deg"])) if proj else None,
+        projector_seed=int(proj["pattern_seed"]) if proj else None,
+        name=name,
+        device=str(dev.get("name", name)),
+        label=str(dev.get("label", name)),
+        folder=path.parent,
+        shutter=shutter,
+        depth_method=str(dev.get("depth_method", "active stereo")) if stereo else None,
     )

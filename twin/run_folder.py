@@ -409,6 +409,7 @@ class RunInfo:
     score: dict | None = None
     scenario_file: str | None = None
     scenario_sha256: str | None = None
+    camera: str = "d435i"  # the camera's registry name (runs before cameras: the D435i)
     #: the file as read, for a writer that copies it (twin score's scored run)
     raw: dict = field(default_factory=dict, repr=False, compare=False)
 
@@ -420,7 +421,7 @@ _RUN_TYPES: dict[str, tuple] = {
     "protocol_s": (int, float), "wall_s": (int, float), "real_time_factor": (int, float, None),
     "reference": (str, None), "realism": (dict, None), "gt": (dict,), "intrinsics": (dict,),
     "groups": (dict,), "completed_units": (list,), "unit_rows": (dict,), "score": (dict, None),
-    "scenario_file": (str,), "scenario_sha256": (str, None),
+    "scenario_file": (str,), "scenario_sha256": (str, None), "camera": (str,),
 }  # fmt: skip
 
 

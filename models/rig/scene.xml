@@ -1,5 +1,5 @@
 <!-- The benchmarking platform of the paper (Fig. 2): aluminium frame, 3-DoF arm,
-     camera support.  twin.rig attaches the D435i (models/d435i) at the site
+     camera support.  twin.rig attaches the camera (models/cameras/<name>) at the site
      `camera_mount` and one tool (models/tools/*) at the arm's site `flange`. -->
 <mujoco model="tracking benchmark rig">
   <compiler angle="radian" autolimits="true"/>

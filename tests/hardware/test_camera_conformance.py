@@ -78,7 +78,7 @@ def test_intrinsics_and_extrinsics_are_the_d435is(camera):
         assert (got.width, got.height) == (want.width, want.height)
         assert got.fx == pytest.approx(want.fx, rel=1e-6)
         assert got.cx == pytest.approx(want.cx, rel=1e-6)
-    # ir2 is 50 mm right of ir1, colour 15 mm left (models/d435i/d435i.toml)
+    # ir2 is 50 mm right of ir1, colour 15 mm left (models/cameras/d435i/camera.toml)
     np.testing.assert_allclose(fs.T("ir1", "ir2")[:3, 3], [0.050, 0, 0], atol=1e-6)
     np.testing.assert_allclose(fs.T("ir1", "color")[:3, 3], [-0.015, 0, 0], atol=1e-6)
     np.testing.assert_allclose(fs.T("color", "ir2") @ fs.T("ir2", "color"), np.eye(4), atol=1e-9)

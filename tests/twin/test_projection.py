@@ -5,7 +5,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from twin.interfaces import STREAMS, Intrinsics
+from twin.camera_spec import camera_names, load_camera_spec
+from twin.interfaces import Intrinsics
 from twin.sim.rig import SimRig
 
 MARKER_GROUP = 4
@@ -54,17 +55,17 @@ def marker_centroids(rig: SimRig, stream: str, renderer: mujoco.Renderer) -> np.
 
 def projection_errors(rig: SimRig, configurations: np.ndarray) -> dict[str, np.ndarray]:
     render_markers_only(rig)
-    errors = {s: [] for s in STREAMS}
+    errors = {s: [] for s in rig.streams}
     renderers = {
         s: mujoco.Renderer(
             rig.model, height=rig.intrinsics[s].height, width=rig.intrinsics[s].width
         )
-        for s in STREAMS
+        for s in rig.streams
     }
     try:
         for q in configurations:
             rig.set_configuration(q)
-            for s in STREAMS:
+            for s in rig.streams:
                 gt = rig.ground_truth(s)
                 intr = rig.intrinsics[s]
                 uv, _ = cv2.projectPoints(gt.markers_L, np.zeros(3), np.zeros(3), intr.K, intr.dist)
@@ -93,6 +94,17 @@ def assert_sub_pixel(errors: dict[str, np.ndarray], n_config: int) -> None:
 
 def test_projection_is_exact_at_the_default_modes():
     assert_sub_pixel(projection_errors(SimRig("active"), configurations(20, seed=11)), 20)
+
+
+@pytest.mark.parametrize("camera", [c for c in camera_names() if c != "d435i"])
+def test_projection_is_exact_on_every_camera(camera):
+    """The exact profile stays exact whichever camera the rig carries: each of its
+    streams at its default mode, against the markers' independent blob centres."""
+    spec = load_camera_spec(camera)
+    rig = SimRig("active", camera_spec=spec)
+    errors = projection_errors(rig, configurations(12, seed=13))
+    assert set(errors) == set(spec.streams)
+    assert_sub_pixel(errors, 12)
 
 
 def test_projection_is_exact_with_an_off_centre_principal_point():

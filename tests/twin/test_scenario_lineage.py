@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from twin.bench_scenario import bench_table, merge_tables, read_bench
+from twin.camera_spec import DEFAULT_CAMERA
 from twin.config import ConfigError, plain_values, read_toml
 from twin.scenario import families, find_scenario, shipped_scenarios
 
@@ -21,7 +22,10 @@ def digest(name: str) -> str:
     """SHA-256 of the resolved scenario without its id and description (which no
     frame depends on): equal digests, equal frames."""
     s = replace(read_bench(name), id="", description="")
-    blob = json.dumps(plain_values(s), sort_keys=True, separators=(",", ":"))
+    values = plain_values(s)
+    if values["camera"] == DEFAULT_CAMERA:  # the camera every id was published on,
+        del values["camera"]  # before a scenario could name one
+    blob = json.dumps(values, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()
 
 

@@ -40,6 +40,8 @@ from twin.sim.camera import SimCamera
 
 #: Where the simulated board's slide starts, steps from its limit switch (10 mm).
 START_STEPS = 800
+#: After a move's ok, two servo frames (20 ms each) until the pins show where it ended.
+SERVO_SETTLE_S = 0.04
 
 
 class BoardSetupError(TwinError, ValueError):
@@ -116,7 +118,9 @@ class _WatchedArm:
     def move_to(self, q: Sequence[float]) -> ArmState:
         state = self._arm.move_to(q)
         self._motion.update()
-        self.settled = self._motion.now
+        # the ok comes when the firmware's command is there; the servos receive it
+        # with their next pulse, at most a frame later, and the pins say so at its end
+        self.settled = self._motion.now + SERVO_SETTLE_S
         return state
 
     def follow(self, trajectory: JointTrajectory) -> None:
@@ -140,7 +144,8 @@ class _BoardSession(SimSession):
 
     def __init__(self, group: CaptureGroup, intrinsics: Mapping[str, Intrinsics],
                  settings: SessionSettings, backend: BoardTwinBackend) -> None:  # fmt: skip
-        super().__init__(group, intrinsics, backend.spec, settings.sensor, None, settings.scene)
+        spec = load_camera_spec(settings.camera)
+        super().__init__(group, intrinsics, spec, settings.sensor, None, settings.scene)
         self.backend = backend
         self.arm = backend.arm()
         motion = backend.motion
@@ -181,9 +186,6 @@ class BoardTwinBackend:
     _tool: str = ""
     _intrinsics: Mapping[str, Intrinsics] | None = None
     _scene: object = None
-
-    def __post_init__(self) -> None:
-        self.spec = load_camera_spec()
 
     @property
     def limits(self) -> JointLimits:

@@ -186,7 +186,9 @@ class RunPlan:
         out = {}
         for g in self.groups:
             for t in g.trackers:
-                i = g.intrinsics.get(t.report_stream) or load_camera_spec().mode(
+                i = g.intrinsics.get(t.report_stream) or load_camera_spec(
+                    self.scenario.camera
+                ).mode(
                     t.report_stream, g.group.sizes[t.report_stream]
                 ).intrinsics  # fmt: skip
                 out[t.name] = {"stream": t.report_stream, "width": i.width, "height": i.height,
@@ -264,7 +266,7 @@ def make_plan(
 ) -> RunPlan:
     """The run plan of a loaded scenario (``load_bench``) on an arm with ``limits``;
     ConfigError names what the rig cannot do, before anything is written."""
-    spec = spec or load_camera_spec()
+    spec = spec or load_camera_spec(scenario.camera)
     if any(r.tool is None or r.emitter is None for r in scenario.trackers):
         scenario = resolve_all(scenario)  # built in Python, not read by load_bench
     trackers = tuple(plan_tracker(r) for r in scenario.trackers)
@@ -311,6 +313,9 @@ def _validate(
                 spec.mode(s, group.sizes[s])
             except ValueError as e:
                 raise ConfigError(f"trackers ({group.label}): {e}") from None
+        if group.emitter and not spec.projector_dots:
+            raise ConfigError(f"trackers ({group.label}): the emitter is on, but the "
+                              f"{spec.label} has no IR projector")  # fmt: skip
         first = group.streams[0]
         if group.fps not in spec.mode(first, group.sizes[first]).fps:
             raise ConfigError(f"trackers ({group.label}).fps = {group.fps}: not offered by {first}")

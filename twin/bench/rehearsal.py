@@ -21,6 +21,7 @@ from twin.bench.board_twin import BoardTwinBackend
 from twin.bench.plan import RunPlan, make_plan
 from twin.bench.runner import Progress, run_bench
 from twin.bench_scenario import BenchScenario
+from twin.camera_spec import load_camera_spec
 from twin.config import ConfigError
 from twin.gt_file import entry, new_gt_file
 from twin.interfaces import STREAMS, CameraContext, FrameSet, JointLimits
@@ -115,7 +116,8 @@ class RecordingBackend:
         if self.board is not None:
             inner = self.board.session(group, intrinsics, settings)
         else:  # the ideal twin, whatever the scenario's realism: the recording's GT is exact
-            inner = SimSession(group, intrinsics, self.twin.spec, settings.sensor)
+            spec = load_camera_spec(settings.camera)
+            inner = SimSession(group, intrinsics, spec, settings.sensor)
         return _RecordingSession(inner, self)
 
     def describe(self) -> dict:

@@ -264,6 +264,7 @@ def run_metadata(plan: RunPlan, backend: Backend) -> dict:
         "seed": scenario.seed,
         "backend": backend.name,
         "backend_info": backend.describe(),
+        "camera": scenario.camera,
         "phases": list(scenario.phases),
         "reference": scenario.reference,
         "realism": scenario.realism.describe() if scenario.realism.enabled else None,

@@ -72,11 +72,11 @@ def _programmed_path(path: Path) -> np.ndarray:
 
 
 def _camera_matrix(meta: RunInfo, tracker: str, result: dict) -> np.ndarray:
-    """K of the tracker's stream: as the run recorded it, else the D435i's default mode."""
+    """K of the tracker's stream: as the run recorded it, else its camera's default mode."""
     intr = meta.intrinsics.get(tracker)
     if intr:
         return np.array([[intr["fx"], 0, intr["cx"]], [0, intr["fy"], intr["cy"]], [0, 0, 1.0]])
-    return load_camera_spec().mode(result["stream"]).intrinsics.K
+    return load_camera_spec(meta.camera).mode(result["stream"]).intrinsics.K
 
 
 def _ray_errors(

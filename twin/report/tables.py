@@ -123,6 +123,13 @@ def run_summary(meta: RunInfo, results: Results) -> Lines:
         else "",
         "",
     ]
+    try:
+        from twin.camera_spec import load_camera_spec
+
+        device = load_camera_spec(meta.camera).device
+    except ValueError:  # a camera of a plugin no longer installed
+        device = "a camera no longer registered"
+    lines += [f"Camera: {device} (`{meta.camera}`).", ""]
     hw = meta.backend_info
     if meta.backend == "hardware" and hw and hw.get("camera_kind") == "twin":
         loop = hw.get("loop")

@@ -130,9 +130,6 @@ class SimBackend:
 
     name = "sim"
 
-    def __init__(self) -> None:
-        self.spec = load_camera_spec()
-
     @property
     def limits(self) -> JointLimits:
         return joint_limits()
@@ -142,8 +139,8 @@ class SimBackend:
     ) -> SimSession:
         realism = settings.realism
         instance = RigInstance.draw(realism, group.tool) if realism.enabled else None
-        return SimSession(group, intrinsics, self.spec, settings.sensor, instance, settings.scene,
-                          hand=settings.free_tool)  # fmt: skip
+        return SimSession(group, intrinsics, load_camera_spec(settings.camera), settings.sensor,
+                          instance, settings.scene, hand=settings.free_tool)  # fmt: skip
 
     def describe(self) -> dict:
         return {}

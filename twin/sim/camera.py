@@ -261,7 +261,7 @@ class SimCamera(CameraContext):
         self._projector = DotProjector(
             rig.model, rig.projector_site, module, spec.projector_dots,
             spec.projector_fov_deg, spec.projector_seed,
-        )  # fmt: skip
+        ) if spec.projector_dots else None  # fmt: skip
         if pool is not None and pool.rig is not rig:
             raise ValueError("the renderer pool belongs to another rig")
         self._pool = pool
@@ -421,7 +421,11 @@ class SimCamera(CameraContext):
         )
 
     def _dots(self) -> np.ndarray | None:
-        if self.emitter and ("ir1" in self._rendered or "ir2" in self._rendered):
+        if (
+            self._projector
+            and self.emitter
+            and ("ir1" in self._rendered or "ir2" in self._rendered)
+        ):
             return self._unless_still("dots", lambda: self._projector.hits(self.rig.data))
         return None
 

@@ -18,7 +18,6 @@ import numpy as np
 
 from twin.camera_spec import CameraSpec, load_camera_spec
 from twin.interfaces import (
-    STREAMS,
     GroundTruth,
     Intrinsics,
     JointLimits,
@@ -41,8 +40,8 @@ from twin.transforms import (
 
 JOINT_NAMES = ("slide", "yaw", "pitch")
 JOINT_UNITS = ("m", "rad", "rad")
-#: Parts attached to the scene are namespaced: d435i/color, tool/marker0, ...
-CAMERA_PREFIX = "d435i/"
+#: Parts attached to the scene are namespaced: camera/color, tool/marker0, ...
+CAMERA_PREFIX = "camera/"
 TOOL_PREFIX = "tool/"
 TRIPLETS = {"world": "world_ref", "tool": TOOL_PREFIX + "ref", "camera": "camera_ref"}
 
@@ -66,10 +65,6 @@ def joint_limits() -> JointLimits:
 def scene_path() -> Path:
     """The rig's scene (frame, arm, camera mount): ``models/rig/scene.xml``."""
     return models_dir() / "rig" / "scene.xml"
-
-
-def d435i_path() -> Path:
-    return models_dir() / "d435i" / "d435i.xml"
 
 
 def principal_pixel(intr: Intrinsics) -> tuple[float, float]:
@@ -96,7 +91,7 @@ def build_spec(
         support = spec.body("camera_support")
         _, R = _camera_mount(spec)
         support.pos = np.asarray(support.pos) - scene.camera_distance * R[:, 2]  # its view
-    camera = mujoco.MjSpec.from_file(str(d435i_path()))
+    camera = mujoco.MjSpec.from_file(str(camera_spec.mjcf))
     tool_spec = mujoco.MjSpec.from_file(str(get_tool(tool).mjcf), include=get_tool(tool).includes)
     spec.attach(camera, site=spec.site("camera_mount"), prefix=CAMERA_PREFIX)
     flange = spec.site("flange")
@@ -105,7 +100,7 @@ def build_spec(
         flange = body.add_site(name=HAND + "_mount", group=5)
     spec.attach(tool_spec, site=flange, prefix=TOOL_PREFIX)
     poses = true_lens_poses(camera_spec.T_depth_lens, instance)
-    for stream in STREAMS:
+    for stream in camera_spec.streams:
         cam = spec.camera(CAMERA_PREFIX + stream)
         intr = intrinsics[stream]
         T = poses[stream]
@@ -115,16 +110,17 @@ def build_spec(
         cam.sensor_size = [intr.width * PIXEL_PITCH, intr.height * PIXEL_PITCH]
         cam.focal_pixel = [intr.fx, intr.fy]
         cam.principal_pixel = list(principal_pixel(intr))
-    T_proj = poses["projector"]
-    proj = spec.site(CAMERA_PREFIX + "projector")
-    proj.pos = T_proj[:3, 3]
-    proj.quat = quat_from_matrix(T_proj[:3, :3])
+    if camera_spec.projector_dots:
+        T_proj = poses["projector"]
+        proj = spec.site(CAMERA_PREFIX + "projector")
+        proj.pos = T_proj[:3, 3]
+        proj.quat = quat_from_matrix(T_proj[:3, :3])
     build_tool_as_built(spec, TOOL_PREFIX, instance, get_tool(tool).model.marker_radius)
     covered = scene.covered(len(get_tool(tool).model.markers)) if scene is not None else ()
     if covered:
         _cover_markers(spec, tool, covered)
     if scene is not None:
-        _add_clutter(spec, scene, camera_spec.mode("ir1", None).intrinsics)
+        _add_clutter(spec, scene, camera_spec.mode(camera_spec.reference).intrinsics)
     return spec
 
 
@@ -242,9 +238,10 @@ class SimRig:
         self.tool, self.instance = tool, instance
         self.scene = scene or Scene()
         self.camera_spec = camera_spec or load_camera_spec()
+        self.streams = self.camera_spec.streams  # the camera's: a webcam has colour alone
         chosen = dict(intrinsics or {})
         self.intrinsics: dict[str, Intrinsics] = {
-            s: chosen.get(s) or self.camera_spec.mode(s).intrinsics for s in STREAMS
+            s: chosen.get(s) or self.camera_spec.mode(s).intrinsics for s in self.streams
         }
         self.render_intrinsics = {
             s: true_intrinsics(i, s, instance, self.camera_spec.mode(s).size[0])
@@ -254,7 +251,7 @@ class SimRig:
             s: invert(instance.T_cad_true(self.camera_spec.T_depth_lens[s], s))
             if instance is not None
             else None
-            for s in STREAMS
+            for s in self.streams
         }
         self.drive = Drive(instance.realism.arm if instance is not None else None)
         self._cad_markers = get_tool(tool).model.markers
@@ -282,7 +279,7 @@ class SimRig:
             [name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, j) for j in JOINT_NAMES]
         )
         self.camera_ids = {
-            s: name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, CAMERA_PREFIX + s) for s in STREAMS
+            s: name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, CAMERA_PREFIX + s) for s in self.streams
         }
         self.marker_geoms = self._ids_with_prefix(
             mujoco.mjtObj.mjOBJ_GEOM, m.ngeom, TOOL_PREFIX + "marker"

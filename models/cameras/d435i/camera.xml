@@ -1,9 +1,9 @@
 <!-- Intel RealSense D435i, body frame = the ir1 (left imager, depth) optical
      frame: x right, y down, z forward.  The cameras carry no intrinsics here:
      twin.rig sets resolution, focalpixel, principalpixel and each lens pose
-     from d435i.toml, the one camera specification file.  Each MuJoCo camera
+     from camera.toml, the one camera specification file.  Each MuJoCo camera
      is rotated by pi about x because a MuJoCo camera looks down its -z with
-     +y up.  Dimensions in models/d435i/README.md. -->
+     +y up.  Dimensions in the README beside this file. -->
 <mujoco model="d435i">
   <default>
     <default class="d435i">
