@@ -121,6 +121,39 @@ def test_characterise_a_realistic_unit_shows_its_depth_bias(capsys):
     )
 
 
+@pytest.mark.parametrize("camera", ["d415", "d455"])
+def test_characterise_every_depth_camera_against_intels_formula_with_its_own_values(camera, capsys):
+    """The ideal sensor of another camera: the plane-fit RMS is Intel's formula with that
+    camera's focal length and baseline (a D415 at 1 m: 1.5 mm at 1280x720), not the
+    D435i's, and where the target is nearer than its MinZ there is no depth at all."""
+    from twin.camera_spec import load_camera_spec
+
+    code = main(["characterise", "camera", "--camera", camera, "--scenario", "paper",
+                 "--distances", "0.5,1,3", "--frames", "4", "--json"])  # fmt: skip
+    assert code == 0
+    out = json.loads(capsys.readouterr().out)
+    spec = load_camera_spec(camera)
+    assert out["camera"] == camera and out["reference"] == f"intel-formula-{camera}"
+    modes = {f"{w}x{h}" for w, h in (m.size for m in spec.modes["depth"])}
+    assert {t["mode"] for t in out["tests"]} == modes
+    for t in out["tests"]:
+        w = int(t["mode"].split("x")[0])
+        f = next(m.intrinsics.fx for m in spec.modes["depth"] if m.size[0] == w)
+        min_z = f * spec.baseline / spec.disparity_search
+        if t["distance_m"] < min_z:
+            assert t["fill_rate_percent"] == 0.0, t
+            continue
+        expected = t["distance_m"] ** 2 * 0.08 / (f * spec.baseline) * 1e3
+        assert t["published_plane_fit_rms_mm"] == pytest.approx(expected)
+        assert t["plane_fit_rms_mm"] == pytest.approx(expected, rel=0.15), t
+
+
+def test_characterise_refuses_a_camera_without_depth(capsys):
+    assert main(["characterise", "camera", "--camera", "c920"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.endswith("--camera c920: the C920 has no depth (its streams: color)")
+
+
 def test_characterise_refuses_a_mode_the_d435i_lacks(capsys):
     code = main(["characterise", "camera", "--modes", "640x481"])
     err = capsys.readouterr().err

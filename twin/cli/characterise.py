@@ -1,5 +1,5 @@
-"""``twin characterise camera``: Intel's depth-quality tests on the twin's D435i,
-printed beside the published figures."""
+"""``twin characterise camera``: Intel's depth-quality tests on a twin's depth
+camera (the D435i unless ``--camera``), printed beside the published figures."""
 
 from __future__ import annotations
 
@@ -18,6 +18,24 @@ def _floats(text: str, what: str) -> list[float]:
     if not values:
         raise UsageError(f"{what} {text!r}: expected at least one number")
     return values
+
+
+def intel_formula(spec, modes: list[tuple[int, int]], distances: list[float]) -> dict:
+    """The published figure of a camera without a reference table of its own: Intel's
+    plane-fit RMS formula, Z^2 * subpixel / (f * B), with its own focal length per
+    mode, baseline and subpixel (its camera.toml, whose README names their sources)."""
+    table = {}
+    for w, h in modes:
+        f = spec.mode("depth", (w, h)).intrinsics.fx
+        table[f"{w}x{h}"] = {
+            f"{d:.1f}": d * d * spec.subpixel / (f * spec.baseline) * 1e3 for d in distances
+        }
+    return {
+        "id": f"intel-formula-{spec.name}",
+        "source": f"Intel's RMS formula Z^2 x {spec.subpixel:g} px / (f x {spec.baseline * 1e3:g}"
+        f" mm) with the {spec.label}'s values (models/cameras/{spec.name}/README.md)",
+        "plane_fit_rms_mm": table,
+    }
 
 
 def cmd_characterise_camera(args: argparse.Namespace) -> int:
@@ -47,16 +65,24 @@ def cmd_characterise_camera(args: argparse.Namespace) -> int:
         raise UsageError(
             f"--depth-from {args.depth_from!r}: expected a comma list of {', '.join(SOURCES)}"
         )
-    spec = load_camera_spec()
+    try:
+        spec = load_camera_spec(args.camera)
+    except ValueError as e:
+        raise UsageError(f"--camera {args.camera}: {e}") from None
+    if "depth" not in spec.streams:
+        raise UsageError(f"--camera {args.camera}: the {spec.label} has no depth "
+                         f"(its streams: {', '.join(spec.streams)})")  # fmt: skip
     modes = []
-    for m in args.modes.split(","):
+    given = args.modes or ",".join(f"{w}x{h}" for w, h in (m.size for m in spec.modes["depth"]))
+    for m in given.split(","):
         try:
             w, h = (int(x) for x in m.lower().split("x"))
+        except ValueError:
+            raise UsageError(f"--modes {m!r}: expected WxH") from None
+        try:
             modes.append(spec.mode("depth", (w, h)).size)
         except ValueError as e:
-            raise UsageError(
-                f"--modes {m!r}: {e if 'D435i' in str(e) else 'expected WxH'}"
-            ) from None
+            raise UsageError(f"--modes {m!r}: {e}") from None
     scenario = load_bench(args.scenario)
     realism = (
         scenario.realism.with_rig_seed(args.rig_seed)
@@ -64,10 +90,15 @@ def cmd_characterise_camera(args: argparse.Namespace) -> int:
         else (scenario.realism)
     )
     instance = RigInstance.draw(realism, "passive") if realism.enabled else None
-    reference = read_toml(find_scenario(args.reference))
-    if not isinstance(reference.get("plane_fit_rms_mm"), dict) or "id" not in reference:
-        raise UsageError(f"--reference {args.reference}: not a table of published depth "
-                         "figures (no plane_fit_rms_mm); try d435-depth-reference-v1")  # fmt: skip
+    if args.reference is None and spec.name != "d435i":
+        reference = intel_formula(spec, modes, distances)
+    else:
+        reference = read_toml(find_scenario(args.reference or "d435-depth-reference-v1"))
+        if not isinstance(reference.get("plane_fit_rms_mm"), dict) or "id" not in reference:
+            raise UsageError(
+                f"--reference {args.reference}: not a table of published depth figures (no "
+                "plane_fit_rms_mm); try d435-depth-reference-v1"
+            )
     rng = np.random.default_rng(args.seed)
     rows = []
     for source in sources:
@@ -75,19 +106,27 @@ def cmd_characterise_camera(args: argparse.Namespace) -> int:
             for d in distances:
                 for t in tilts:
                     q = characterise(size, d, t, instance, scenario.sensor.depth, rng, args.frames,
-                                     source=source)  # fmt: skip
+                                     spec=spec, source=source)  # fmt: skip
                     published = reference["plane_fit_rms_mm"].get(q.mode, {}).get(f"{d:.1f}")
                     rows.append({**vars(q), "published_plane_fit_rms_mm": published})
     if args.json:
-        print(json.dumps({"scenario": scenario.id, "rig_seed": realism.rig_seed,
-                          "reference": reference["id"], "tests": rows}, indent=1))  # fmt: skip
+        print(json.dumps({"scenario": scenario.id, "camera": spec.name,
+                          "rig_seed": realism.rig_seed, "reference": reference["id"],
+                          "tests": rows}, indent=1))  # fmt: skip
         return 0
     label = f"rig {realism.rig_seed}" if instance else "no [realism]: the ideal sensor"
     source = reference.get("source", "no source given")
-    print(f"{scenario.id} ({label}); published: {reference['id']} ({source})")
+    print(f"{scenario.id} on the {spec.device} ({label}); published: {reference['id']} "
+          f"({source})")  # fmt: skip
     print("depth    mode      Z/m  tilt  plane-fit RMS mm (%)   published  subpixel px  "
           "temporal mm  fill %  Z offset mm")  # fmt: skip
     for r in rows:
+        if r["fill_rate_percent"] == 0:  # nearer than the camera's MinZ, or beyond its range
+            print(
+                f"{r['source']:<8} {r['mode']:<9} {r['distance_m']:4.1f} {r['tilt_deg']:5.0f}  "
+                "no depth in any frame (fill 0 %): outside the camera's range at this mode"
+            )
+            continue
         pub = (
             "n/a"
             if r["published_plane_fit_rms_mm"] is None
@@ -106,12 +145,17 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     p = csub.add_parser("camera", help="depth quality on a flat target at distances and tilts")
     p.add_argument("--distances", default="0.5,1,2,3", help="target distances, m (comma list)")
     p.add_argument("--tilt", default="0", help="target tilts about the vertical, deg (comma list)")
-    p.add_argument("--modes", default="848x480,1280x720", help="depth modes WxH (comma list)")
+    p.add_argument("--camera", default="d435i", help="a depth camera of the registry")
+    p.add_argument("--modes", help="depth modes WxH (comma list; default: the camera's)")
     p.add_argument("--scenario", default="paper-rig", help="whose [sensor] and [realism] tables")
     p.add_argument("--rig-seed", type=int, help="the rig instance (default: the scenario's)")
     p.add_argument("--frames", type=int, default=10, help="frames per test")
     p.add_argument("--seed", type=int, default=0, help="seed of the frames' noise")
-    p.add_argument("--reference", default="d435-depth-reference-v1", help="published figures")
+    p.add_argument(
+        "--reference",
+        help="published figures (default: d435-depth-reference-v1 "
+        "for the D435i, Intel's formula with its own values for another camera)",
+    )
     p.add_argument(
         "--depth-from",
         default="model",
