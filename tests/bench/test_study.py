@@ -136,3 +136,30 @@ def test_the_work_volume_map_finds_where_a_tracker_loses_the_tool(tmp_path):
     (line,) = _loss_lines(tips)
     assert line == "- ir-pnp: lost 3 of 6 frames; worst at z = 542-602 mm (0 % detected)"
     assert loss_map(tips, tmp_path / "map.png").stat().st_size > 10_000
+
+
+def test_a_study_over_the_camera(tmp_path, capsys):
+    """``camera`` is a factor like any scenario key: each unit runs on its camera (its
+    run.json says which, with that camera's intrinsics), the tidy table has a column of
+    them, and the figures keep the study's order of the names."""
+    from twin.report.study import _series
+
+    study = tmp_path / "cameras.toml"
+    study.write_text(
+        'kind = "study"\nid = "cameras"\ndescription = "ir-pnp on two cameras"\n'
+        'base = "quick-v1"\ntrackers = ["ir-pnp"]\ndesign = "full"\n'
+        '[[factors]]\nkey = "camera"\nlevels = ["d455", "d435i"]\n'
+        '[[factors]]\nkey = "static.frames"\nlevels = [3]\n'
+        '[[factors]]\nkey = "dynamic.duration"\nlevels = [0.5]\n'
+    )
+    out = tmp_path / "out"
+    assert main(["sweep", str(study), "--out", str(out), "--workers", "1"]) == 0
+    runs = [json.loads(p.read_text()) for p in sorted(out.glob("units/*/run.json"))]
+    fx = {r["camera"]: r["intrinsics"]["ir-pnp"]["fx"] for r in runs}
+    assert fx == {"d455": pytest.approx(674.419), "d435i": pytest.approx(641.2)}
+    with open(out / "study.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert {r["camera"] for r in rows} == {"d455", "d435i"}
+    tidy = [{**r, "value": float(r["value"])} for r in rows]
+    x, *_ = _series(tidy, "camera", "ir-pnp", "tre", ("d455", "d435i"))
+    assert x == ["d455", "d435i"]

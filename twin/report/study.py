@@ -40,9 +40,12 @@ def _slice(rows: Sequence[dict], study: Study, key: str) -> list[dict]:
     return [r for r in rows if all(r.get(k) == v for k, v in base.items())]
 
 
-def _series(rows: Sequence[dict], key: str, tracker: str, metric: str):
+def _series(rows: Sequence[dict], key: str, tracker: str, metric: str, levels=()):
+    """A tracker's metric at each level of ``key``: numbers in ascending order, names
+    (a camera, a tool) in the order the study lists them."""
     picked = [r for r in rows if r["tracker"] == tracker and r["metric"] == metric]
-    picked.sort(key=lambda r: r[key])
+    named = levels and all(isinstance(v, str) for v in levels)
+    picked.sort(key=lambda r: list(levels).index(r[key]) if named else r[key])
     x = [r[key] for r in picked]
     y = np.array([r["value"] for r in picked], float)
     lo = np.array([r.get("ci_low", np.nan) for r in picked], float)
@@ -62,9 +65,10 @@ def factor_figure(rows: Sequence[dict], study: Study, key: str, path: Path) -> P
     fig, axes = subplots(rows_of_panels, cols, figsize=(4.6 * cols, 3.2 * rows_of_panels),
                          squeeze=False)  # fmt: skip
     panels = list(axes.ravel())
+    levels = next((f.levels for f in study.factors if f.key == key), ())
     for ax, (metric, label, scale) in zip(panels, shown, strict=False):
         for i, t in enumerate(trackers):
-            x, y, lo, hi = _series(rows, key, t, metric)
+            x, y, lo, hi = _series(rows, key, t, metric, levels)
             if not len(x):
                 continue
             at = np.arange(len(x)) + (i - (len(trackers) - 1) / 2) * 0.06  # side by side
