@@ -370,3 +370,32 @@ def thd_interval(
         noise_sd=tuple(float(v) for v in np.sqrt(np.diag(sigma))),
         draws=draws,
     )
+
+
+def tracking_lag(
+    t: np.ndarray, tracked: np.ndarray, truth: np.ndarray, max_lag: float = 0.5,
+    step: float = 0.001,
+) -> float:  # fmt: skip
+    """How far (s) the tracked points (N, 3) trail the true ones (N, 3), both at the
+    frames' times ``t`` (s): the shift of the truth, on a ``step`` grid within
+    +-``max_lag``, that lays it best (least squares, the truth interpolated linearly in
+    time) on the tracked points. Positive: the tracker is late (a filter's delay).
+    Frames where either is missing are left out; NaN with fewer than 10, or when the
+    truth does not move (no motion, no lag to see)."""
+    t = np.asarray(t, float)
+    tracked = checks.points(tracked, "tracked", allow_nan=True)
+    truth = checks.points(truth, "truth", allow_nan=True)
+    ok = np.isfinite(tracked).all(axis=1) & np.isfinite(truth).all(axis=1) & np.isfinite(t)
+    if ok.sum() < 10:
+        return float("nan")
+    t, tracked, truth = t[ok], tracked[ok], truth[ok]
+    order = np.argsort(t)
+    t, tracked, truth = t[order], tracked[order], truth[order]
+    if np.ptp(truth, axis=0).max() < 1e-6:
+        return float("nan")
+    shifts = np.arange(-max_lag, max_lag + step / 2, step)
+    errors = np.zeros(len(shifts))
+    for axis in range(3):
+        shifted = np.interp(t[None, :] - shifts[:, None], t, truth[:, axis])
+        errors += np.mean((tracked[None, :, axis] - shifted) ** 2, axis=1)
+    return float(shifts[np.argmin(errors)])

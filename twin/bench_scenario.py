@@ -27,6 +27,34 @@ MAX_DURATION_S = 3600.0
 
 
 @dataclass(frozen=True)
+class PoseFilter:
+    """A causal filter of a tracker's poses, any tracker's (``[trackers.filter]``):
+    the one-euro filter (Casiez, Roussel and Vogel, CHI 2012). Each frame's position is
+    smoothed at a cutoff of ``min_cutoff_hz`` plus ``beta_per_m`` (Hz per m/s) times its
+    speed, its rotation at ``min_cutoff_hz`` plus ``beta_per_rad`` (Hz per rad/s) times
+    its angular speed; the speeds themselves are smoothed at ``derivative_cutoff_hz``.
+    A low cutoff at rest lowers the jitter, a high one in motion keeps the lag short;
+    the run reports both (TJM, and the dynamic phase's lag)."""
+
+    kind: str = "one-euro"
+    min_cutoff_hz: float = 0.4
+    beta_per_m: float = 5.0
+    beta_per_rad: float = 1.0
+    derivative_cutoff_hz: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.kind != "one-euro":
+            raise ConfigError(f"filter.kind = {self.kind!r}: expected 'one-euro'")
+        for name in ("min_cutoff_hz", "derivative_cutoff_hz"):
+            if not 0 < getattr(self, name) <= 1000:
+                raise ConfigError(f"filter.{name} = {getattr(self, name)}: expected a cutoff "
+                                  "in (0, 1000] Hz")  # fmt: skip
+        for name in ("beta_per_m", "beta_per_rad"):
+            if not 0 <= getattr(self, name) <= 1e6:
+                raise ConfigError(f"filter.{name} = {getattr(self, name)}: expected >= 0")
+
+
+@dataclass(frozen=True)
 class TrackerRun:
     """One tracker of a bench and its camera settings, as the file gives them.
 
@@ -42,6 +70,8 @@ class TrackerRun:
     ir: tuple[int, int] | None = None
     depth: tuple[int, int] | None = None
     settings: dict = field(default_factory=dict)
+    #: a causal filter of its poses (None: the tracker's own poses)
+    filter: PoseFilter | None = None
 
 
 @dataclass(frozen=True)

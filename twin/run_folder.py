@@ -380,6 +380,7 @@ class TrackerEntry:
     fps: float
     emitter: bool | None
     settings: dict
+    filter: dict | None = None  # its poses' filter (twin.bench_scenario.PoseFilter's keys)
 
 
 @dataclass(frozen=True)
@@ -473,7 +474,7 @@ def read_run(run_dir: Path) -> RunInfo:
             raise RunFolderError(f"{path}: trackers.{name}.tool = {e['tool']!r} is not a known "
                                  f"tool (expected one of {', '.join(tool_names())})")  # fmt: skip
         trackers[name] = TrackerEntry(e["tool"], e.get("fps", 0.0), e.get("emitter"),
-                                      e.get("settings") or {})  # fmt: skip
+                                      e.get("settings") or {}, e.get("filter"))  # fmt: skip
     _check_gt(values.get("gt", {}), path)
     values["completed_units"] = tuple(values.get("completed_units", ()))
     values["backend_info"] = values.get("backend_info") or {}

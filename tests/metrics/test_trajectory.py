@@ -181,3 +181,19 @@ def test_thds_interval_of_a_noiseless_run_is_its_thd():
     iv = thd_interval(path, truth, r, truth)
     np.testing.assert_allclose(iv.thd_s, [r.thd_s, r.thd_s], atol=1e-9)
     assert thd_interval(path[:4], truth[:4], thd(path[:4], truth[:4])) is None  # too few
+
+
+def test_tracking_lag_reads_back_a_known_delay():
+    """Tips that trail a curved path by 70 ms (with 0.1 mm of noise) lag by 70 ms; a
+    tracker ahead of the truth has a negative lag; a still tool has none to see."""
+    from metrics.trajectory import tracking_lag
+
+    rng = np.random.default_rng(0)
+    t = np.arange(0, 4, 1 / 30)
+    path = lambda s: np.c_[0.05 * np.cos(s), 0.05 * np.sin(s), 0.4 + 0.01 * s]  # noqa: E731
+    truth = path(t)
+    late = path(t - 0.07) + rng.normal(0, 1e-4, truth.shape)
+    assert tracking_lag(t, late, truth) == pytest.approx(0.07, abs=0.002)
+    assert tracking_lag(t, path(t + 0.03), truth) == pytest.approx(-0.03, abs=0.002)
+    still = np.tile([0.0, 0.0, 0.4], (len(t), 1))
+    assert np.isnan(tracking_lag(t, still + rng.normal(0, 1e-4, still.shape), still))

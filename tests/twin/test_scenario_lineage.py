@@ -23,8 +23,13 @@ def digest(name: str) -> str:
     frame depends on): equal digests, equal frames."""
     s = replace(read_bench(name), id="", description="")
     values = plain_values(s)
-    if values["camera"] == DEFAULT_CAMERA:  # the camera every id was published on,
-        del values["camera"]  # before a scenario could name one
+    # keys added since, at the value every id was published with: the default camera,
+    # and no filter of a tracker's poses
+    if values["camera"] == DEFAULT_CAMERA:
+        del values["camera"]
+    for t in values["trackers"]:
+        if t["filter"] is None:
+            del t["filter"]
     blob = json.dumps(values, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()
 

@@ -140,7 +140,12 @@ class PlannedTracker:
     def tracker(self) -> Tracker:
         """The tracker (built on first use in this process, then the same object)."""
         if not self._built:
-            self._built.append(create(self.run.name, self.config, self.model))
+            tracker = create(self.run.name, self.config, self.model)
+            if self.run.filter is not None:  # any tracker's poses, filtered as it says
+                from trackers.pose_filter import FilteredTracker
+
+                tracker = FilteredTracker(tracker, self.run.filter)
+            self._built.append(tracker)
         return self._built[0]
 
     def __getstate__(self) -> dict:

@@ -281,6 +281,7 @@ def run_metadata(plan: RunPlan, backend: Backend) -> dict:
                 "fps": t.run.fps,
                 "emitter": t.run.emitter,
                 "settings": json_settings(t.config),
+                "filter": plain_values(t.run.filter) if t.run.filter else None,
             }
             for t in plan.trackers
         },

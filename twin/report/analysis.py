@@ -15,7 +15,7 @@ from metrics.gum import distinguishable, gt_uncertainty
 from metrics.registration import fle_parts, predicted_tre, ray_residuals
 from metrics.results import across_configurations, json_safe, metric_summary, static_result
 from metrics.statistics import kruskal, pairwise
-from metrics.trajectory import PATH_SPACING, thd, thd_interval
+from metrics.trajectory import PATH_SPACING, thd, thd_interval, tracking_lag
 from twin.camera_spec import load_camera_spec
 from twin.output import write_text
 from twin.results import SCHEMA
@@ -254,6 +254,11 @@ def analyse(run_dir: Path) -> dict:
             if np.isfinite(gt[:, 0, 0]).all():
                 per_frame = static_result("dynamic", est, gt, model.tip).to_dict()
                 dyn.update(tre=per_frame["tre"], toe=per_frame["toe"])
+                # how late the tracked tip is against the true one (a filter's delay)
+                truth = _columns(cols, dynamic, ["gt_tip_x", "gt_tip_y", "gt_tip_z"])
+                lag = tracking_lag(cols["t"][dynamic], tips, truth)
+                if np.isfinite(lag):
+                    dyn["lag"] = lag
             _export_tum(run_dir, name, "dynamic", cols, dynamic, model.tip)
             dyn["failures"] = _reasons(cols["reason"][dynamic])
             result["dynamic"] = dyn

@@ -130,6 +130,12 @@ def run_summary(meta: RunInfo, results: Results) -> Lines:
     except ValueError:  # a camera of a plugin no longer installed
         device = "a camera no longer registered"
     lines += [f"Camera: {device} (`{meta.camera}`).", ""]
+    filtered = {n: e.filter for n, e in meta.trackers.items() if e.filter}
+    if filtered:
+        lines += ["Poses filtered (one-euro; cutoff at rest, then Hz per m/s and per rad/s): "
+                  + "; ".join(f"`{n}` {f['min_cutoff_hz']:g} Hz + {f['beta_per_m']:g} Hz/(m/s), "
+                              f"{f['beta_per_rad']:g} Hz/(rad/s)" for n, f in filtered.items())
+                  + ". The dynamic table gives each one's lag.", ""]  # fmt: skip
     hw = meta.backend_info
     if meta.backend == "hardware" and hw and hw.get("camera_kind") == "twin":
         loop = hw.get("loop")
@@ -383,13 +389,16 @@ def dynamic_thd(dynamic: dict) -> Lines:
     moving = {n: d for n, d in dynamic.items() if d.get("tre")}
     if moving:
         lines += ["", "Per frame against the twin's exact GT in motion (mean +- SD over the "
-                  "tracked frames; the norm row is the mean of the norms):", ""]  # fmt: skip
+                  "tracked frames; the norm row is the mean of the norms; lag: how late the "
+                  "tracked tip is against the true one, a filter's delay):", ""]  # fmt: skip
         rows = [
             [n, *(_ms(d["tre"][a], MM) for a in ("x", "y", "z", "norm")),
-             _ms(d["toe"]["angle"], DEG)]
+             _ms(d["toe"]["angle"], DEG),
+             "n/a" if d.get("lag") is None else f"{d['lag'] * 1e3:.0f}"]
             for n, d in moving.items()
         ]  # fmt: skip
-        lines += table(["tracker", "TRE_x mm", "TRE_y mm", "TRE_z mm", "TRE mm", "TOE deg"], rows)
+        lines += table(["tracker", "TRE_x mm", "TRE_y mm", "TRE_z mm", "TRE mm", "TOE deg",
+                        "lag ms"], rows)  # fmt: skip
     return lines
 
 
