@@ -17,7 +17,7 @@ from collections import deque
 from dataclasses import dataclass, field
 
 from hardware.calibration import ArmCalibration
-from hardware.line import parse_numbered, sign
+from hardware.line import parse_numbered, sign, unnumbered
 
 VERSION = "twin-arm 1.0"
 LIMITS = {"S": (0.0, 200.0), "Y": (-60.0, 60.0), "P": (-45.0, 45.0)}  # mm, deg, deg
@@ -123,11 +123,7 @@ class ArmEmulator:
 
     def commands(self) -> list[str]:
         """Every command received, without its line number and checksum (resends included)."""
-        out = []
-        for line in self.received:
-            parsed = parse_numbered(line)
-            out.append(parsed[1] if isinstance(parsed, tuple) else line)
-        return out
+        return unnumbered(self.received)
 
     def dispatch(self, line: str) -> list[str]:
         """A plain command's replies, or a numbered line's, signed (PROTOCOL.md)."""

@@ -39,6 +39,16 @@ def parse_numbered(line: str) -> tuple[int, str] | None | str:
     return int(m[1]), m[2]
 
 
+def unnumbered(lines: list[str]) -> list[str]:
+    """Each line received, without its line number and checksum (a damaged numbered
+    line, or a plain one, as it came)."""
+    out = []
+    for line in lines:
+        parsed = parse_numbered(line)
+        out.append(parsed[1] if isinstance(parsed, tuple) else line)
+    return out
+
+
 def sign(reply: str) -> str:
     """A reply line with its checksum: ``<reply>*<cs>``."""
     return f"{reply}*{checksum(reply)}"

@@ -69,13 +69,9 @@ class FaultyWire:
 
     def commands(self) -> list[str]:
         """Every line the host sent, without its line number and checksum."""
-        from hardware.line import parse_numbered
+        from hardware.line import unnumbered
 
-        out = []
-        for line in self.received:
-            parsed = parse_numbered(line)
-            out.append(parsed[1] if isinstance(parsed, tuple) else line)
-        return out
+        return unnumbered(self.received)
 
     def close(self) -> None:
         """Unplug: the host's port goes away (the controller keeps running)."""

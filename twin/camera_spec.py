@@ -17,13 +17,12 @@ import tomllib
 from dataclasses import dataclass, field
 from functools import cache
 from importlib.metadata import entry_points
-from importlib.resources import files
 from pathlib import Path
 
 import numpy as np
 
 from twin.interfaces import STREAMS, Intrinsics
-from twin.paths import models_dir
+from twin.paths import models_dir, plugin_files
 from twin.transforms import make_T, rotation_from_rpy
 
 #: Which mode table a stream draws from: ir1 and ir2 share theirs.
@@ -137,19 +136,13 @@ def camera_folders() -> dict[str, Path]:
     """Every camera's folder by name: the shipped ones, then the plugins' (a plugin's
     camera whose name is taken is left out and named in CAMERA_PLUGIN_ERRORS)."""
     found = {p.parent.name: p.parent for p in sorted(cameras_dir().glob("*/camera.toml"))}
-    for ep in entry_points(group=CAMERA_GROUP):
-        try:
-            root = Path(str(files(ep.value)))
-            tomls = sorted(root.glob("*/camera.toml"))
-            if not tomls:
-                raise ValueError(f"{root} holds no <folder>/camera.toml")
-            for t in tomls:
-                if t.parent.name in found:
-                    raise ValueError(f"the name {t.parent.name!r} is taken by "
-                                     f"{found[t.parent.name]}")  # fmt: skip
-                found[t.parent.name] = t.parent
-        except Exception as e:  # a broken plugin is named, never fatal to the others
-            CAMERA_PLUGIN_ERRORS[ep.name] = f"{ep.value}: {type(e).__name__}: {e}"
+    eps = entry_points(group=CAMERA_GROUP)
+    for plugin, toml in plugin_files(eps, "*/camera.toml", CAMERA_PLUGIN_ERRORS):
+        name = toml.parent.name
+        if name in found:
+            CAMERA_PLUGIN_ERRORS[plugin] = f"{toml}: the name {name!r} is taken by {found[name]}"
+        else:
+            found[name] = toml.parent
     return found
 
 

@@ -299,6 +299,27 @@ class CameraContext:
         self.stop()
 
 
+class CameraWrapper(CameraContext):
+    """A camera that hands on another's frames: its intrinsics, start and stop are the
+    other's; a subclass does something with each frame in ``read``."""
+
+    def __init__(self, camera) -> None:
+        self.camera = camera
+
+    @property
+    def intrinsics(self) -> dict[str, Intrinsics]:
+        return self.camera.intrinsics
+
+    def start(self) -> None:
+        self.camera.start()
+
+    def stop(self) -> None:
+        self.camera.stop()
+
+    def read(self) -> FrameSet:
+        return self.camera.read()
+
+
 @dataclass(frozen=True)
 class ImagerSettings:
     """A real imager's controls (the hardware backend; the twin's sensor model

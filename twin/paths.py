@@ -35,3 +35,21 @@ def scenarios_dir() -> Path:
 def tools_dir() -> Path:
     """``models/tools/``: one folder per tool, each with ``tool.xml`` and ``tool.toml``."""
     return models_dir() / "tools"
+
+
+def plugin_files(entry_points, pattern: str, errors: dict[str, str]) -> list[tuple[str, Path]]:
+    """(entry-point name, file) of every file matching ``pattern`` (``*/tool.toml``) in
+    the package each of ``entry_points`` names: the parts another project ships as
+    folders. A package that does not load, or holds none, is named in ``errors``,
+    never fatal to the others."""
+    found = []
+    for ep in entry_points:
+        try:
+            root = Path(str(files(ep.value)))
+            matches = sorted(root.glob(pattern))
+            if not matches:
+                raise ValueError(f"{root} holds no {pattern.replace('*', '<folder>')}")
+            found += [(ep.name, m) for m in matches]
+        except Exception as e:  # a broken plugin is named, never fatal to the others
+            errors[ep.name] = f"{ep.value}: {type(e).__name__}: {e}"
+    return found

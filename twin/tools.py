@@ -17,12 +17,11 @@ import tomllib
 from dataclasses import dataclass
 from functools import cache
 from importlib.metadata import entry_points
-from importlib.resources import files
 from pathlib import Path
 
 import numpy as np
 
-from twin.paths import tools_dir
+from twin.paths import plugin_files, tools_dir
 
 
 @dataclass(frozen=True)
@@ -127,17 +126,7 @@ def _read(path: Path) -> Tool:
 
 def _plugin_folders() -> list[tuple[str, Path]]:
     """(entry-point name, tool.toml) of every installed tool plugin's folders."""
-    found = []
-    for ep in entry_points(group=TOOL_GROUP):
-        try:
-            root = Path(str(files(ep.value)))
-            tomls = sorted(root.glob("*/tool.toml"))
-            if not tomls:
-                raise ValueError(f"{root} holds no <folder>/tool.toml")
-            found += [(ep.name, t) for t in tomls]
-        except Exception as e:  # a broken plugin is named, never fatal to the others
-            TOOL_PLUGIN_ERRORS[ep.name] = f"{ep.value}: {type(e).__name__}: {e}"
-    return found
+    return plugin_files(entry_points(group=TOOL_GROUP), "*/tool.toml", TOOL_PLUGIN_ERRORS)
 
 
 @cache

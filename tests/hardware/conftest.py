@@ -17,11 +17,26 @@ def board_build(tmp_path_factory):
 
 
 @pytest.fixture
-def simulated_board(board_build, tmp_path):
-    """A board running the firmware, its slide 1 mm from the switch (homing is short)."""
+def start_board(board_build, tmp_path):
+    """Start a board running the firmware, its slide ``start_steps`` from the switch,
+    its pins logged in the test's folder; every board started is stopped after."""
     from hardware.board_sim import SimulatedBoard
 
     firmware, harness = board_build
-    with SimulatedBoard(harness, firmware.elf, tmp_path / "pins.log", start_steps=80,
-                        static_ram=firmware.static_ram) as board:  # fmt: skip
-        yield board
+    boards = []
+
+    def start(start_steps: int = 80) -> SimulatedBoard:
+        board = SimulatedBoard(harness, firmware.elf, tmp_path / f"pins{len(boards)}.log",
+                               start_steps=start_steps, static_ram=firmware.static_ram)  # fmt: skip
+        boards.append(board)
+        return board
+
+    yield start
+    for board in boards:
+        board.close()
+
+
+@pytest.fixture
+def simulated_board(start_board):
+    """A board running the firmware, its slide 1 mm from the switch (homing is short)."""
+    return start_board(80)

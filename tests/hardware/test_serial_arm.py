@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from faulty_wire import FaultyWire
 
+from hardware.calibration import ArmCalibration  # noqa: E402
 from hardware.emulator import RESOLUTION, ArmEmulator  # noqa: E402
 from hardware.serial_arm import ArmError, SerialArm  # noqa: E402
 from twin.interfaces import JointTrajectory  # noqa: E402
@@ -38,6 +39,7 @@ class Link:
     kill: Callable[[], None]  # the controller dies; the port stays
     unplug: Callable[[], None]  # the port goes away
     emulator: ArmEmulator | None = None  # its move log, where a test reads it
+    board: object = None  # the simulated board (its pins log, its clock)
 
     def __iter__(self):  # ``faults, arm = link``
         return iter((self.faults, self.arm))
@@ -60,7 +62,7 @@ def link(request):
         board.close()
         wire.close()
 
-    yield Link(wire, arm, BOARD_TOL, kill, wire.close)
+    yield Link(wire, arm, BOARD_TOL, kill, wire.close, board=board)
     arm.close()
     wire.close()
 
@@ -248,7 +250,29 @@ def test_a_streamed_trajectory_runs_on_its_own_clock(link):
         assert link.emulator.refused > 0
     else:
         assert any(r.startswith("error:4") for r in emulator.replies)
-    assert 0.9 * T < took < T + 0.6
-    lag = np.max(lag, axis=0)
-    assert lag[0] < 1e-3 and np.degrees(lag[1:]).max() < 1.0, lag  # measured 0.11 mm, 0.1 deg
     assert np.all(np.abs(end.q - q[-1]) <= link.tol)
+    if link.board is not None:
+        # the board's own clock, from its pins (the host's depends on what else runs:
+        # a loaded machine slows the simulation below real time): from the first timed
+        # move in to the last step or pulse, and the executed joints against the
+        # trajectory over that time
+        from hardware.board_sim import ExecutedMotion, read_pins
+
+        pins = read_pins(link.board.pins)
+        line, first = b"", None
+        for t_rx, byte in pins.rx:
+            line = b"" if byte == 0x0A else line + bytes([byte])
+            if first is None and b" T0." in line:
+                first = t_rx
+        motion = ExecutedMotion(link.board.pins, ArmCalibration(), 80)
+        motion.update()
+        times = np.arange(0, T, 0.01)
+        executed = motion.q(first + times)
+        lag = np.abs(executed - np.array([trajectory.at(x) for x in times])).max(axis=0)
+        moved = np.abs(np.diff(motion.q(first + np.arange(0, T + 1, 0.01)), axis=0)).max(axis=1)
+        took = (np.flatnonzero(moved > 0)[-1] + 1) * 0.01
+        print(f"board: the 2 s trajectory ran {took:.2f} s of its clock, off it by at most "
+              f"{lag[0] * 1e3:.2f} mm, {np.degrees(lag[1:]).max():.2f} deg")  # fmt: skip
+    assert 0.9 * T < took < T + 0.6, took
+    lag = np.max(lag, axis=0) if np.ndim(lag) == 2 else lag
+    assert lag[0] < 1e-3 and np.degrees(lag[1:]).max() < 1.0, lag  # measured 0.11 mm, 0.1 deg

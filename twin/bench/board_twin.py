@@ -29,7 +29,7 @@ from twin.camera_spec import load_camera_spec
 from twin.errors import TwinError
 from twin.interfaces import (
     ArmState,
-    CameraContext,
+    CameraWrapper,
     FrameSet,
     Intrinsics,
     JointLimits,
@@ -54,32 +54,23 @@ class _Counts:
     dropped: int = 0
 
 
-class _BoardCamera(CameraContext):
+class _BoardCamera(CameraWrapper):
     """A SimCamera on the board's clock: before each frame its rig catches up with
     what the board has executed, and the frame waits for the board to reach it."""
 
     def __init__(self, camera: SimCamera, motion, counts: _Counts, arm: _WatchedArm) -> None:
-        self._camera, self._motion, self._counts, self._arm = camera, motion, counts, arm
+        super().__init__(camera)
+        self._motion, self._counts, self._arm = motion, counts, arm
         self._last: int | None = None
-
-    @property
-    def intrinsics(self) -> dict[str, Intrinsics]:
-        return self._camera.intrinsics
-
-    def start(self) -> None:
-        self._camera.start()
-
-    def stop(self) -> None:
-        self._camera.stop()
 
     def read(self) -> FrameSet:
         """The latest frame the board has executed (its next slot if the host is ahead):
         a real camera's newest frame, taken up to a frame period before it arrives,
         never before the arm's last move to a configuration ended."""
         self._motion.update()
-        rig, period = self._camera.rig, 1.0 / self._camera.fps
+        rig, period = self.camera.rig, 1.0 / self.camera.fps
         rig.step_to(max(rig.time, self._motion.known_until - period, self._arm.settled))
-        frames = self._camera.read()
+        frames = self.camera.read()
         if self._last is not None:
             self._counts.dropped += frames.index - self._last - 1
         self._last = frames.index
@@ -186,6 +177,8 @@ class BoardTwinBackend:
     _tool: str = ""
     _intrinsics: Mapping[str, Intrinsics] | None = None
     _scene: object = None
+    _camera: str | None = None
+    _stream: str = "ir1"
 
     @property
     def limits(self) -> JointLimits:
@@ -246,6 +239,8 @@ class BoardTwinBackend:
     def session(self, group: CaptureGroup, intrinsics: Mapping[str, Intrinsics],
                 settings: SessionSettings) -> _BoardSession:  # fmt: skip
         self._tool, self._intrinsics, self._scene = group.tool, intrinsics, settings.scene
+        self._camera = settings.camera
+        self._stream = load_camera_spec(settings.camera).reference
         return _BoardSession(group, intrinsics, settings, self)
 
     def describe(self) -> dict:
@@ -268,7 +263,7 @@ class BoardTwinBackend:
         """The last followed trajectory as the board executed it (``executed_path``)."""
         loop = self._arm.loops[-1]
         return executed_path(self.motion, loop.trajectory, loop.start, loop.end, self._tool,
-                             self._intrinsics, self._scene)  # fmt: skip
+                             self._intrinsics, self._scene, self._stream, self._camera)  # fmt: skip
 
     def close(self) -> None:
         """Stop the arm if it still moves, release the port, stop the board."""
@@ -308,6 +303,7 @@ def _lag(programmed: JointTrajectory, executed: JointTrajectory) -> float:
 def executed_path(
     motion, programmed: JointTrajectory, start: float, end: float, tool: str,
     intrinsics: Mapping[str, Intrinsics] | None = None, scene=None, stream: str = "ir1",
+    camera: str | None = None,
 ) -> dict:  # fmt: skip
     """A trajectory as the board executed it from ``start`` to ``end`` (s of its clock;
     ``motion``: its ExecutedMotion) against the programmed one: both tooltip paths in
@@ -318,8 +314,8 @@ def executed_path(
 
     t = np.arange(start, end, 0.01)
     executed = JointTrajectory(t - start, motion.q(t))
-    path = programmed_path(tool, stream, programmed, intrinsics or {}, scene)
-    tips = programmed_path(tool, stream, executed, intrinsics or {}, scene)
+    path = programmed_path(tool, stream, programmed, intrinsics or {}, scene, camera)
+    tips = programmed_path(tool, stream, executed, intrinsics or {}, scene, camera)
     r = thd(path, tips, align=False)
     return {
         "programmed_s": float(programmed.t[-1] - programmed.t[0]),

@@ -24,29 +24,20 @@ from twin.bench_scenario import BenchScenario
 from twin.camera_spec import load_camera_spec
 from twin.config import ConfigError
 from twin.gt_file import entry, new_gt_file
-from twin.interfaces import STREAMS, CameraContext, FrameSet, JointLimits
+from twin.interfaces import STREAMS, CameraWrapper, FrameSet, JointLimits
 from twin.output import write_text
 from twin.sim.backend import SimBackend, SimSession
 
 
-class _RecordedCamera(CameraContext):
+class _RecordedCamera(CameraWrapper):
     """A SimCamera whose every frameset is also written to the recorder."""
 
     def __init__(self, camera, recorder, on_first_read) -> None:
-        self._camera, self._recorder, self._on_first_read = camera, recorder, on_first_read
-
-    @property
-    def intrinsics(self):
-        return self._camera.intrinsics
-
-    def start(self) -> None:
-        self._camera.start()
-
-    def stop(self) -> None:
-        self._camera.stop()
+        super().__init__(camera)
+        self._recorder, self._on_first_read = recorder, on_first_read
 
     def read(self) -> FrameSet:
-        frames = self._camera.read()
+        frames = self.camera.read()
         self._on_first_read()
         self._recorder.write(frames)
         return frames

@@ -27,6 +27,7 @@ from twin.bench.executors import Executor, Task
 from twin.bench.motion import dynamic_trajectory
 from twin.bench.plan import GroupPlan, RunPlan, UnitPlan, make_plan
 from twin.bench_scenario import BenchScenario
+from twin.camera_spec import load_camera_spec
 from twin.config import plain_values
 from twin.interfaces import Camera, FrameSet, GroundTruth, Intrinsics, StreamEnded
 from twin.output import write_text
@@ -117,12 +118,13 @@ class FrameRecord:
 
 def programmed_path(
     tool: str, stream: str, trajectory, intrinsics: Mapping[str, Intrinsics],
-    scene: Scene | None = None,
+    scene: Scene | None = None, camera: str | None = None,
 ) -> np.ndarray:  # fmt: skip
-    """Tooltip of the programmed trajectory in ``stream``'s lens frame, by forward kinematics
-    (``scene``: where the camera stands; a free-floating tool displaced by the ``hand``)."""
+    """Tooltip of the programmed trajectory in ``stream``'s lens frame of ``camera`` (the
+    registry's name; default the D435i), by forward kinematics (``scene``: where the
+    camera stands; a free-floating tool displaced by the ``hand``)."""
     floats = trajectory.hand is not None
-    rig = SimRig(tool, intrinsics, scene=scene, hand=floats)
+    rig = SimRig(tool, intrinsics, load_camera_spec(camera), scene=scene, hand=floats)
     tips = []
     for i, q in enumerate(trajectory.q):
         rig.set_configuration(q, hand=trajectory.hand[i] if floats else None)
@@ -230,7 +232,7 @@ class GroupRun:
             self.writer.warn(warning)
         for name, tracker in self.trackers.items():
             path = programmed_path(group.tool, tracker.report_stream, trajectory, self.intrinsics,
-                                   self.scenario.scene)  # fmt: skip
+                                   self.scenario.scene, self.scenario.camera)  # fmt: skip
             self.writer.save_path(name, path)
         arm = self.session.arm
         with camera:
