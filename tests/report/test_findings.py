@@ -59,6 +59,23 @@ def test_the_findings_change_when_the_results_change(quick):
         path.write_text(original)
 
 
+def test_a_run_on_another_camera_says_the_paper_had_the_d435i(quick):
+    """The paper's cells beside a run on another camera: the findings say whose camera
+    each side had, so a ratio is not read as a prediction of the paper's D435i."""
+    path = quick / "run.json"
+    original = path.read_text()
+    try:
+        assert "The paper's camera is the D435i" not in findings_of(render_markdown(quick))
+        path.write_text(json.dumps({**json.loads(original), "camera": "d415"}))
+        md = render_markdown(quick)
+        assert "The paper's camera is the D435i; this run's is the Intel RealSense D415." in (
+            findings_of(md)
+        )
+        assert "Camera: Intel RealSense D415 (`d415`)." in md
+    finally:
+        path.write_text(original)
+
+
 def test_an_interval_of_a_spread_is_cut_at_zero():
     """A t interval of jitters near 0 reached below it (-1.09e-07 mm): no negative error."""
     from twin.report.findings import _shown

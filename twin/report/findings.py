@@ -58,11 +58,13 @@ def ranking(results: Results, path: str) -> list[tuple[str, float, list | None]]
 
 
 def findings(
-    results: Results, reference_cells: Sequence | None = None, realistic: bool = False
-) -> Lines:
+    results: Results, reference_cells: Sequence | None = None, realistic: bool = False,
+    camera: str | None = None,
+) -> Lines:  # fmt: skip
     """The "Findings" section of a run's report as Markdown lines; ``reference_cells``
     the paper's cells beside the run's (``twin.report.paper.cells``), ``realistic``
-    whether the run's rig had error sources on (else the paper is no prediction)."""
+    whether the run's rig had error sources on (else the paper is no prediction),
+    ``camera`` the device the run's camera is when it is not the paper's D435i."""
     lines = ["## Findings", ""]
     u3d = results.gt_uncertainty.get("U_3d")
     for label, path, scale, unit in HEADLINES:
@@ -86,7 +88,7 @@ def findings(
         lines.append(text + ".")
     lines += _detection(results) + _predicted(results)
     if reference_cells:
-        lines += _against_paper(reference_cells, realistic)
+        lines += _against_paper(reference_cells, realistic, camera)
     lines += [
         "",
         "Intervals are over frames (a frame's errors are autocorrelated within a "
@@ -130,7 +132,7 @@ def _predicted(results: Results) -> Lines:
             "prediction is a systematic error the prediction cannot see."]  # fmt: skip
 
 
-def _against_paper(cells: Sequence, realistic: bool) -> Lines:
+def _against_paper(cells: Sequence, realistic: bool, camera: str | None = None) -> Lines:
     """The paper's headline cells (norms and angles, not per-axis components)."""
     rated = [
         c for c in cells
@@ -153,5 +155,7 @@ def _against_paper(cells: Sequence, realistic: bool) -> Lines:
             "prediction of the paper's rig: `--scenario paper-rig` is."
         )
     )
+    if camera:
+        caveat += f" The paper's camera is the D435i; this run's is the {camera}."
     return [f"- **against the paper** (norms per configuration and overall): {within} of "
             f"{len(rated)} cells within x2; furthest: {shown}.{caveat}"]  # fmt: skip
