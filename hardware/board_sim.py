@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hardware.board_build import BoardBuild, build
 from hardware.calibration import ArmCalibration
 
 HARNESS = Path(__file__).parent / "firmware" / "board_sim" / "board_sim.c"
@@ -102,6 +103,16 @@ class SimulatedBoard:
         self.close()
 
 
+def start_board(work: Path, start_steps: int = 800) -> tuple[BoardBuild, SimulatedBoard]:
+    """The firmware built for the board and the harness, both into ``work``, and the
+    board started on them, its pins logged to ``work/pins.log``, its slide
+    ``start_steps`` from the switch; BoardBuildError or BoardSimError."""
+    firmware = build(work / "firmware")
+    board = SimulatedBoard(build_harness(work / "sim"), firmware.elf, work / "pins.log",
+                           start_steps)  # fmt: skip
+    return firmware, board
+
+
 @dataclass(frozen=True)
 class PinLog:
     """What the board executed, from its pins: each step's time (s of the board's
@@ -114,20 +125,27 @@ class PinLog:
     rx: list[tuple[float, int]]  # each byte into UART0: (s, byte)
     tx: list[tuple[float, int]]  # each byte out
 
-    def reply_times(self) -> list[float]:
-        """For each command (a line in), the time (s) from its last byte in to the last
-        byte of its reply's terminal line (``ok`` or ``error:``) out."""
-        ends = [t for t, b in self.rx if b == 0x0A]
-        done, line = [], b""
-        for t, b in self.tx:
+    @staticmethod
+    def lines(stream: list[tuple[float, int]]) -> list[tuple[float, bytes]]:
+        """The lines of ``rx`` or ``tx``: each with the time (s) of its newline."""
+        out, line = [], b""
+        for t, b in stream:
             if b == 0x0A:
-                text = line.strip()
-                # a numbered reply's terminal line is "ok N<n>*<cs>" or "error:K N<n>*<cs>"
-                if text == b"ok" or text.startswith((b"ok ", b"error:")):
-                    done.append(t)
+                out.append((t, line))
                 line = b""
             else:
                 line += bytes([b])
+        return out
+
+    def reply_times(self) -> list[float]:
+        """For each command (a line in), the time (s) from its last byte in to the last
+        byte of its reply's terminal line (``ok`` or ``error:``) out."""
+        ends = [t for t, _ in self.lines(self.rx)]
+        # a numbered reply's terminal line is "ok N<n>*<cs>" or "error:K N<n>*<cs>"
+        done = [
+            t for t, line in self.lines(self.tx)
+            if line.strip() == b"ok" or line.strip().startswith((b"ok ", b"error:"))
+        ]  # fmt: skip
         out, k = [], 0
         for end in ends:
             while k < len(done) and done[k] < end:
@@ -166,7 +184,7 @@ class _PinParser:
     def __init__(self, path: Path) -> None:
         self.path, self._offset, self._rest = Path(path), 0, b""
         self.direction = 1
-        self.step_t, self.step_dir = _Series(), _Series()
+        self.step_t = _Series()
         self.step_pos = _Series()  # steps from where the log began, after each step
         self._pos = 0
         self.pulses = {k: (_Series(), _Series()) for k in ("YAW", "PITCH")}  # start s, width us
@@ -196,7 +214,6 @@ class _PinParser:
                 self.direction = 1 if level == b"1" else -1
             elif pin == "STEP" and level == b"1":
                 self.step_t.append(cycle / CLOCK_HZ)
-                self.step_dir.append(self.direction)
                 self._pos += self.direction
                 self.step_pos.append(self._pos)
             elif pin in self.pulses:
@@ -214,7 +231,7 @@ def read_pins(path: Path) -> PinLog:
     log = _PinParser(path)
     log.update()
     return PinLog(
-        log.step_t.values.copy(), log.step_dir.values.astype(int),
+        log.step_t.values.copy(), np.diff(log.step_pos.values, prepend=0).astype(int),
         {k: (t.values.copy(), w.values.copy()) for k, (t, w) in log.pulses.items()},
         log.rx, log.tx,
     )  # fmt: skip
@@ -259,8 +276,10 @@ class ExecutedMotion:
         shape (3,) for a scalar, (n, 3) for n times."""
         t = np.asarray(t, float)
         log, slide = self._log, self.calibration.slide
-        k = np.searchsorted(log.step_t.values, t, side="right")
-        steps = self.start_steps + np.concatenate([[0], log.step_pos.values])[k]
+        k = np.searchsorted(log.step_t.values, t, side="right")  # the steps made by t
+        pos = log.step_pos.values
+        made = pos[np.maximum(k - 1, 0)] * (k > 0) if pos.size else np.zeros_like(t)
+        steps = self.start_steps + made
         joints = [(slide.home_mm + slide.direction * steps / slide.steps_per_mm) / 1000]
         for name, drive in (("YAW", self.calibration.yaw), ("PITCH", self.calibration.pitch)):
             starts, widths = log.pulses[name]

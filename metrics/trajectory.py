@@ -374,28 +374,33 @@ def thd_interval(
 
 def tracking_lag(
     t: np.ndarray, tracked: np.ndarray, truth: np.ndarray, max_lag: float = 0.5,
-    step: float = 0.001,
+    step: float = 0.001, truth_t: np.ndarray | None = None,
 ) -> float:  # fmt: skip
-    """How far (s) the tracked points (N, 3) trail the true ones (N, 3), both at the
-    frames' times ``t`` (s): the shift of the truth, on a ``step`` grid within
-    +-``max_lag``, that lays it best (least squares, the truth interpolated linearly in
-    time) on the tracked points. Positive: the tracker is late (a filter's delay).
-    Frames where either is missing are left out; NaN with fewer than 10, or when the
-    truth does not move (no motion, no lag to see)."""
+    """How far (s) the tracked points (N, 3), at the times ``t`` (s), trail the true
+    ones: the shift of the truth, on a ``step`` grid within +-``max_lag``, that lays
+    it best (least squares, the truth interpolated linearly in time) on the tracked
+    points. The truth is at the same times (N, 3), or (M, 3) at its own ``truth_t``.
+    Positive: the tracker is late (a filter's delay, a drive behind its program).
+    Points missing on either side are left out; NaN with fewer than 10 tracked, or
+    when the truth does not move (no motion, no lag to see)."""
     t = np.asarray(t, float)
     tracked = checks.points(tracked, "tracked", allow_nan=True)
     truth = checks.points(truth, "truth", allow_nan=True)
-    ok = np.isfinite(tracked).all(axis=1) & np.isfinite(truth).all(axis=1) & np.isfinite(t)
-    if ok.sum() < 10:
+    if truth_t is None:
+        both = np.isfinite(tracked).all(axis=1) & np.isfinite(truth).all(axis=1)
+        tracked, truth, truth_t = tracked[both], truth[both], t[both]
+        t = t[both]
+    truth_t = np.asarray(truth_t, float)
+    ok = np.isfinite(tracked).all(axis=1) & np.isfinite(t)
+    known = np.isfinite(truth).all(axis=1) & np.isfinite(truth_t)
+    t, tracked, truth_t, truth = t[ok], tracked[ok], truth_t[known], truth[known]
+    if len(t) < 10 or len(truth_t) < 2 or np.ptp(truth, axis=0).max() < 1e-6:
         return float("nan")
-    t, tracked, truth = t[ok], tracked[ok], truth[ok]
-    order = np.argsort(t)
-    t, tracked, truth = t[order], tracked[order], truth[order]
-    if np.ptp(truth, axis=0).max() < 1e-6:
-        return float("nan")
+    order = np.argsort(truth_t)
+    truth_t, truth = truth_t[order], truth[order]
     shifts = np.arange(-max_lag, max_lag + step / 2, step)
     errors = np.zeros(len(shifts))
     for axis in range(3):
-        shifted = np.interp(t[None, :] - shifts[:, None], t, truth[:, axis])
+        shifted = np.interp(t[None, :] - shifts[:, None], truth_t, truth[:, axis])
         errors += np.mean((tracked[None, :, axis] - shifted) ** 2, axis=1)
     return float(shifts[np.argmin(errors)])

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.interfaces import STREAMS, Intrinsics
-from twin.paths import models_dir, plugin_files
+from twin.paths import models_dir, plugin_files, unknown_part
 from twin.transforms import make_T, rotation_from_rpy
 
 #: Which mode table a stream draws from: ir1 and ir2 share theirs.
@@ -155,11 +155,17 @@ def camera_folder(name: str) -> Path:
     """The folder of camera ``name``; ValueError lists the cameras there are."""
     folders = camera_folders()
     if name not in folders:
-        broken = "; ".join(f"{k} ({v})" for k, v in sorted(CAMERA_PLUGIN_ERRORS.items()))
-        broken = f"; camera plugins that failed to load: {broken}" if broken else ""
-        raise ValueError(f"camera {name!r} is unknown: expected one of "
-                         f"{', '.join(folders)}{broken}")  # fmt: skip
+        raise unknown_part("camera", name, folders, CAMERA_PLUGIN_ERRORS)
     return folders[name]
+
+
+def device_of(name: str) -> str | None:
+    """The device camera ``name`` is (its full name), None when it is not registered
+    (a run on a plugin's camera that is no longer installed)."""
+    try:
+        return load_camera_spec(name).device
+    except ValueError:
+        return None
 
 
 def spec_path(name: str = DEFAULT_CAMERA) -> Path:

@@ -53,3 +53,11 @@ def plugin_files(entry_points, pattern: str, errors: dict[str, str]) -> list[tup
         except Exception as e:  # a broken plugin is named, never fatal to the others
             errors[ep.name] = f"{ep.value}: {type(e).__name__}: {e}"
     return found
+
+
+def unknown_part(kind: str, name: str, known, errors: dict[str, str]) -> ValueError:
+    """The error for a ``kind`` (tool, camera) ``name`` not in its registry: the ones
+    there are, and the plugins of that kind that failed to load (``errors``)."""
+    broken = "; ".join(f"{k} ({v})" for k, v in sorted(errors.items()))
+    broken = f"; {kind} plugins that failed to load: {broken}" if broken else ""
+    return ValueError(f"{kind} {name!r} is unknown: expected one of {', '.join(known)}{broken}")

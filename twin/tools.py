@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.paths import plugin_files, tools_dir
+from twin.paths import plugin_files, tools_dir, unknown_part
 
 
 @dataclass(frozen=True)
@@ -155,7 +155,5 @@ def get_tool(name: str) -> Tool:
     """The tool ``name``; ValueError lists the tools there are."""
     tools = registry()
     if name not in tools:
-        broken = "; ".join(f"{k} ({v})" for k, v in sorted(TOOL_PLUGIN_ERRORS.items()))
-        broken = f"; tool plugins that failed to load: {broken}" if broken else ""
-        raise ValueError(f"tool {name!r} is unknown: expected one of {', '.join(tools)}{broken}")
+        raise unknown_part("tool", name, tools, TOOL_PLUGIN_ERRORS)
     return tools[name]

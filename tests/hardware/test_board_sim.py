@@ -15,11 +15,6 @@ from hardware.calibration import ArmCalibration
 
 
 @pytest.fixture
-def built(board_build):
-    return board_build
-
-
-@pytest.fixture
 def board(start_board):
     return start_board(800)  # homing from 10 mm
 
@@ -102,7 +97,9 @@ def test_twin_hw_emulate_board_serves_the_firmware_to_serial_arm(tmp_path, stop)
     assert proc.returncode == (-9 if stop == "SIGKILL" else 0)
 
 
-def test_every_configuration_of_the_paper_is_reached_to_the_step_and_microsecond(board, built):
+def test_every_configuration_of_the_paper_is_reached_to_the_step_and_microsecond(
+    board, board_build
+):
     """SerialArm drives the board through paper-v1's five static configurations: at
     each, the slide's executed steps equal the commanded (0 off) and both servos'
     pulses are within 1 us of the calibration's map. The stack, read from the
@@ -132,7 +129,7 @@ def test_every_configuration_of_the_paper_is_reached_to_the_step_and_microsecond
     board.close()
     deepest, free = board.stack
     # painted and read back: some use, and the static data never reached
-    assert free == 2048 - built[0].static_ram and 32 < deepest < free, board.stack
+    assert free == 2048 - board_build[0].static_ram and 32 < deepest < free, board.stack
     print(
         f"worst servo pulse off the map: {worst_us:.2f} us; stack {deepest} B deepest of "
         f"{free} B free"

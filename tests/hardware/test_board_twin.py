@@ -131,14 +131,7 @@ def test_a_rehearsal_on_the_board_records_what_the_board_executed(tmp_path, caps
     """`twin hw rehearse --board`: the twin's run driven by the board, its frames as a
     .db3 and each static configuration's GT (taken at its first frame) as a GT file:
     the GT the rows of that configuration carry, the executed one."""
-    import os
-
-    try:
-        import pyrealsense2  # noqa: F401
-    except ImportError as e:
-        if os.environ.get("CI") == "true":
-            raise  # CI installs it
-        pytest.skip(f"pyrealsense2 unavailable: {e}")
+    needs.module("pyrealsense2")  # the recording's; CI installs it
     needs.program("avr-g++")
     out = tmp_path / "rehearsal"
     assert main(["hw", "rehearse", "--board", "--quick", "--trackers", TRACKER,

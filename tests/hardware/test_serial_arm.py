@@ -259,11 +259,8 @@ def test_a_streamed_trajectory_runs_on_its_own_clock(link):
         from hardware.board_sim import ExecutedMotion, read_pins
 
         pins = read_pins(link.board.pins)
-        line, first = b"", None
-        for t_rx, byte in pins.rx:
-            line = b"" if byte == 0x0A else line + bytes([byte])
-            if first is None and b" T0." in line:
-                first = t_rx
+        # the first timed move in: the time its line ended
+        first = next(t_rx for t_rx, line in pins.lines(pins.rx) if b" T0." in line)
         motion = ExecutedMotion(link.board.pins, ArmCalibration(), 80)
         motion.update()
         times = np.arange(0, T, 0.01)

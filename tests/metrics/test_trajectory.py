@@ -195,5 +195,8 @@ def test_tracking_lag_reads_back_a_known_delay():
     late = path(t - 0.07) + rng.normal(0, 1e-4, truth.shape)
     assert tracking_lag(t, late, truth) == pytest.approx(0.07, abs=0.002)
     assert tracking_lag(t, path(t + 0.03), truth) == pytest.approx(-0.03, abs=0.002)
+    # the truth at its own times: the programmed path at 500 Hz, the tips at 30
+    fine = np.arange(0, 4, 1 / 500)
+    assert tracking_lag(t, late, path(fine), truth_t=fine) == pytest.approx(0.07, abs=0.002)
     still = np.tile([0.0, 0.0, 0.4], (len(t), 1))
     assert np.isnan(tracking_lag(t, still + rng.normal(0, 1e-4, still.shape), still))

@@ -217,20 +217,17 @@ class BoardTwinBackend:
         BoardSetupError when the toolchain or the simulator is missing."""
         if self._arm is not None:
             return self._arm
-        from hardware.board_build import BoardBuildError, build
-        from hardware.board_sim import BoardSimError, ExecutedMotion, SimulatedBoard, build_harness
+        from hardware.board_build import BoardBuildError
+        from hardware.board_sim import BoardSimError, ExecutedMotion, start_board
         from hardware.serial_arm import SerialArm
 
         self._work = Path(tempfile.mkdtemp(prefix="twin-board-"))
         try:
-            self._firmware = build(self._work / "firmware")
-            pins = self._work / "pins.log"
-            self._board = SimulatedBoard(build_harness(self._work / "sim"), self._firmware.elf,
-                                         pins, START_STEPS)  # fmt: skip
+            self._firmware, self._board = start_board(self._work, START_STEPS)
         except (BoardBuildError, BoardSimError) as e:
             self.close()
             raise BoardSetupError(f"--board: {str(e).splitlines()[0]}") from None
-        self.motion = ExecutedMotion(pins, self.drive_calibration, START_STEPS)
+        self.motion = ExecutedMotion(self._board.pins, self.drive_calibration, START_STEPS)
         serial = SerialArm(self._board.port, self.drive_calibration)
         self._arm = _WatchedArm(serial, self.motion)
         self._arm.home()
@@ -286,20 +283,6 @@ class BoardTwinBackend:
             self._work = None
 
 
-def _lag(programmed: JointTrajectory, executed: JointTrajectory) -> float:
-    """The shift (s) of the executed joints behind the programmed that lays them best
-    on each other (slide in mm, angles in degrees; a 1 ms grid over -0.2..1 s)."""
-    scale = np.array([1e3, np.degrees(1), np.degrees(1)])
-    tp = programmed.t - programmed.t[0]
-    shifts = np.arange(-0.2, 1.0, 0.001)
-    s = np.clip(executed.t[None, :] - shifts[:, None], 0.0, tp[-1])  # (shifts, samples)
-    err = np.zeros(s.shape)
-    for j in range(3):
-        ref = np.interp(s, tp, programmed.q[:, j]) * scale[j]
-        err += (executed.q[None, :, j] * scale[j] - ref) ** 2
-    return float(shifts[np.argmin(err.mean(axis=1))])
-
-
 def executed_path(
     motion, programmed: JointTrajectory, start: float, end: float, tool: str,
     intrinsics: Mapping[str, Intrinsics] | None = None, scene=None, stream: str = "ir1",
@@ -308,8 +291,9 @@ def executed_path(
     """A trajectory as the board executed it from ``start`` to ``end`` (s of its clock;
     ``motion``: its ExecutedMotion) against the programmed one: both tooltip paths in
     ``stream``'s lens frame and the THD between them (no alignment, mm), the time shift
-    that best lays the executed joints on the programmed (ms), both durations (s)."""
-    from metrics.trajectory import thd
+    that best lays the executed tooltip on the programmed (ms, within 1 s), both
+    durations (s)."""
+    from metrics.trajectory import thd, tracking_lag
     from twin.bench.runner import programmed_path
 
     t = np.arange(start, end, 0.01)
@@ -317,10 +301,11 @@ def executed_path(
     path = programmed_path(tool, stream, programmed, intrinsics or {}, scene, camera)
     tips = programmed_path(tool, stream, executed, intrinsics or {}, scene, camera)
     r = thd(path, tips, align=False)
+    lag = tracking_lag(executed.t, tips, path, max_lag=1.0, truth_t=programmed.t - programmed.t[0])
     return {
         "programmed_s": float(programmed.t[-1] - programmed.t[0]),
         "executed_s": float(end - start),
-        "lag_ms": _lag(programmed, executed) * 1e3,
+        "lag_ms": lag * 1e3,
         "thd_s_mm": r.thd_s * 1e3,
         "thd_h_mm": r.thd_h * 1e3,
         "stream": stream,

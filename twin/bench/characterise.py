@@ -33,7 +33,7 @@ from twin.realism import RigInstance
 from twin.sensor_model import DepthNoise, ImageNoise
 from twin.sim.as_built import true_intrinsics
 from twin.sim.flat_target import flat_target_depth
-from twin.sim.sensor import ImageNoiser, d4_noise, depth_model, z16
+from twin.sim.sensor import ImageNoiser, d4_noise, depth_model, intel_depth_rms, z16
 from twin.sim.stereo_matcher import auto_exposure, matched_depth, wall_ir_pair, wall_normal
 
 #: Where the depth comes from: the disparity model, or a stereo matcher on the IR pair.
@@ -61,6 +61,28 @@ def _plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     c = points.mean(axis=0)
     _, s, vt = np.linalg.svd(points - c, full_matrices=False)
     return c, vt[2], float(s[2] / np.sqrt(len(points)))
+
+
+def intel_reference(
+    spec: CameraSpec, modes: list[tuple[int, int]], distances: list[float]
+) -> dict:  # fmt: skip
+    """The published figures of a camera without a reference table of its own, in the
+    reference files' form: Intel's plane-fit RMS formula (``intel_depth_rms``) with its
+    own focal length per mode, baseline and subpixel (its camera.toml, whose README
+    names their sources), mm by mode and distance."""
+    table = {}
+    for w, h in modes:
+        f = spec.mode("depth", (w, h)).intrinsics.fx
+        table[f"{w}x{h}"] = {
+            f"{d:.1f}": float(intel_depth_rms(d, f, spec.baseline, spec.subpixel)) * 1e3
+            for d in distances
+        }
+    return {
+        "id": f"intel-formula-{spec.name}",
+        "source": f"Intel's RMS formula Z^2 x {spec.subpixel:g} px / (f x {spec.baseline * 1e3:g}"
+        f" mm) with the {spec.label}'s values (models/cameras/{spec.name}/README.md)",
+        "plane_fit_rms_mm": table,
+    }
 
 
 def characterise(

@@ -20,28 +20,10 @@ def _floats(text: str, what: str) -> list[float]:
     return values
 
 
-def intel_formula(spec, modes: list[tuple[int, int]], distances: list[float]) -> dict:
-    """The published figure of a camera without a reference table of its own: Intel's
-    plane-fit RMS formula, Z^2 * subpixel / (f * B), with its own focal length per
-    mode, baseline and subpixel (its camera.toml, whose README names their sources)."""
-    table = {}
-    for w, h in modes:
-        f = spec.mode("depth", (w, h)).intrinsics.fx
-        table[f"{w}x{h}"] = {
-            f"{d:.1f}": d * d * spec.subpixel / (f * spec.baseline) * 1e3 for d in distances
-        }
-    return {
-        "id": f"intel-formula-{spec.name}",
-        "source": f"Intel's RMS formula Z^2 x {spec.subpixel:g} px / (f x {spec.baseline * 1e3:g}"
-        f" mm) with the {spec.label}'s values (models/cameras/{spec.name}/README.md)",
-        "plane_fit_rms_mm": table,
-    }
-
-
 def cmd_characterise_camera(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from twin.bench.characterise import SOURCES, characterise
+    from twin.bench.characterise import SOURCES, characterise, intel_reference
     from twin.bench.plan import load_bench
     from twin.camera_spec import load_camera_spec
     from twin.config import read_toml
@@ -91,7 +73,7 @@ def cmd_characterise_camera(args: argparse.Namespace) -> int:
     )
     instance = RigInstance.draw(realism, "passive") if realism.enabled else None
     if args.reference is None and spec.name != "d435i":
-        reference = intel_formula(spec, modes, distances)
+        reference = intel_reference(spec, modes, distances)
     else:
         reference = read_toml(find_scenario(args.reference or "d435-depth-reference-v1"))
         if not isinstance(reference.get("plane_fit_rms_mm"), dict) or "id" not in reference:

@@ -19,13 +19,12 @@ def cmd_hw_emulate(args: argparse.Namespace) -> int:
     from hardware.emulator import ArmEmulator
 
     if args.board:
-        from hardware.board_build import BoardBuildError, build
-        from hardware.board_sim import BoardSimError, SimulatedBoard, build_harness
+        from hardware.board_build import BoardBuildError
+        from hardware.board_sim import BoardSimError, start_board
 
         work = Path(tempfile.mkdtemp(prefix="twin-board-"))
         try:
-            firmware = build(work / "firmware")
-            server = SimulatedBoard(build_harness(work / "sim"), firmware.elf, work / "pins.log")
+            _, server = start_board(work)
         except (BoardBuildError, BoardSimError) as e:
             raise UsageError(f"--board: {str(e).splitlines()[0]}") from None
         what = f"the firmware on a simulated ATmega328P; its pins logged to {server.pins}"
@@ -50,11 +49,9 @@ def cmd_hw_emulate(args: argparse.Namespace) -> int:
 def cmd_hw_rehearse(args: argparse.Namespace) -> int:
     """A hardware run rehearsed on the twin: the twin's run, its frames as a .db3, its GT file."""
     from hardware.realsense import unavailable
-    from twin.bench.plan import validate
     from twin.bench.rehearsal import check_rehearsal, rehearse
     from twin.report.analysis import analyse
     from twin.report.document import write_report
-    from twin.sim.rig import joint_limits
 
     scenario, source = bench_scenario(args)
     board = None
@@ -64,7 +61,6 @@ def cmd_hw_rehearse(args: argparse.Namespace) -> int:
         board = BoardTwinBackend(args.calibration)
     elif args.calibration:
         raise UsageError("--calibration is the simulated board's: with --board")
-    validate(scenario, board.limits if board else joint_limits())
     plan = check_rehearsal(scenario, board.limits if board else None)
     if unavailable():  # the recording needs librealsense: known before the twin runs
         raise UsageError(f"twin hw rehearse records a .db3 with librealsense: {unavailable()}")

@@ -9,7 +9,7 @@ import html
 import re
 from pathlib import Path
 
-from twin.camera_spec import load_camera_spec
+from twin.camera_spec import DEFAULT_CAMERA, device_of
 from twin.config import read_toml
 from twin.output import write_text
 from twin.report import paper, tables
@@ -54,11 +54,8 @@ def render_markdown(run_dir: Path) -> str:
     if meta.score:  # a scored external log: what was scored, and how
         lines += tables.scored_log(meta.score)
     other = None
-    if meta.camera != "d435i":  # the paper's camera
-        try:
-            other = load_camera_spec(meta.camera).device
-        except ValueError:
-            other = meta.camera
+    if meta.camera != DEFAULT_CAMERA:  # the paper's camera
+        other = device_of(meta.camera) or meta.camera
     lines += findings(results, compared, realistic=bool(meta.realism), camera=other)
     lines += tables.rig_as_built(meta)
     if static:

@@ -123,12 +123,9 @@ def run_summary(meta: RunInfo, results: Results) -> Lines:
         else "",
         "",
     ]
-    try:
-        from twin.camera_spec import load_camera_spec
+    from twin.camera_spec import device_of
 
-        device = load_camera_spec(meta.camera).device
-    except ValueError:  # a camera of a plugin no longer installed
-        device = "a camera no longer registered"
+    device = device_of(meta.camera) or "a camera no longer registered"
     lines += [f"Camera: {device} (`{meta.camera}`).", ""]
     filtered = {n: e.filter for n, e in meta.trackers.items() if e.filter}
     if filtered:
