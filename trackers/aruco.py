@@ -1,8 +1,11 @@
-"""The fiducial variant of method 1: the ArUco markers printed on the image
-target (``tool.toml``: dictionary and layout), detected with OpenCV's
-ArucoDetector with sub-pixel corner refinement, then one PnP over every
-detected corner (SQPnP, Levenberg-Marquardt refinement).  Reports in the
-color lens frame.
+"""ArUco markers at known places on the tool, detected with OpenCV's
+ArucoDetector (sub-pixel corner refinement), then one PnP over every detected
+corner of every marker (SQPnP, Levenberg-Marquardt refinement): the fiducial
+variant of method 1 on the flat target's printed markers, and the fused tracker
+of the 3D targets (the cube's faces, the cylinder's label), whose markers come
+and go as the tool turns.  A marker the pose cannot explain (a grazing face's
+corners) is dropped and the pose refined without it.  Reports in the color lens
+frame.
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ import cv2
 import numpy as np
 
 from trackers.base import ToolEstimate, TrackerBase, register
-from trackers.pnp import pose, reprojection_rms
+from trackers.pnp import pose, reprojection_rms, residuals
 from twin.interfaces import FrameSet
 from twin.tools import ToolModel
 
@@ -32,13 +35,15 @@ class ArucoConfig:
     ArucoConfig,
     tool="image-target",
     streams=("color",),
-    description="method 1, fiducial variant: the target's ArUco markers, PnP over their corners",
+    description="method 1, fiducial variant: the tool's ArUco markers (flat target, cube, "
+    "cylinder), one PnP over every visible marker's corners",
+    kinds=("fiducials",),
 )
 class ArucoTracker(TrackerBase):
     report_stream = "color"
 
     def __init__(self, config: ArucoConfig, model: ToolModel) -> None:
-        if not model.aruco_markers or model.target_image is None:
+        if not model.fiducials and (not model.aruco_markers or model.target_image is None):
             raise ValueError(f"tool {model.name!r} has no ArUco markers")
         self.config, self.model = config, model
         dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, model.aruco_dictionary))
@@ -46,11 +51,13 @@ class ArucoTracker(TrackerBase):
         if config.corner_refinement:
             params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
         self._detector = cv2.aruco.ArucoDetector(dictionary, params)
+        self._corners_T = {i: c for i, c in model.fiducials}
+        if model.fiducials:
+            return
         h, w = cv2.imread(str(model.target_image), cv2.IMREAD_GRAYSCALE).shape
         # Corner order of OpenCV's markers: top-left, top-right, bottom-right,
         # bottom-left, at the outer edge of the black border (pixel edges, so
         # -0.5 from the first and last pixel centres).
-        self._corners_T = {}
         for marker_id, left, top, side in model.aruco_markers:
             x0, y0, x1, y1 = left - 0.5, top - 0.5, left + side - 0.5, top + side - 0.5
             uv = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
@@ -80,6 +87,14 @@ class ArucoTracker(TrackerBase):
         if not ok:
             return ToolEstimate("color", reason="PnP found no pose", n_markers=len(found))
         rvec, tvec = cv2.solvePnPRefineLM(obj, img, intr.K, intr.dist, rvec, tvec)
+        if len(found) > c.min_markers:
+            # a marker the others' pose cannot explain: drop it, refine without it
+            per_marker = residuals(obj, img, rvec, tvec, intr).reshape(-1, 4).max(axis=1)
+            keep = per_marker <= c.max_reprojection_px
+            if c.min_markers <= keep.sum() < len(found):
+                found = [f for f, k in zip(found, keep, strict=True) if k]
+                obj, img = obj[np.repeat(keep, 4)], img[np.repeat(keep, 4)]
+                rvec, tvec = cv2.solvePnPRefineLM(obj, img, intr.K, intr.dist, rvec, tvec)
         err = reprojection_rms(obj, img, rvec, tvec, intr)
         if err > c.max_reprojection_px or tvec[2, 0] <= 0:
             return ToolEstimate(

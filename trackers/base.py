@@ -177,13 +177,23 @@ class Registered:
     tool: str
     streams: tuple[str, ...]
     description: str
+    kinds: tuple[str, ...] = ()
+
+    def tracks(self, marker_kind: str, default_kind: str) -> bool:
+        """Whether it tracks a tool of ``marker_kind``: its own tool's kind
+        (``default_kind``, another layout of the same markers) or one of ``kinds``."""
+        return marker_kind == default_kind or marker_kind in self.kinds
 
 
 REGISTRY: dict[str, Registered] = {}
 
 
-def register(name: str, config: type, tool: str, streams: tuple[str, ...], description: str):
-    """Class decorator adding a tracker to the registry under ``name``."""
+def register(
+    name: str, config: type, tool: str, streams: tuple[str, ...], description: str,
+    kinds: tuple[str, ...] = (),
+):  # fmt: skip
+    """Class decorator adding a tracker to the registry under ``name``; it tracks
+    ``tool`` and every tool of its marker kind, and tools of the marker ``kinds``."""
 
     def wrap(cls: type) -> type:
         taken = REGISTRY.get(name)
@@ -191,7 +201,7 @@ def register(name: str, config: type, tool: str, streams: tuple[str, ...], descr
         if taken is not None and where != _origin(taken.factory):
             raise ValueError(f"tracker name {name!r} is taken by {_origin(taken.factory)}")
         cls.name, cls.tool, cls.streams = name, tool, streams
-        REGISTRY[name] = Registered(name, cls, config, tool, streams, description)
+        REGISTRY[name] = Registered(name, cls, config, tool, streams, description, kinds)
         return cls
 
     return wrap

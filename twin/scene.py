@@ -39,7 +39,11 @@ class Scene:
     - ``clutter_seed``: where the distractors stand, drawn in the camera's view
       0.7-1.3 m away (behind the work volume, in front of the wall);
     - ``wall``: the wall behind the rig, ``plain`` or ``speckle`` (a fine
-      random texture: background features for the colour methods)."""
+      random texture: background features for the colour methods);
+    - ``tool_roll``: the tool turned on the flange about its long axis (the tool
+      frame's y axis through the tooltip), degrees in [-180, 180]: the tooltip stays
+      where it is and every face of a 3D target comes round (the arm's own yaw
+      covers +-60 deg).  On the real rig, mount the tool so."""
 
     camera_distance: float = 0.0
     visible_light: float = 1.0
@@ -50,6 +54,7 @@ class Scene:
     yellow_distractors: int = 0
     clutter_seed: int = 0
     wall: str = "plain"
+    tool_roll: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0 <= self.covered_share <= 1:
@@ -67,6 +72,8 @@ class Scene:
             v = getattr(self, key)
             if not 0 <= v <= MAX_DISTRACTORS:
                 raise ConfigError(f"scene.{key} = {v}: expected in [0, {MAX_DISTRACTORS}]")
+        if not -180 <= self.tool_roll <= 180:
+            raise ConfigError(f"scene.tool_roll = {self.tool_roll}: expected in [-180, 180] deg")
         if self.wall not in WALLS:
             raise ConfigError(f"scene.wall = {self.wall!r}: expected one of {list(WALLS)}")
         bad = [i for i in self.covered_markers if not 0 <= i < 8]

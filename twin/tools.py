@@ -31,7 +31,9 @@ class ToolModel:
     ``markers`` (N, 3) marker centres (empty for the image target),
     ``marker_radius``, ``tip`` (3,); for the image target the image file,
     its corners in T (top-left, top-right, bottom-right, bottom-left) and the
-    ArUco markers printed on it ([id, left, top, side] in image pixels).
+    ArUco markers printed on it ([id, left, top, side] in image pixels); for a 3D
+    target (``[fiducials]``) its ArUco markers, each an id and its four corners in T
+    (OpenCV's order), and their dictionary in ``aruco_dictionary``.
     """
 
     name: str
@@ -43,6 +45,7 @@ class ToolModel:
     target_corners: np.ndarray | None = None
     aruco_dictionary: str = ""
     aruco_markers: tuple[tuple[int, int, int, int], ...] = ()
+    fiducials: tuple[tuple[int, np.ndarray], ...] = ()
 
     def target_points(self, uv: np.ndarray, size: tuple[int, int]) -> np.ndarray:
         """Points (N, 3) in T of pixels (N, 2) of the target image shown at ``size``
@@ -68,6 +71,7 @@ class ToolModel:
         with open(path, "rb") as f:
             raw = tomllib.load(f)
         target = raw.get("target")
+        fiducials = raw.get("fiducials", {})
         markers = np.asarray(raw.get("markers", []), float).reshape(-1, 3)
         return cls(
             name=raw["name"],
@@ -77,10 +81,16 @@ class ToolModel:
             marker_radius=float(raw.get("marker_radius", 0.0)),
             target_image=path.parent / target["image"] if target else None,
             target_corners=np.asarray(target["corners"], float).reshape(4, 3) if target else None,
-            aruco_dictionary=target.get("aruco_dictionary", "") if target else "",
+            aruco_dictionary=target.get("aruco_dictionary", "")
+            if target
+            else fiducials.get("dictionary", ""),
             aruco_markers=tuple(tuple(m) for m in target.get("aruco_markers", ()))
             if target
             else (),
+            fiducials=tuple(
+                (int(m["id"]), np.asarray(m["corners"], float).reshape(4, 3))
+                for m in fiducials.get("markers", ())
+            ),
         )
 
 

@@ -24,9 +24,11 @@ def digest(name: str) -> str:
     s = replace(read_bench(name), id="", description="")
     values = plain_values(s)
     # keys added since, at the value every id was published with: the default camera,
-    # and no filter of a tracker's poses
+    # no filter of a tracker's poses, and the tool mounted unturned
     if values["camera"] == DEFAULT_CAMERA:
         del values["camera"]
+    if values["scene"]["tool_roll"] == 0.0:
+        del values["scene"]["tool_roll"]
     for t in values["trackers"]:
         if t["filter"] is None:
             del t["filter"]

@@ -47,17 +47,24 @@ def resolve(run: TrackerRun) -> TrackerRun:
         )
     if run.tool is not None and run.tool != entry.tool:
         # another layout of the same markers (models/tools: active-compact, ...)
-        kind = get_tool(entry.tool).marker_kind
-        alike = [t for t in tool_names() if get_tool(t).marker_kind == kind]
+        alike = trackable_tools(run.name)
         if run.tool not in alike:
+            kinds = " or ".join((get_tool(entry.tool).marker_kind, *entry.kinds))
             raise ConfigError(
                 f"trackers.tool = {run.tool!r} for {run.name}: it tracks a tool with "
-                f"{kind} markers ({', '.join(alike)})"
+                f"{kinds} markers ({', '.join(alike)})"
             )
     # the tool decides the projector unless the scenario does (tool.toml: emitter)
     emitter = get_tool(run.tool or entry.tool).emitter if run.emitter is None else run.emitter
     # its settings are checked where the plan builds the tracker (plan_tracker)
     return replace(run, tool=run.tool or entry.tool, emitter=emitter)
+
+
+def trackable_tools(tracker: str) -> list[str]:
+    """The registered tools the registered ``tracker`` tracks, in the registry's order."""
+    entry = REGISTRY[tracker]
+    kind = get_tool(entry.tool).marker_kind
+    return [t for t in tool_names() if entry.tracks(get_tool(t).marker_kind, kind)]
 
 
 def resolve_all(scenario: BenchScenario) -> BenchScenario:

@@ -25,9 +25,10 @@ TARGET_SEED = 20240611
 
 
 def generate_image_target(
-    size_px: tuple[int, int] = TARGET_SIZE_PX, seed: int = TARGET_SEED
+    size_px: tuple[int, int] = TARGET_SIZE_PX, seed: int = TARGET_SEED, fiducials: bool = True
 ) -> np.ndarray:
-    """Return the target as an HxWx3 uint8 RGB image."""
+    """Return the target as an HxWx3 uint8 RGB image; without ``fiducials``, the
+    texture alone (no border, no ArUco markers: a label that wraps round)."""
     width, height = size_px
     rng = np.random.default_rng(seed)
     img = np.full((height, width, 3), 235, np.uint8)
@@ -47,6 +48,8 @@ def generate_image_target(
             else:
                 pts = rng.normal(0, size / 2, (3, 2)) + np.array(centre)
                 cv2.fillConvexPoly(img, pts.astype(np.int32), colour, cv2.LINE_AA)
+    if not fiducials:
+        return img
     # A dark border gives strong straight edges at the target's outline.
     cv2.rectangle(img, (0, 0), (width - 1, height - 1), (20, 20, 20), 12)
     draw_aruco(img)

@@ -93,6 +93,8 @@ def build_spec(
         support.pos = np.asarray(support.pos) - scene.camera_distance * R[:, 2]  # its view
     camera = mujoco.MjSpec.from_file(str(camera_spec.mjcf))
     tool_spec = mujoco.MjSpec.from_file(str(get_tool(tool).mjcf), include=get_tool(tool).includes)
+    if scene is not None and scene.tool_roll:
+        _roll_tool(tool_spec, get_tool(tool).model.tip, scene.tool_roll)
     spec.attach(camera, site=spec.site("camera_mount"), prefix=CAMERA_PREFIX)
     flange = spec.site("flange")
     if hand:
@@ -122,6 +124,18 @@ def build_spec(
     if scene is not None:
         _add_clutter(spec, scene, camera_spec.mode(camera_spec.reference).intrinsics)
     return spec
+
+
+def _roll_tool(tool_spec: mujoco.MjSpec, tip: np.ndarray, degrees: float) -> None:
+    """Turn the tool frame T on its mount by ``degrees`` about T's y axis through the
+    tooltip ``tip`` (T, m): the tooltip stays put, the body turns about its shaft."""
+    frame = tool_spec.body("frame")
+    T_mount_T = make_T(_rotation(frame.quat), np.asarray(frame.pos, float))
+    a = np.radians(degrees)
+    R = np.array([[np.cos(a), 0.0, np.sin(a)], [0.0, 1.0, 0.0], [-np.sin(a), 0.0, np.cos(a)]])
+    turned = T_mount_T @ make_T(R, tip - R @ tip)
+    frame.pos = turned[:3, 3]
+    frame.quat = quat_from_matrix(turned[:3, :3])
 
 
 def _camera_mount(spec: mujoco.MjSpec) -> tuple[np.ndarray, np.ndarray]:
