@@ -7,7 +7,16 @@ plugin's (``trackers.plugins``, entry-point group ``tracking_twin.trackers``):
 ``trackers.base.REGISTRY``.
 """
 
-from trackers import aruco, image_target, ir_pnp, ir_stereo, pose_log, rgbd_spheres  # noqa: F401
+from trackers import (  # noqa: F401
+    aruco,
+    image_target,
+    image_target_depth,
+    ir_pnp,
+    ir_pnp_stereo,
+    ir_stereo,
+    pose_log,
+    rgbd_spheres,
+)
 from trackers.base import REGISTRY, ToolEstimate, Tracker, TrackerBase, create, register
 from trackers.plugins import load_plugins
 

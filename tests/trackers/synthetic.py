@@ -98,3 +98,19 @@ def target_image(T_color_T: np.ndarray) -> np.ndarray:
     out = np.full((kc.height, kc.width, 3), 110, np.uint8)
     cv2.warpPerspective(ref, H, (kc.width, kc.height), out, cv2.INTER_AREA, cv2.BORDER_TRANSPARENT)
     return out
+
+
+def target_depth(T_color_T: np.ndarray, wall: float = 1.0) -> np.ndarray:
+    """Z16 depth (1 mm) of the target's plane at ``T_color_T`` (everywhere: the
+    trackers crop it), in the depth stream's frame; ``wall`` m where it turns away."""
+    model = ToolModel.named("image-target")
+    kd = SPEC.mode("depth").intrinsics
+    T_d_T = SPEC.T_depth_lens["color"] @ T_color_T
+    tl, tr, _, bl = model.target_corners
+    n = T_d_T[:3, :3] @ np.cross(tr - tl, bl - tl)
+    p0 = T_d_T[:3, :3] @ tl + T_d_T[:3, 3]
+    u, v = np.meshgrid(np.arange(kd.width), np.arange(kd.height))
+    rays = np.stack([(u - kd.cx) / kd.fx, (v - kd.cy) / kd.fy, np.ones_like(u, float)], -1)
+    z = (p0 @ n) / (rays @ n)
+    z = np.where(z > 0, z, wall)
+    return np.rint(z * 1000).astype(np.uint16)

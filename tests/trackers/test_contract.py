@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from synthetic import SPEC, frameset, ir_image, pose, rgbd_images, target_image
+from synthetic import SPEC, frameset, ir_image, pose, rgbd_images, target_depth, target_image
 
 from trackers.base import REGISTRY, ToolEstimate, TrackerBase, create, is_rigid
 from twin.interfaces import FrameSet
@@ -131,6 +131,8 @@ def test_a_good_frame_still_tracks(tmp_path, name):
     """The checks do not refuse the frames the methods are made for."""
     target = name in ("image-target", "aruco")  # the printed target, not the spheres
     frames = frameset({"color": target_image(pose())}) if target else frameset(GOOD)
+    if name == "image-target-depth":  # and the target's plane in depth
+        frames = frameset({"color": target_image(pose()), "depth": target_depth(pose())})
     e = _tracker(name, tmp_path).track(frames)
     assert e.detected, e.reason
 

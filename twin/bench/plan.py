@@ -54,8 +54,10 @@ def resolve(run: TrackerRun) -> TrackerRun:
                 f"trackers.tool = {run.tool!r} for {run.name}: it tracks a tool with "
                 f"{kinds} markers ({', '.join(alike)})"
             )
-    # the tool decides the projector unless the scenario does (tool.toml: emitter)
-    emitter = get_tool(run.tool or entry.tool).emitter if run.emitter is None else run.emitter
+    # the tool decides the projector unless the scenario does (tool.toml: emitter);
+    # a tracker reading the depth stream has it on (the depth of a plain surface)
+    wants = get_tool(run.tool or entry.tool).emitter or "depth" in entry.streams
+    emitter = wants if run.emitter is None else run.emitter
     # its settings are checked where the plan builds the tracker (plan_tracker)
     return replace(run, tool=run.tool or entry.tool, emitter=emitter)
 

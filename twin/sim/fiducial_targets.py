@@ -188,8 +188,8 @@ def _tool_toml(name: str, tip: np.ndarray, markers: list[Marker], what: str) -> 
 # tests/trackers/test_tool_models.py checks it against tool.xml and a render.
 name = "{name}"
 marker_kind = "fiducials"
-# A colour method (the paper's method 1's stream), after the flat target.
-method = 1
+# No method of the paper's tracks it: after their tools in the registry.
+method = 4
 emitter = false
 tip = [{", ".join(f"{v:.3f}" for v in tip)}]
 markers = []
