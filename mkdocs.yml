@@ -37,6 +37,7 @@ nav:
       - Benchmark your own tracker: tutorials/your-tracker.md
       - Score an external tracker's log: tutorials/score-a-log.md
       - Run a study: tutorials/study.md
+      - Choose a tracking system: select.md
       - Predict a real rig: tutorials/realistic-rig.md
       - Build and run the real rig: tutorials/real-rig.md
   - Reference:

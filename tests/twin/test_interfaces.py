@@ -93,6 +93,13 @@ def test_shipped_scenarios_load(path):
         study, base = read_study(str(path))
         assert study.id == path.stem and prepare(study, base)[0]  # every unit valid
         return
+    if kind == "task":
+        from twin.bench.select import plan_task
+        from twin.task import read_task
+
+        task = read_task(str(path))
+        assert task.id == path.stem and plan_task(task)[0]  # every candidate's unit valid
+        return
     s = load_bench(path) if kind == "bench" else load_scenario(path)
     assert s.id == path.stem
     if kind == "bench":  # planned: every tracker built with its settings, every unit checked

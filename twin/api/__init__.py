@@ -479,6 +479,114 @@ def sweep(
     return StudyOutputs(spec.id, len(units), csv_path, parquet, page)
 
 
+class SelectionOutputs(NamedTuple):
+    """What a selection wrote: its id, candidates, units, tables and report, and the
+    selected candidates (best first)."""
+
+    task: str
+    candidates: int
+    units: int
+    table: Path
+    report: Path
+    selected: tuple[str, ...]
+
+
+#: A selection folder's record of its task (``--resume`` checks it is the same).
+TASK_RECORD = "task.json"
+
+
+def select(
+    task: str | Path,
+    out: str | Path,
+    *,
+    workers: int | None = None,
+    ray: str | None = None,
+    resume: bool = False,
+    force: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> SelectionOutputs:
+    """Run a selection task (``twin select``): every compatible candidate on every
+    rig instance as a unit of a study (each checked before anything is written), on
+    a pool of ``workers`` or on Ray (``ray``), resuming with ``resume``; then its
+    tables and its ranked report. ``progress(units done, units in all)``."""
+    import json
+    import time
+
+    from twin.bench.executors import LocalPool, RayExecutor, UnitFailed
+    from twin.bench.select import plan_task, unit_measures
+    from twin.bench.study import run_study, write_table
+    from twin.config import plain_values, read_json_table
+    from twin.output import lock_folder, release_lock, write_text
+    from twin.report.select import summarise, write_select_report
+    from twin.run_folder import make_out_dir
+    from twin.task import read_task
+
+    start = time.perf_counter()
+    workers = os.cpu_count() or 1 if workers is None else workers
+    if workers < 1:
+        raise UsageError(f"--workers {workers}: expected an integer >= 1")
+    spec = read_task(str(task))
+    units, scenarios, rejected = plan_task(spec)
+    folder = Path(out)
+    record = {"schema": "tracking-twin/task/1", "task": plain_values(spec)}
+    if resume:
+        held = read_json_table(
+            folder / TASK_RECORD,
+            UsageError,
+            f"--resume: {folder} has no {TASK_RECORD}: not a selection",
+        )
+        if held.get("task") != json.loads(json.dumps(record["task"])):
+            raise UsageError(f"--resume: {folder} ran another task (or this one changed)")
+        lock_folder(folder)
+    else:
+        folder = make_out_dir(folder, force)
+    write_text(folder / TASK_RECORD, json.dumps(record, indent=1), folder)
+    try:
+        executor = LocalPool(workers) if ray is None else RayExecutor(ray or None, workers)
+    except UnitFailed as e:  # Ray not installed
+        raise UsageError(str(e)) from None
+    where = f"Ray ({ray or 'local'})" if ray is not None else f"{workers} pool workers"
+    already: list[int] = []
+
+    def counted(done: int, total: int) -> None:
+        if not already:
+            already.append(done)  # the units a resume found complete
+        if progress:
+            progress(done, total)
+
+    try:
+        run_study(units, scenarios, folder, study_unit, executor, counted)
+        measures = [{**u.values, **unit_measures(folder / "units" / u.name,
+                                                 spec.requirements.percentile)}
+                    for u in units]  # fmt: skip
+        rows = summarise(spec, measures)
+        table, _ = write_table([{k: v for k, v in m.items() if k != "poses"} for m in measures],
+                               folder, "select")  # fmt: skip
+        write_table(
+            [
+                {
+                    **{k: v for k, v in r.items() if k != "reasons"},
+                    "reasons": "; ".join(r["reasons"]),
+                }
+                for r in rows
+            ],
+            folder,
+            "candidates",
+        )
+        ran = f"{len(units) - already[0]} units ran on {where}"
+        if already[0]:
+            ran += f" ({already[0]} were complete already)"
+        _, page = write_select_report(folder, spec, rows, measures, rejected,
+                                      time.perf_counter() - start, ran)  # fmt: skip
+    except UnitFailed as e:
+        raise UsageError(f"{e}; the units done so far are in {folder / 'units'}") from None
+    finally:
+        executor.close()
+        release_lock(folder)
+    chosen = tuple(r["candidate"] for r in rows if r["selected"])
+    return SelectionOutputs(spec.id, len(rows), len(units), table, page, chosen)
+
+
 def study_unit(unit: BenchScenario, folder: str) -> str:
     """One unit of a study in a worker process: its run and results.json (no report:
     the study has its table). The folder is cleared first: a unit whose worker died,
@@ -491,6 +599,7 @@ def study_unit(unit: BenchScenario, folder: str) -> str:
 
 
 __all__ = [
+    "SelectionOutputs",
     "StudyOutputs",
     "bench",
     "load",
@@ -500,6 +609,7 @@ __all__ = [
     "scenario",
     "scenario_source",
     "score",
+    "select",
     "study_unit",
     "sweep",
 ]

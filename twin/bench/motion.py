@@ -12,6 +12,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from twin.bench_scenario import DynamicPhase, Freehand, ImportedPath
+from twin.camera_spec import CameraSpec
 from twin.config import ConfigError
 from twin.interfaces import JointLimits, JointTrajectory
 from twin.limits import MAX_LOG_BYTES
@@ -33,8 +34,10 @@ class Kinematics:
     """The arm's forward kinematics for ``tool``: the tooltip in M of a joint vector
     (``scene``: where the camera stands, for the lens frames)."""
 
-    def __init__(self, tool: str, scene: Scene | None = None) -> None:
-        self.rig = SimRig(tool, scene=scene)
+    def __init__(
+        self, tool: str, scene: Scene | None = None, camera_spec: CameraSpec | None = None
+    ) -> None:
+        self.rig = SimRig(tool, scene=scene, camera_spec=camera_spec)
 
     def tip(self, q: np.ndarray) -> np.ndarray:
         self.rig.set_configuration(q)
@@ -44,6 +47,16 @@ class Kinematics:
         """(3, 3) d tip / d q by central differences."""
         cols = [(self.tip(q + dq) - self.tip(q - dq)) / (2 * h) for dq in np.eye(3) * h]
         return np.array(cols).T
+
+
+def solve_tip(
+    fk: Kinematics, target_M: np.ndarray, guess: np.ndarray, limits: JointLimits
+) -> tuple[np.ndarray, float]:
+    """The joints (within ``limits``) that put the tooltip nearest ``target_M`` (m, in
+    MuJoCo's world), from ``guess``, and how far from it the tip stays (m)."""
+    fit = least_squares(lambda x: fk.tip(x) - target_M, guess,
+                        bounds=(limits.lower, limits.upper), xtol=1e-10)  # fmt: skip
+    return fit.x, float(np.linalg.norm(fit.fun))
 
 
 def tooltip_arc(tool: str, path_q: np.ndarray) -> np.ndarray:
@@ -211,15 +224,13 @@ def imported_trajectory(
     q, misses, turns, hand = [], [], [], []
     guess = (np.array(limits.lower) + np.array(limits.upper)) / 2
     for i, target in enumerate(p_M):
-        fit = least_squares(lambda x, p=target: fk.tip(x) - p, guess,
-                            bounds=(limits.lower, limits.upper), xtol=1e-10)  # fmt: skip
-        guess = fit.x
-        q.append(fit.x)
-        misses.append(float(np.linalg.norm(fit.fun)))
-        fk.tip(fit.x)  # the flange where the arm got to: the miss in its frame
+        guess, miss = solve_tip(fk, target, guess, limits)
+        q.append(guess)
+        misses.append(miss)
+        reached = fk.tip(guess)  # the flange where the arm got to: the miss in its frame
         T_F_M = invert(fk.rig.T_M_F())
         if targets is None:
-            hand.append(T_F_M[:3, :3] @ -fit.fun)
+            hand.append(T_F_M[:3, :3] @ (target - reached))
             continue
         T_F_T = T_F_M @ fk.rig.T_M_T()  # the tool on the flange, as mounted
         H = T_F_M @ targets[i] @ invert(T_F_T)  # what puts it on the file's pose

@@ -203,17 +203,17 @@ def tidy_rows(units: list[Unit], folders: dict[int, Path]) -> list[dict]:
     return rows
 
 
-def write_table(rows: list[dict], out: Path) -> tuple[Path, Path]:
-    """``study.csv`` and ``study.parquet`` (pyarrow) of the tidy rows."""
+def write_table(rows: list[dict], out: Path, name: str = "study") -> tuple[Path, Path]:
+    """``<name>.csv`` and ``<name>.parquet`` (pyarrow) of the tidy rows."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     columns = list(dict.fromkeys(k for r in rows for k in r))
-    with replacing_file(out / "study.csv", out, newline="") as f:
+    with replacing_file(out / f"{name}.csv", out, newline="") as f:
         w = csv.DictWriter(f, columns)
         w.writeheader()
         w.writerows(rows)
     table = pa.Table.from_pylist(rows)
-    with replacing(out / "study.parquet", out) as tmp:
+    with replacing(out / f"{name}.parquet", out) as tmp:
         pq.write_table(table, tmp)
-    return out / "study.csv", out / "study.parquet"
+    return out / f"{name}.csv", out / f"{name}.parquet"

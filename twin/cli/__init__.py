@@ -40,12 +40,15 @@ from twin.cli import (  # noqa: E402
     render,
     report,
     score,
+    select,
     sweep,
 )
 from twin.errors import TwinError, UsageError  # noqa: E402
 from twin.output import release_locks  # noqa: E402
 
-COMMAND_GROUPS = (render, bench, report, score, sweep, info, gt, hw, characterise, calibrate)
+COMMAND_GROUPS = (
+    render, bench, report, score, sweep, select, info, gt, hw, characterise, calibrate,
+)  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:
