@@ -31,6 +31,9 @@ MODE_KIND = {"color": "color", "ir1": "ir", "ir2": "ir", "depth": "depth"}
 DEFAULT_CAMERA = "d435i"
 CAMERA_GROUP = "tracking_twin.cameras"
 SHUTTERS = ("global", "rolling")
+#: The realistic rig's magnitudes a camera folder may state as its own
+#: (camera.toml ``[realism.<section>]``): its imagers' readout times.
+CAMERA_MAGNITUDES = {"motion": ("color_readout_s", "ir_readout_s")}
 
 
 @dataclass(frozen=True)
@@ -70,6 +73,9 @@ class CameraSpec:
     folder: Path | None = None
     shutter: dict[str, str] = field(default_factory=dict)
     depth_method: str | None = "active stereo"
+    #: the realistic rig's magnitudes that are this camera's own (camera.toml's
+    #: ``[realism]``: section -> key -> value), standing in for a scenario's
+    realism: dict[str, dict[str, float]] = field(default_factory=dict)
 
     @property
     def streams(self) -> tuple[str, ...]:
@@ -218,6 +224,14 @@ def _read(path: Path, name: str) -> CameraSpec:
             raise ValueError(f"{path}: device.{key} is missing (a depth camera needs it)")
         return kind(table[key])
 
+    own = raw.get("realism", {})
+    for section, values in own.items():
+        allowed = CAMERA_MAGNITUDES.get(section, ())
+        bad = [k for k in values if k not in allowed]
+        if section not in CAMERA_MAGNITUDES or bad:
+            known = ", ".join(f"{a}.{b}" for a, bs in CAMERA_MAGNITUDES.items() for b in bs)
+            raise ValueError(f"{path}: realism.{section}.{(bad or ['?'])[0]}: a camera states "
+                             f"its own {known} only")  # fmt: skip
     proj = raw.get("projector")
     return CameraSpec(
         modes=modes,
@@ -235,4 +249,5 @@ def _read(path: Path, name: str) -> CameraSpec:
         folder=path.parent,
         shutter=shutter,
         depth_method=str(dev.get("depth_method", "active stereo")) if stereo else None,
+        realism={k: {a: float(b) for a, b in v.items()} for k, v in own.items()},
     )

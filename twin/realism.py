@@ -306,6 +306,10 @@ class MotionErrors:
     - ``color_readout_s``: the colour imager's rolling shutter (OV2740): row
       ``r`` of ``H`` starts ``r / H * readout`` after the first.  10-30 ms
       for a full frame.
+    - ``ir_readout_s``: the stereo imagers' rolling shutter where they have one
+      (the D415's OV2740s; 0 for a global shutter, the D435i's and D455's
+      OV9282/OV9782): row ``r`` opens ``r / H * readout`` after the first, and
+      the frameset's timestamp is the middle row's mid-exposure.
     - ``color_jitter_s``: the colour sensor free-runs beside the stereo pair:
       each frame starts ``color_delay_s`` (``[realism.camera]``) plus a
       uniform draw in ``[0, color_jitter_s]`` after the pair (0-16 ms at 30
@@ -320,20 +324,22 @@ class MotionErrors:
     color_readout_s: float = 0.0
     color_jitter_s: float = 0.0
     blur_step_px: float = 1.0
+    ir_readout_s: float = 0.0
 
     def __post_init__(self) -> None:
         check_bounds(
-            self, ("ir_exposure_s", "color_exposure_s", "color_readout_s", "color_jitter_s"),
-            ("blur_step_px",),
+            self, ("ir_exposure_s", "color_exposure_s", "color_readout_s", "color_jitter_s",
+                   "ir_readout_s"), ("blur_step_px",),
         )  # fmt: skip
 
     def check_period(self, delay: float, fps: int, streams: tuple[str, ...]) -> None:
         """Every exposure of a frameset must end within its frame period (the
         colour's ``delay`` after the stereo pair included); ValueError if not."""
         period = 1.0 / fps
-        if any(s in streams for s in ("ir1", "ir2", "depth")) and self.ir_exposure_s > period:
+        ir = self.ir_exposure_s + self.ir_readout_s
+        if any(s in streams for s in ("ir1", "ir2", "depth")) and ir > period:
             raise ValueError(
-                f"realism.motion.ir_exposure_s = {self.ir_exposure_s}: expected at most the "
+                f"realism.motion.ir_exposure_s + ir_readout_s = {ir}: expected at most the "
                 f"frame period 1/{fps} s"
             )
         if "color" in streams:
@@ -367,6 +373,20 @@ class Realism:
     @property
     def enabled(self) -> bool:
         return any(getattr(self, s).enabled for s in _SOURCES)
+
+    def on_camera(self, own: dict[str, dict[str, float]]) -> Realism:
+        """The table on a camera whose folder states its own magnitudes (``own``,
+        camera.toml's ``[realism]``: section -> key -> value): they stand in for the
+        scenario's, which are the D435i's (the profiles were fitted to it), in every
+        section that is on."""
+        from dataclasses import replace
+
+        changes = {}
+        for section, values in own.items():
+            errors = getattr(self, section)
+            if errors.enabled:
+                changes[section] = replace(errors, **values)
+        return replace(self, **changes) if changes else self
 
     def with_rig_seed(self, rig_seed: int) -> Realism:
         from dataclasses import replace

@@ -179,3 +179,63 @@ def test_a_colour_exposure_beyond_the_frame_period_is_refused():
     with pytest.raises(ValueError, match="frame period 1/30"):
         motion.check_period(0.0, 30, ("color",))
     motion.check_period(0.0, 15, ("color",))
+
+
+def test_a_rolling_stereo_pair_sees_each_led_at_its_rows_time():
+    """The D415's stereo imagers read out row by row (its folder's ``ir_readout_s``):
+    each LED's blob is where the LED was when its row was exposed, so LEDs on other
+    rows are seen at other times, and the frameset is stamped at the middle row."""
+    from twin.camera_spec import load_camera_spec
+
+    readout, exposure = 0.016, 1e-4
+    motion = MotionErrors(True, ir_exposure_s=exposure, ir_readout_s=readout)
+    realism = Realism(motion=motion, leds=LedErrors(enabled=True, overexposure=1.0))
+    spec = load_camera_spec("d415")
+    rig = SimRig("active", camera_spec=spec, instance=RigInstance.draw(realism, "active"))
+    rig.set_configuration([0.1, -0.45, 0.0])
+    rig.set_reference(
+        JointTrajectory(np.array([0.0, 1.0]), np.array([[0.1, -0.45, 0], [0.1, 0.45, 0]]))
+    )
+    rig.step_to(0.3)
+    cam = SimCamera(rig, ("ir1",), fps=30)
+    with cam:
+        for noiser in cam._noisers.values():
+            noiser.noise = noiser.noise.__class__(enabled=False)
+        shots = []
+        for _ in range(3):
+            frames = cam.read()
+            shots.append((frames, cam.ground_truth("ir1")))
+    intr = rig.intrinsics["ir1"]
+    (f1, g1), (f2, g2) = shots[1], shots[2]
+    p1, p2 = intr.project(g1.markers_L), intr.project(g2.markers_L)
+    velocity = (p2 - p1) / (f2.timestamp - f1.timestamp)  # px/s of each LED
+    t_open = f2.timestamp - (readout + exposure) / 2  # the first row's opening
+    seen = []
+    for p, v in zip(p2, velocity, strict=True):
+        # the row where the LED is met: its place at the time its row opens
+        row_time = t_open + p[1] / intr.height * readout + exposure / 2
+        expected = p + v * (row_time - f2.timestamp)
+        c, _ = _blob_moments(f2.image("ir1"), expected)
+        seen.append((np.linalg.norm(c - expected), np.linalg.norm(c - p)))
+    print([f"{a:.2f} px (at the stamp: {b:.2f})" for a, b in seen])
+    rolling, at_stamp = np.array(seen).T
+    assert rolling.max() < 0.4  # each LED where its row saw it
+    assert rolling.sum() < 0.4 * at_stamp.sum()  # and not where a global shutter would
+    assert at_stamp.max() > 1.0  # the rows' skew is there to be seen
+
+
+def test_a_camera_folder_states_its_own_magnitudes():
+    from dataclasses import replace
+
+    from twin.bench.plan import load_bench, resolve_all
+
+    s = load_bench("paper-rig")
+    assert s.camera == "d435i" and s.realism.motion.ir_readout_s == 0.0
+    on = {c: resolve_all(replace(s, camera=c)).realism.motion for c in ("d415", "d455", "c920")}
+    assert on["d415"].ir_readout_s == 0.016
+    assert on["d415"].color_readout_s == s.realism.motion.color_readout_s  # the same OV2740
+    assert on["d455"].color_readout_s == 0.0  # a global shutter
+    assert on["c920"].color_readout_s == 0.018
+    assert resolve_all(s).realism == s.realism  # the D435i's are the profile's own
+    off = load_bench("quick")  # motion off: a camera's magnitudes change nothing
+    assert resolve_all(replace(off, camera="d415")).realism == off.realism

@@ -70,7 +70,11 @@ def trackable_tools(tracker: str) -> list[str]:
 
 
 def resolve_all(scenario: BenchScenario) -> BenchScenario:
-    return replace(scenario, trackers=tuple(resolve(r) for r in scenario.trackers))
+    """Every tracker resolved, and the realistic rig's magnitudes that are the
+    scenario's camera's own (its folder's ``[realism]``) in place of the scenario's."""
+    own = load_camera_spec(scenario.camera).realism
+    return replace(scenario, trackers=tuple(resolve(r) for r in scenario.trackers),
+                   realism=scenario.realism.on_camera(own))  # fmt: skip
 
 
 def select_trackers(scenario: BenchScenario, names: list[str] | None) -> BenchScenario:

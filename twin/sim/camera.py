@@ -449,9 +449,12 @@ class SimCamera(CameraContext):
         stereo = [s for s in self.streams if s in ("ir1", "ir2")]
         paired = any(s != "color" for s in self.streams)
         events: list[tuple[float, int, str]] = []
+        ir_span = m.ir_exposure_s + m.ir_readout_s
         if stereo:
-            ir = GlobalExposure(m.ir_exposure_s, subframe_count(
-                self._speed("ir1"), m.ir_exposure_s, m.blur_step_px))  # fmt: skip
+            n = subframe_count(self._speed("ir1"), ir_span, m.blur_step_px)
+            ir = (RollingExposure(0.0, m.ir_readout_s, m.ir_exposure_s,
+                                  rig.intrinsics["ir1"].height, n)
+                  if m.ir_readout_s else GlobalExposure(m.ir_exposure_s, n))  # fmt: skip
             events += [(t0 + t, 0, "ir") for t in ir.times()]
         colour = None
         if "color" in self.streams:
@@ -463,9 +466,10 @@ class SimCamera(CameraContext):
                 subframe_count(self._speed("color"), span, m.blur_step_px),
             )  # fmt: skip
             events += [(t, 2, "color") for t in colour.times()]
-        stamp = t0 + m.ir_exposure_s / 2 if paired else float(colour.times().mean())
+        stamp = t0 + ir_span / 2 if paired else float(colour.times().mean())
         events.append((stamp, 1, "stamp"))
         sums: dict[str, np.ndarray] = {}
+        rolled: dict[str, list[np.ndarray]] = {}
         shots: list[np.ndarray] = []
         images: dict[str, np.ndarray] = {}
         for t, _, what in sorted(events):
@@ -473,6 +477,9 @@ class SimCamera(CameraContext):
             if what == "ir":
                 dots = self._dots()
                 for s in stereo:
+                    if isinstance(ir, RollingExposure):  # each row blends its own slots
+                        rolled.setdefault(s, []).append(self._clean(s, dots))
+                        continue
                     image = self._clean(s, dots).astype(np.float32)
                     sums[s] = sums[s] + image if s in sums else image
             elif what == "color":
@@ -483,7 +490,10 @@ class SimCamera(CameraContext):
                     images["depth"] = self._depth()
         self._remember_points()
         for s in stereo:
-            mean = np.clip(np.rint(sums[s] / ir.n), 0, 255).astype(np.uint8)
+            if s in rolled:
+                mean = ir.blend(rolled[s])
+            else:
+                mean = np.clip(np.rint(sums[s] / ir.n), 0, 255).astype(np.uint8)
             images[s] = self._noisers[s].apply(mean, self._rngs[s])
         if colour is not None:
             images["color"] = self._noisers["color"].apply(colour.blend(shots), self._rngs["color"])
