@@ -28,3 +28,8 @@ def wait_to_be_killed(pidfile: str, out: str, value: int) -> int:
         time.sleep(120)  # the test kills this process long before
     Path(out).write_text(str(value))
     return value
+
+
+def renderer_threads(out: str) -> None:
+    """Write what the worker's CPU renderer would be given (LP_NUM_THREADS)."""
+    Path(out).write_text(os.environ.get("LP_NUM_THREADS", "unset"))

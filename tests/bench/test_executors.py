@@ -125,3 +125,21 @@ def test_a_study_stopped_by_ctrl_c_resumes_to_the_same_table(tmp_path):
     fresh = tmp_path / "fresh"
     assert main(["sweep", "smoke-study", "--out", str(fresh), "--workers", "1"]) == 0
     assert _table(out) == _table(fresh)
+
+
+def test_each_workers_renderer_takes_its_share_of_the_cores(tmp_path, monkeypatch):
+    from tests.executor_units import renderer_threads
+    from twin.bench.executors import render_threads
+
+    monkeypatch.delenv("LP_NUM_THREADS", raising=False)
+    cores = os.cpu_count() or 1
+    assert render_threads(1) == cores and render_threads(cores) == 1
+    assert render_threads(4 * cores) == 1
+    out = tmp_path / "threads"
+    LocalPool(2).run([Task("u", renderer_threads, (str(out),))], lambda key: None)
+    assert out.read_text() == str(max(1, cores // 2))
+    LocalPool(2, share=False).run([Task("u", renderer_threads, (str(out),))], lambda key: None)
+    assert out.read_text() == "unset"  # llvmpipe's own: every core, in every worker
+    monkeypatch.setenv("LP_NUM_THREADS", "3")  # the user's choice stands
+    LocalPool(2).run([Task("u", renderer_threads, (str(out),))], lambda key: None)
+    assert out.read_text() == "3"

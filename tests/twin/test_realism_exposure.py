@@ -239,3 +239,20 @@ def test_a_camera_folder_states_its_own_magnitudes():
     assert resolve_all(s).realism == s.realism  # the D435i's are the profile's own
     off = load_bench("quick")  # motion off: a camera's magnitudes change nothing
     assert resolve_all(replace(off, camera="d415")).realism == off.realism
+
+
+def test_the_fast_blend_rounds_as_numpy_does():
+    """``to_uint8`` and the in-place blend give numpy's rint-clip-cast bit for bit
+    (halves to even, saturation at both ends): a speed-up, not a change of frames."""
+    from twin.sim.exposure import to_uint8
+
+    rng = np.random.default_rng(5)
+    x = rng.uniform(-5, 260, (480, 640, 3)).astype(np.float32)
+    x[0, :40, 0] = np.arange(40, dtype=np.float32) / 2 - 4  # exact halves, negatives
+    np.testing.assert_array_equal(to_uint8(x), np.clip(np.rint(x), 0, 255).astype(np.uint8))
+    shutter = RollingExposure(0.0, 0.012, 0.015, 480, 5)
+    shots = [rng.integers(0, 256, (480, 640, 3), dtype=np.uint8) for _ in range(5)]
+    w = shutter.row_weights()
+    ref = sum(wi.reshape(480, 1, 1) * s for wi, s in zip(w, shots, strict=True))
+    expected = np.clip(np.rint(ref.astype(np.float32)), 0, 255).astype(np.uint8)
+    np.testing.assert_array_equal(shutter.blend(shots), expected)

@@ -53,12 +53,22 @@ class Executor(Protocol):
 PR_SET_PDEATHSIG = 1
 
 
-def _worker_start(parent: int) -> None:
+def render_threads(workers: int) -> int:
+    """Threads for each worker's CPU renderer (Mesa's llvmpipe, ``LP_NUM_THREADS``):
+    the cores shared out between the workers, so that the workers' renderers do not
+    fight for them (llvmpipe takes every core by default, in every worker)."""
+    return max(1, (os.cpu_count() or 1) // max(1, workers))
+
+
+def _worker_start(parent: int, threads: int = 0) -> None:
     """A worker leaves Ctrl-C to the parent, which ends the workers itself (a worker
     that took it would report it as its task's result and take the next); and it dies
     with its parent: a parent killed outright (SIGKILL, an out-of-memory kill) cannot
     end its workers, and orphans would finish their units, then idle for ever
-    holding the caller's stdout and stderr."""
+    holding the caller's stdout and stderr.  ``threads``: its renderer's share of
+    the cores, unless the caller set ``LP_NUM_THREADS`` itself (0: llvmpipe's own)."""
+    if threads:
+        os.environ.setdefault("LP_NUM_THREADS", str(threads))
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if sys.platform.startswith("linux"):
         import ctypes
@@ -74,8 +84,9 @@ class LocalPool:
 
     name = "pool"
 
-    def __init__(self, workers: int) -> None:
+    def __init__(self, workers: int, share: bool = True) -> None:
         self.workers = max(1, workers)
+        self.share = share  # each worker's renderer on its share of the cores
 
     def run(self, tasks: Sequence[Task], done: Callable[[str], None]) -> None:
         context = multiprocessing.get_context("spawn")
@@ -86,7 +97,7 @@ class LocalPool:
                 max_workers=self.workers,
                 mp_context=context,
                 initializer=_worker_start,
-                initargs=(os.getpid(),),
+                initargs=(os.getpid(), render_threads(self.workers) if self.share else 0),
             ) as pool:
                 futures = {pool.submit(t.fn, *t.args): k for k, t in left.items()}
                 try:

@@ -29,6 +29,7 @@ from twin.sim.exposure import (
     RollingExposure,
     color_start,
     subframe_count,
+    to_uint8,
 )
 from twin.sim.lens import lens_for
 from twin.sim.projector import DotProjector
@@ -480,8 +481,11 @@ class SimCamera(CameraContext):
                     if isinstance(ir, RollingExposure):  # each row blends its own slots
                         rolled.setdefault(s, []).append(self._clean(s, dots))
                         continue
-                    image = self._clean(s, dots).astype(np.float32)
-                    sums[s] = sums[s] + image if s in sums else image
+                    clean = self._clean(s, dots)
+                    if s in sums:
+                        sums[s] += clean
+                    else:
+                        sums[s] = clean.astype(np.float32)
             elif what == "color":
                 shots.append(self._clean("color", None))
             else:
@@ -493,7 +497,7 @@ class SimCamera(CameraContext):
             if s in rolled:
                 mean = ir.blend(rolled[s])
             else:
-                mean = np.clip(np.rint(sums[s] / ir.n), 0, 255).astype(np.uint8)
+                mean = to_uint8(np.divide(sums[s], ir.n, out=sums[s]))
             images[s] = self._noisers[s].apply(mean, self._rngs[s])
         if colour is not None:
             images["color"] = self._noisers["color"].apply(colour.blend(shots), self._rngs["color"])

@@ -1,0 +1,129 @@
+"""What the twin costs beside what it tests, before and after a change, side by side.
+
+Each case runs ``twin bench`` twice in this one run: with the code of ``--before``
+(a git revision, checked out in a temporary worktree and put first on the path;
+the models and scenarios are this checkout's) and with this checkout's.  For each:
+the command's wall time, the runner's real-time factor (protocol seconds over its
+wall seconds, as `twin bench` prints it), the trackers' own time summed from
+frames.csv's ``track_ms``, and the twin's own cost: wall time x the cores in use
+minus the trackers' time, over the trackers' time.  frames.csv of the two (every
+column but ``track_ms``) must be identical: these are speed-ups, not changes.
+
+    MUJOCO_GL=egl python benchmarks/twin_cost.py --before bb097b3 [--full] [--docs]
+
+``--full`` adds the paper's whole protocol (paper-v1, about 3 minutes a run here)
+and the realistic rig's (paper-rig, about 7).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import hashlib
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from record import write  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The realistic rig at the quick protocol's size (static 20 frames, a 4 s loop).
+RIG_QUICK = """kind = "bench"
+base = "paper-rig-matcher-v3"
+id = "rig-quick"
+description = "the realistic rig at the quick protocol's size"
+
+[static]
+frames = 20
+
+[dynamic]
+duration = 4.0
+"""
+
+
+def frames_digest(run: Path) -> str:
+    """SHA-256 of frames.csv without its timing column."""
+    h = hashlib.sha256()
+    with open(run / "frames.csv", newline="") as f:
+        for row in csv.DictReader(f):
+            row.pop("track_ms", None)
+            h.update(repr(sorted(row.items())).encode())
+    return h.hexdigest()
+
+
+def trackers_s(run: Path) -> float:
+    with open(run / "frames.csv", newline="") as f:
+        return sum(float(r["track_ms"] or 0.0) for r in csv.DictReader(f)) / 1e3
+
+
+def bench(args: list[str], out: Path, code: Path | None) -> dict:
+    env = dict(os.environ)
+    if code is not None:
+        env["PYTHONPATH"] = f"{code}{os.pathsep}{env.get('PYTHONPATH', '')}"
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, "-m", "twin", "-q", "bench", *args, "--out", str(out)],
+                          env=env, capture_output=True, text=True, check=True)  # fmt: skip
+    wall = time.perf_counter() - start
+    rtf = float(re.search(r"real-time factor ([0-9.]+)", done.stdout)[1])
+    cores = min(os.cpu_count() or 1, 2)
+    tracked = trackers_s(out)
+    return {"wall": wall, "rtf": rtf, "trackers": tracked,
+            "own": (wall * cores - tracked) / tracked, "digest": frames_digest(out)}  # fmt: skip
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--before", required=True, help="the git revision to compare with")
+    p.add_argument("--full", action="store_true", help="add paper-v1 and paper-rig")
+    p.add_argument("--docs", action="store_true", help="write benchmarks/results/twin_cost.md")
+    a = p.parse_args()
+    with tempfile.TemporaryDirectory(prefix="twin-cost-") as tmp:
+        tmp = Path(tmp)
+        before = tmp / "before"
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(before),
+                        a.before], check=True, capture_output=True)  # fmt: skip
+        try:
+            (tmp / "rig-quick.toml").write_text(RIG_QUICK)
+            cases = [
+                ("`twin bench --quick`", ["--quick"]),
+                ("realistic rig, quick size", ["--scenario", str(tmp / "rig-quick.toml")]),
+            ]
+            if a.full:
+                cases += [
+                    ("paper-v1 (full protocol)", ["--scenario", "paper-v1"]),
+                    ("paper-rig (full protocol, one rig)", ["--scenario", "paper-rig"]),
+                ]
+            lines = [
+                "| case | code | command s | real-time factor | trackers s | twin's own "
+                "cost / trackers' | frames.csv as before |",
+                "|---|---|---|---|---|---|---|",
+            ]
+            for i, (label, args) in enumerate(cases):
+                old = bench(args, tmp / f"b{i}", before)
+                new = bench(args, tmp / f"a{i}", None)
+                for name, r in (("before", old), ("after", new)):
+                    same = "" if name == "before" else str(r["digest"] == old["digest"])
+                    lines.append(f"| {label} | {name} | {r['wall']:.1f} | {r['rtf']:.2f} | "
+                                 f"{r['trackers']:.1f} | {r['own']:.2f} | {same} |")  # fmt: skip
+                print(lines[-2], lines[-1], sep="\n", flush=True)
+        finally:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
+                            str(before)], check=False, capture_output=True)  # fmt: skip
+    command = f"MUJOCO_GL=egl python benchmarks/twin_cost.py --before {a.before}" + (
+        " --full" if a.full else ""
+    )
+    intro = ("Each case run with the code of the revision before and with this checkout's, "
+             "one after the other; the twin's own cost is the command's wall time x the 2 "
+             "cores minus the trackers' summed time, over the trackers' time.")  # fmt: skip
+    print("\n".join([intro, "", *lines]))
+    if a.docs:
+        write("twin_cost", command, [intro, "", *lines])
+
+
+if __name__ == "__main__":
+    main()
