@@ -101,6 +101,25 @@ def note(text: str) -> None:
         print(text, file=sys.stderr, flush=True)
 
 
+def unit_progress(label: str):
+    """A ``progress(done, total)`` for units on an executor that notes the count, the
+    time so far and the time left (units a resume found complete do not count)."""
+    import time
+
+    start = time.perf_counter()
+    first: list[int] = []
+
+    def progress(done: int, total: int) -> None:
+        elapsed = time.perf_counter() - start
+        if not first:
+            first.append(done)
+        ran = done - first[0]
+        eta = f", ETA {elapsed / ran * (total - done):.0f} s" if ran and done < total else ""
+        note(f"{label}: {done}/{total} units, {elapsed:.0f} s{eta}")
+
+    return progress
+
+
 def progress_bar(label: str, k: int, n: int, fps: float) -> None:
     """The runner's progress: a tqdm bar with its ETA on a terminal; in a log (stderr
     not a terminal) a plain line at each quarter, so lines never run together."""

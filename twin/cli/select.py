@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from twin.cli.common import add_executor_arguments, at_least, note
+from twin.cli.common import add_executor_arguments, at_least, unit_progress
 
 
 def cmd_select(args: argparse.Namespace) -> int:
@@ -16,15 +16,7 @@ def cmd_select(args: argparse.Namespace) -> int:
 
     at_least(args.workers, 1, "--workers")
     start = time.perf_counter()
-    first: list[int] = []
-
-    def progress(done: int, total: int) -> None:
-        elapsed = time.perf_counter() - start
-        if not first:
-            first.append(done)  # units already complete (a resume) do not count for the ETA
-        ran = done - first[0]
-        eta = f", ETA {elapsed / ran * (total - done):.0f} s" if ran and done < total else ""
-        note(f"{args.task}: {done}/{total} units, {elapsed:.0f} s{eta}")
+    progress = unit_progress(args.task)
 
     try:
         done = twin.api.select(args.task, args.out, workers=args.workers, ray=args.ray,

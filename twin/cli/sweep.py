@@ -6,11 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from twin.cli.common import (
-    add_executor_arguments,
-    at_least,
-    note,
-)
+from twin.cli.common import add_executor_arguments, at_least, note, unit_progress
 
 #: studies of this many units say how their plan's check goes (about 20 ms a unit)
 CHECK_NOTE_FROM = 200
@@ -23,15 +19,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     at_least(args.workers, 1, "--workers")
     start = time.perf_counter()
-    first: list[int] = []
-
-    def progress(done: int, total: int) -> None:
-        elapsed = time.perf_counter() - start
-        if not first:
-            first.append(done)  # units already complete (a resume) do not count for the ETA
-        ran = done - first[0]
-        eta = f", ETA {elapsed / ran * (total - done):.0f} s" if ran and done < total else ""
-        note(f"{args.study}: {done}/{total} units, {elapsed:.0f} s{eta}")
+    progress = unit_progress(args.study)
 
     def checked(k: int, n: int) -> None:  # a large plan says it is being checked
         if n >= CHECK_NOTE_FROM and (k == 0 or k == n or k % (n // 4 or 1) == 0):
