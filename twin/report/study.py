@@ -74,7 +74,7 @@ def factor_figure(rows: Sequence[dict], study: Study, key: str, path: Path) -> P
             at = np.arange(len(x)) + (i - (len(trackers) - 1) / 2) * 0.06  # side by side
             line = ax.plot(at, y * scale, marker="o", label=t)[0]
             ax.vlines(at, lo * scale, hi * scale, color=line.get_color(), lw=1.5)
-            ax.set_xticks(range(len(x)), [_level(v) for v in x])
+            _ticks(ax.set_xticks, [_level(v) for v in x])
         ax.set_xlabel(key)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
@@ -82,6 +82,15 @@ def factor_figure(rows: Sequence[dict], study: Study, key: str, path: Path) -> P
         ax.set_visible(False)
     panels[0].legend(fontsize=7)
     return save_figure(fig, path, path.parent.parent)  # in the study's figures/
+
+
+def _ticks(set_ticks, labels: list[str], most: int = 9, rotate: bool = False) -> None:
+    """A tick at every level, labelled at no more than ``most`` of them (a factor of
+    25 levels labels every third), turned when asked (long names)."""
+    every = -(-len(labels) // most)
+    shown = [t if i % every == 0 else "" for i, t in enumerate(labels)]
+    set_ticks(range(len(labels)), shown, rotation=30 if rotate or every > 1 else 0,
+              ha="right" if rotate or every > 1 else "center")  # fmt: skip
 
 
 def heat_map(rows: Sequence[dict], study: Study, a: str, b: str, path: Path) -> Path:
@@ -93,15 +102,17 @@ def heat_map(rows: Sequence[dict], study: Study, a: str, b: str, path: Path) -> 
     trackers = list(dict.fromkeys(r["tracker"] for r in picked))
     la = next(f.levels for f in study.factors if f.key == a)
     lb = next(f.levels for f in study.factors if f.key == b)
-    fig, axes = subplots(1, len(trackers), figsize=(3.6 * len(trackers), 3.2), squeeze=False)
+    size = (max(3.6, 1.8 + 0.45 * len(la)), max(3.2, 1.6 + 0.2 * len(lb)))
+    fig, axes = subplots(1, len(trackers), figsize=(size[0] * len(trackers), size[1]),
+                         squeeze=False)  # fmt: skip
     for ax, t in zip(axes[0], trackers, strict=True):
         grid = np.full((len(lb), len(la)), np.nan)
         for r in picked:
             if r["tracker"] == t:
                 grid[lb.index(r[b]), la.index(r[a])] = r["value"] * 1e3
-        im = ax.imshow(grid, origin="lower", cmap="viridis")
-        ax.set_xticks(range(len(la)), [_level(v) for v in la])
-        ax.set_yticks(range(len(lb)), [_level(v) for v in lb])
+        im = ax.imshow(grid, origin="lower", cmap="viridis", aspect="auto")
+        _ticks(ax.set_xticks, [_level(v) for v in la], rotate=any(len(_level(v)) > 4 for v in la))
+        _ticks(ax.set_yticks, [_level(v) for v in lb], most=16)
         ax.set_xlabel(a)
         ax.set_ylabel(b)
         ax.set_title(f"{t}: TRE, mm", fontsize=9)
