@@ -48,7 +48,7 @@ def _measure(label: str, rig: int, tre: float, detection: float) -> dict:
 
 
 def test_a_requirement_is_met_on_the_worse_end_of_the_rigs_band():
-    # a: every rig under 2 mm; b: median 1 mm but its 95th percentile over rigs 2.6 mm
+    # a: every rig under 2 mm; b: median 1 mm but its 95th percentile over rigs 2.71 mm
     measures = [_measure("a", i, t, 1.0) for i, t in enumerate([1.5e-3, 1.6e-3, 1.7e-3, 1.8e-3])]
     measures += [_measure("b", i, t, 1.0) for i, t in enumerate([0.8e-3, 0.9e-3, 1.1e-3, 3e-3])]
     measures += [_measure("c", 0, 0.5e-3, 0.5)]
