@@ -371,9 +371,12 @@ def bench_table(name_or_path: str | Path) -> tuple[Path, dict]:
             names = " -> ".join(p.stem for p in [*chain, here])
             raise ConfigError(f"{path}: its bases form a loop or a chain too long ({names})")
         table = read_toml(here)
-        if table.pop("kind", None) != "bench":
+        kind = table.pop("kind", None)
+        if kind != "bench":
             what = f"{chain[-1]}: base = {here.stem!r} is" if chain else f"{here}:"
-            raise ConfigError(f'{what} not a bench scenario (expected kind = "bench")')
+            runs = {"study": "; a study runs with `twin sweep`",
+                    "task": "; a selection task runs with `twin select`"}.get(kind, "")  # fmt: skip
+            raise ConfigError(f'{what} not a bench scenario (expected kind = "bench"){runs}')
         chain.append(here)
         base = table.pop("base", None)
         tables.append(table)
