@@ -51,7 +51,7 @@ class ArucoTracker(TrackerBase):
         if config.corner_refinement:
             params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
         self._detector = cv2.aruco.ArucoDetector(dictionary, params)
-        self._corners_T = {i: c for i, c in model.fiducials}
+        self._corners_T = dict(model.fiducials)
         if model.fiducials:
             return
         h, w = cv2.imread(str(model.target_image), cv2.IMREAD_GRAYSCALE).shape

@@ -80,6 +80,8 @@ class ImageTargetDepthTracker(ImageTargetTracker):
         tl, tr, br, bl = model.target_corners
         self._centre_T = (tl + tr + br + bl) / 4
         self._x_T, self._y_T = (tr - tl), (bl - tl)  # the face's edges in T
+        normal = np.cross(self._x_T, self._y_T)
+        self._n_T = normal / np.linalg.norm(normal)  # its outward normal in T
 
     def _face_points(self, frames: FrameSet, T_c_T: np.ndarray) -> np.ndarray:
         """Depth points (color frame, m) on the inset printed face by the RGB pose."""
@@ -103,8 +105,7 @@ class ImageTargetDepthTracker(ImageTargetTracker):
         # on the face as the color image sees it (each point's ray met with the RGB
         # plane: RGB's own depth error moves nothing), then the nearest surface there
         R, tl_c = T_c_T[:3, :3], T_c_T[:3, :3] @ tl + T_c_T[:3, 3]
-        normal = np.cross(self._x_T, self._y_T)
-        n_c = R @ (normal / np.linalg.norm(normal))
+        n_c = R @ self._n_T
         with np.errstate(divide="ignore", invalid="ignore"):
             hit = p_c * ((tl_c @ n_c) / (p_c @ n_c))[:, None]
         q = (hit - tl_c) @ R
@@ -127,8 +128,7 @@ class ImageTargetDepthTracker(ImageTargetTracker):
             return ToolEstimate("color", reason=f"{len(points)} depth points on the target "
                                 f"(need {need})", n_markers=rgb.n_markers)  # fmt: skip
         centre, n, residual = fit_plane(points)
-        face = np.cross(self._x_T, self._y_T)
-        n_rgb = T[:3, :3] @ (face / np.linalg.norm(face))
+        n_rgb = T[:3, :3] @ self._n_T
         n = n if n @ n_rgb > 0 else -n
         o = T[:3, :3] @ self._centre_T + T[:3, 3]  # the face's centre by RGB
         ray = o / np.linalg.norm(o)

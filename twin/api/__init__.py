@@ -422,6 +422,25 @@ class StudyOutputs(NamedTuple):
     report: Path
 
 
+def _workers(workers: int | None) -> int:
+    """The units' worker count: every core by default; UsageError below one."""
+    workers = os.cpu_count() or 1 if workers is None else workers
+    if workers < 1:
+        raise UsageError(f"--workers {workers}: expected an integer >= 1")
+    return workers
+
+
+def _unit_executor(workers: int, ray: str | None):
+    """The executor of a study's or a selection's units: a process pool of ``workers``,
+    or Ray (``ray``: "" for a local cluster, else its address)."""
+    from twin.bench.executors import LocalPool, RayExecutor, UnitFailed
+
+    try:
+        return LocalPool(workers) if ray is None else RayExecutor(ray or None, workers)
+    except UnitFailed as e:  # Ray not installed
+        raise UsageError(str(e)) from None
+
+
 def sweep(
     study: str | Path,
     out: str | Path,
@@ -438,7 +457,7 @@ def sweep(
     cluster, else its address) into ``out``, resuming what a stopped study left with
     ``resume``; write its tidy table and report. ``progress(units done, units in all)``;
     ``checked(units checked, units in all)`` while the plan is checked."""
-    from twin.bench.executors import LocalPool, RayExecutor, UnitFailed
+    from twin.bench.executors import UnitFailed
     from twin.bench.study import prepare, run_study, write_table
     from twin.config import plain_values
     from twin.output import lock_folder, release_lock
@@ -446,9 +465,7 @@ def sweep(
     from twin.run_folder import make_out_dir
     from twin.study import StudyRecordError, read_record, read_study, write_record
 
-    workers = os.cpu_count() or 1 if workers is None else workers
-    if workers < 1:
-        raise UsageError(f"--workers {workers}: expected an integer >= 1")
+    workers = _workers(workers)
     spec, base = read_study(str(study))
     units, scenarios = prepare(spec, base, checked)  # every unit checked before --out is made
     folder = Path(out)
@@ -463,10 +480,7 @@ def sweep(
     else:
         folder = make_out_dir(folder, force)
     write_record(folder, spec)
-    try:
-        executor = LocalPool(workers) if ray is None else RayExecutor(ray or None, workers)
-    except UnitFailed as e:  # Ray not installed
-        raise UsageError(str(e)) from None
+    executor = _unit_executor(workers, ray)
     try:
         rows = run_study(units, scenarios, folder, study_unit, executor, progress)
         csv_path, parquet = write_table(rows, folder)
@@ -512,7 +526,7 @@ def select(
     import json
     import time
 
-    from twin.bench.executors import LocalPool, RayExecutor, UnitFailed
+    from twin.bench.executors import UnitFailed
     from twin.bench.select import plan_task, unit_measures
     from twin.bench.study import run_study, write_table
     from twin.config import plain_values, read_json_table
@@ -522,9 +536,7 @@ def select(
     from twin.task import read_task
 
     start = time.perf_counter()
-    workers = os.cpu_count() or 1 if workers is None else workers
-    if workers < 1:
-        raise UsageError(f"--workers {workers}: expected an integer >= 1")
+    workers = _workers(workers)
     spec = read_task(str(task))
     units, scenarios, rejected = plan_task(spec)
     folder = Path(out)
@@ -541,10 +553,7 @@ def select(
     else:
         folder = make_out_dir(folder, force)
     write_text(folder / TASK_RECORD, json.dumps(record, indent=1), folder)
-    try:
-        executor = LocalPool(workers) if ray is None else RayExecutor(ray or None, workers)
-    except UnitFailed as e:  # Ray not installed
-        raise UsageError(str(e)) from None
+    executor = _unit_executor(workers, ray)
     where = f"Ray ({ray or 'local'})" if ray is not None else f"{workers} pool workers"
     already: list[int] = []
 

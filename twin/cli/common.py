@@ -101,6 +101,26 @@ def note(text: str) -> None:
         print(text, file=sys.stderr, flush=True)
 
 
+def add_unit_run_arguments(p: argparse.ArgumentParser, what: str, units: str) -> None:
+    """``--out``, the executor's options, ``--resume`` and ``--force`` of a command
+    that runs units into a folder (``twin sweep``, ``twin select``)."""
+    p.add_argument("--out", required=True, help=f"the {what}'s folder")
+    add_executor_arguments(p, units)
+    p.add_argument("--resume", action="store_true", help="run the units --out lacks")
+    p.add_argument("--force", action="store_true", help="write into a non-empty --out")
+
+
+def interrupted_units(command: str, target: str, out: str) -> int:
+    """Ctrl-C in a command that runs units: where the units done are, and the line
+    that runs the rest; the exit status 130."""
+    print(
+        f"\ntwin {command}: interrupted; the units done so far are in {Path(out) / 'units'}: "
+        f"twin {command} {target} --out {out} --resume runs the rest",
+        file=sys.stderr,
+    )
+    return 130
+
+
 def unit_progress(label: str):
     """A ``progress(done, total)`` for units on an executor that notes the count, the
     time so far and the time left (units a resume found complete do not count)."""

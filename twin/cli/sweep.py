@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
-from twin.cli.common import add_executor_arguments, at_least, note, unit_progress
+from twin.cli.common import (
+    add_unit_run_arguments,
+    at_least,
+    interrupted_units,
+    note,
+    unit_progress,
+)
 
 #: studies of this many units say how their plan's check goes (about 20 ms a unit)
 CHECK_NOTE_FROM = 200
@@ -31,12 +35,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             force=args.force, progress=progress, checked=checked,
         )  # fmt: skip
     except KeyboardInterrupt:
-        print(
-            f"\ntwin sweep: interrupted; the units done so far are in {Path(args.out) / 'units'}: "
-            f"twin sweep {args.study} --out {args.out} --resume runs the rest",
-            file=sys.stderr,
-        )
-        return 130
+        return interrupted_units("sweep", args.study, args.out)
     where = f"Ray ({args.ray or 'local'})" if args.ray is not None else f"{args.workers} workers"
     print(f"{done.study}: {done.units} units on {where} in {time.perf_counter() - start:.0f} s; "
           f"{done.table}, {done.parquet} and {done.report}")  # fmt: skip
@@ -46,8 +45,5 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sweep", help="run a study's units on a local process pool or Ray")
     p.add_argument("study", help='a study file (kind = "study") or a shipped study\'s name')
-    p.add_argument("--out", required=True, help="the study's folder")
-    add_executor_arguments(p, "the study's units")
-    p.add_argument("--resume", action="store_true", help="run the units --out lacks")
-    p.add_argument("--force", action="store_true", help="write into a non-empty --out")
+    add_unit_run_arguments(p, "study", "the study's units")
     p.set_defaults(func=cmd_sweep)
