@@ -206,3 +206,25 @@ def test_matched_depth_carries_the_d4s_noise_or_the_matchers_own():
     expected = np.hypot(0.08, unit / np.sqrt(12))
     assert spread["d4"] == pytest.approx(expected, rel=0.15), (spread, expected)
     assert spread["imagers"] > 1.2 * spread["d4"], spread
+
+
+def test_a_still_scenes_depth_geometry_is_kept_and_only_the_draws_differ():
+    """depth_model from a held depth_geometry is depth_model from the depth itself, bit for
+    bit, frame after frame (same generator), with every effect on: a still scene's
+    fattened silhouettes, bands and minimum range are worked out once."""
+    from twin.sim.sensor import depth_geometry
+
+    spec = load_camera_spec()
+    intr = spec.mode("depth").intrinsics
+    z = np.full((intr.height, intr.width), 1.5, np.float32)
+    z[200:300, 400:500] = 0.5
+    z[:, :3] = 0.0
+    model = DepthNoise(edge_width=2, edge_holes=0.3)
+    args = (intr, spec.baseline, 0.001, spec.disparity_search, model)
+    held = depth_geometry(z, intr, spec.baseline, spec.disparity_search, model)
+    a, b = np.random.default_rng(5), np.random.default_rng(5)
+    frames = [(depth_model(z, *args, a), depth_model(held, *args, b)) for _ in range(3)]
+    for direct, kept in frames:
+        np.testing.assert_array_equal(direct, kept)
+    assert not np.array_equal(frames[0][1], frames[1][1])  # the noise and holes are new
+    assert held.valid[250, 400 - 27 : 400].sum() == 0  # the occluded strip stays out

@@ -109,6 +109,34 @@ def test_image_noise_statistics():
     assert np.all(gain.apply(colour, rng) == 255)  # saturates, does not wrap
 
 
+@pytest.mark.parametrize("shape", [(1080, 1920, 3), (480, 848), (7, 5)])
+def test_image_noise_in_blocks_is_the_whole_image_computation(shape):
+    """The noiser works in blocks of rows (the last one short) and looks a still image's
+    tables up once: its frames are those of the whole-image formula, bit for bit."""
+    import cv2
+
+    from twin.sensor_model import ImageNoise
+    from twin.sim.sensor import ImageNoiser
+
+    noise = ImageNoise(read_noise=2.0, shot_noise=0.3, gain=1.25)
+    image = np.random.default_rng(3).integers(0, 256, shape, dtype=np.uint8)
+    noiser = ImageNoiser(noise, image.size, np.random.default_rng(1))
+    reference = ImageNoiser(noise, image.size, np.random.default_rng(1))
+    a, b = np.random.default_rng(2), np.random.default_rng(2)
+    for still in (False, True, True):
+        got = noiser.apply(image, a, still=still)
+        offset = int(b.integers(0, reference._bank.size - image.size + 1))
+        z = reference._bank[offset : offset + image.size].reshape(shape)
+        sigma = cv2.LUT(image, reference._sigma) * z
+        want = cv2.add(cv2.LUT(image, reference._signal), sigma, dtype=cv2.CV_8U)
+        np.testing.assert_array_equal(got, want)
+    assert noiser._looked_up is not None and noiser._looked_up[0] is image
+    moved = image.copy()
+    moved[0] ^= 1  # another array: its own tables, not the held ones
+    np.testing.assert_array_equal(noiser.apply(moved, np.random.default_rng(4), still=True),
+                                  noiser.apply(moved, np.random.default_rng(4)))  # fmt: skip
+
+
 def test_same_scenario_and_seed_give_byte_identical_frames():
     scenario = load_scenario("render-v1").with_overrides(frames=2)
     runs = []

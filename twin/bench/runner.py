@@ -47,6 +47,7 @@ from twin.scene import Scene
 from twin.sim.backend import SimBackend
 from twin.sim.rig import SimRig
 from twin.tools import ToolModel
+from twin.transforms import apply, invert
 
 Progress = Callable[[str, int, int, float], None]
 
@@ -123,13 +124,25 @@ def programmed_path(
     """Tooltip of the programmed trajectory in ``stream``'s lens frame of ``camera`` (the
     registry's name; default the D435i), by forward kinematics (``scene``: where the
     camera stands; a free-floating tool displaced by the ``hand``)."""
+    return programmed_paths(tool, [stream], trajectory, intrinsics, scene, camera)[stream]
+
+
+def programmed_paths(
+    tool: str, streams: Sequence[str], trajectory, intrinsics: Mapping[str, Intrinsics],
+    scene: Scene | None = None, camera: str | None = None,
+) -> dict[str, np.ndarray]:  # fmt: skip
+    """``programmed_path`` in each of ``streams``' lens frames, from one pass of the
+    kinematics (a loop samples the trajectory at the physics' rate: ~10,000 poses)."""
     floats = trajectory.hand is not None
     rig = SimRig(tool, intrinsics, load_camera_spec(camera), scene=scene, hand=floats)
-    tips = []
+    streams = list(dict.fromkeys(streams))
+    tips: dict[str, list[np.ndarray]] = {s: [] for s in streams}
     for i, q in enumerate(trajectory.q):
         rig.set_configuration(q, hand=trajectory.hand[i] if floats else None)
-        tips.append(rig.ground_truth(stream).tip_L)
-    return np.array(tips)
+        tip_M = rig.tip_M()
+        for s in streams:  # as rig.ground_truth(s).tip_L, without the rest of the GT
+            tips[s].append(apply(invert(rig.T_M_lens(s)), tip_M))
+    return {s: np.array(t) for s, t in tips.items()}
 
 
 class RowSink(Protocol):
@@ -230,10 +243,12 @@ class GroupRun:
         )
         if warning:
             self.writer.warn(warning)
+        paths = programmed_paths(
+            group.tool, [t.report_stream for t in self.trackers.values()], trajectory,
+            self.intrinsics, self.scenario.scene, self.scenario.camera,
+        )  # fmt: skip
         for name, tracker in self.trackers.items():
-            path = programmed_path(group.tool, tracker.report_stream, trajectory, self.intrinsics,
-                                   self.scenario.scene, self.scenario.camera)  # fmt: skip
-            self.writer.save_path(name, path)
+            self.writer.save_path(name, paths[tracker.report_stream])
         arm = self.session.arm
         with camera:
             arm.follow(trajectory)

@@ -34,7 +34,15 @@ from twin.sim.exposure import (
 from twin.sim.lens import lens_for
 from twin.sim.projector import DotProjector
 from twin.sim.rig import CAMERA_PREFIX, IR_BRIGHT, TOOL_PREFIX, SimRig
-from twin.sim.sensor import Bloom, ImageNoiser, d4_noise, depth_model, z16
+from twin.sim.sensor import (
+    Bloom,
+    DepthGeometry,
+    ImageNoiser,
+    d4_noise,
+    depth_geometry,
+    depth_model,
+    z16,
+)
 from twin.sim.stereo_matcher import matched_depth, to_mode
 from twin.transforms import apply, invert
 
@@ -302,7 +310,8 @@ class SimCamera(CameraContext):
         """Render one stream of the current state, sensor model applied."""
         if stream == "depth":
             return self._depth()
-        return self._noisers[stream].apply(self._clean(stream, dots), self._rngs[stream])
+        light, held = self._still(stream, lambda: self._light(stream, dots))
+        return self._noisers[stream].apply(light, self._rngs[stream], still=held)
 
     def _scene_pose(self) -> np.ndarray:
         """What the renderer draws from the state: every body, geom, site, camera and
@@ -313,26 +322,37 @@ class SimCamera(CameraContext):
             d.cam_xpos, d.cam_xmat, d.light_xpos, d.light_xdir,
         )])  # fmt: skip
 
-    def _unless_still(self, what: str, make):
+    def _still(self, what: str, make) -> tuple[object, bool]:
         """``make()``, made again only when the scene has moved by more than
-        ``STILL`` since ``what`` was last made.  A settled arm sends the same light
-        every frame, so a static configuration renders once and only the sensor's
-        noise is drawn anew.  A copy: a frame never shares its image with the next."""
+        ``STILL`` since ``what`` was last made, and whether it was held from then.
+        A settled arm sends the same light every frame, so a static configuration
+        renders once and only the sensor's noise is drawn anew.  The held value
+        itself: never to be written to."""
         pose = self._scene_pose()
         held = self._held.get(what)
         if held is None or not self.reuse_still or np.max(np.abs(held[0] - pose)) > STILL:
-            held = self._held[what] = (pose, make())
-        value = held[1]
+            self._held[what] = (pose, make())
+            return self._held[what][1], False
+        return held[1], True
+
+    def _unless_still(self, what: str, make):
+        """A copy of ``_still``'s value: a frame never shares its image with the next."""
+        value, _ = self._still(what, make)
         return value.copy() if value is not None else None
 
     def _depth(self) -> np.ndarray:
         rig, spec, instance = self.rig, self.rig.camera_spec, self.rig.instance
         if self._matched:
             return self._matched_depth()
-        z = self._unless_still("depth", lambda: self._render("depth"))
-        z = np.where(z < 0.999 * self._zfar, z, 0).astype(np.float32)
+        intr = rig.render_intrinsics["depth"]
+
+        def geometry() -> DepthGeometry:
+            z = self._render("depth")
+            z = np.where(z < 0.999 * self._zfar, z, 0).astype(np.float32)
+            return depth_geometry(z, intr, spec.baseline, spec.disparity_search, self.sensor.depth)
+
         return depth_model(
-            z, rig.render_intrinsics["depth"], spec.baseline, self.depth_scale,
+            self._still("depth", geometry)[0], intr, spec.baseline, self.depth_scale,
             spec.disparity_search, self.sensor.depth, self._rngs["depth"],
             instance.realism.depth if instance is not None else None,
             instance.depth_scale if instance is not None else 1.0,
@@ -469,39 +489,43 @@ class SimCamera(CameraContext):
             events += [(t, 2, "color") for t in colour.times()]
         stamp = t0 + ir_span / 2 if paired else float(colour.times().mean())
         events.append((stamp, 1, "stamp"))
-        sums: dict[str, np.ndarray] = {}
-        rolled: dict[str, list[np.ndarray]] = {}
-        shots: list[np.ndarray] = []
+        # each sub-frame the renderer's held light, never written to: (image, held from
+        # the frame before); a still tool's one sub-frame is its still light
+        shots: dict[str, list[tuple[np.ndarray, bool]]] = {s: [] for s in self.streams}
         images: dict[str, np.ndarray] = {}
         for t, _, what in sorted(events):
             rig.step_to(t)
             if what == "ir":
                 dots = self._dots()
                 for s in stereo:
-                    if isinstance(ir, RollingExposure):  # each row blends its own slots
-                        rolled.setdefault(s, []).append(self._clean(s, dots))
-                        continue
-                    clean = self._clean(s, dots)
-                    if s in sums:
-                        sums[s] += clean
-                    else:
-                        sums[s] = clean.astype(np.float32)
+                    shots[s].append(self._still(s, lambda s=s, d=dots: self._light(s, d)))
             elif what == "color":
-                shots.append(self._clean("color", None))
+                shots["color"].append(self._still("color", lambda: self._light("color", None)))
             else:
                 self._snapshot()
                 if "depth" in self.streams:
                     images["depth"] = self._depth()
         self._remember_points()
-        for s in stereo:
-            if s in rolled:
-                mean = ir.blend(rolled[s])
+        for s in stereo + (["color"] if colour is not None else []):
+            if len(shots[s]) == 1:
+                light, held = shots[s][0]
             else:
-                mean = to_uint8(np.divide(sums[s], ir.n, out=sums[s]))
-            images[s] = self._noisers[s].apply(mean, self._rngs[s])
-        if colour is not None:
-            images["color"] = self._noisers["color"].apply(colour.blend(shots), self._rngs["color"])
+                light, held = self._blend(colour if s == "color" else ir, shots[s]), False
+            images[s] = self._noisers[s].apply(light, self._rngs[s], still=held)
         return stamp, images
+
+    @staticmethod
+    def _blend(
+        exposure: GlobalExposure | RollingExposure, shots: list[tuple[np.ndarray, bool]]
+    ) -> np.ndarray:
+        """The exposure's image from its sub-frames: each row's weighted mean under a
+        rolling shutter, the plain mean under a global one."""
+        if isinstance(exposure, RollingExposure):
+            return exposure.blend([image for image, _ in shots])
+        total = shots[0][0].astype(np.float32)
+        for image, _ in shots[1:]:
+            total += image
+        return to_uint8(np.divide(total, exposure.n, out=total))
 
     def _speed(self, stream: str) -> float:
         """How fast the tool's points crossed ``stream``'s image over the last frame, px/s."""

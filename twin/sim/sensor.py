@@ -7,6 +7,8 @@ metres along the optical axis (z), images in 8-bit digital numbers (DN).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 
@@ -22,8 +24,14 @@ class ImageNoiser:
     the standard normals come from a bank drawn once from the run's generator,
     read at a random offset per frame.  A pixel's noise is thus independent
     from frame to frame, and within a frame, at a fifth of the cost of fresh
-    draws (6 Mpx colour: ~8 ms instead of ~40 ms).
+    draws.  The image is worked on in blocks of rows that stay in the core's
+    cache (6 Mpx colour: ~6 ms instead of ~11 ms at once), and a still scene's
+    image (``still``: the same array as the last frame's) has its tables
+    looked up once.
     """
+
+    #: Values per block of rows: its float32 noise (512 KiB) stays in L2.
+    BLOCK = 1 << 17
 
     def __init__(self, noise: ImageNoise, max_size: int, rng: np.random.Generator) -> None:
         self.noise = noise
@@ -37,20 +45,48 @@ class ImageNoiser:
             if noise.enabled
             else np.zeros(0, np.float32)
         )
+        #: The still image last looked up, with its noise SD and signal.
+        self._looked_up: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
-    def apply(self, image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Noisy copy of a uint8 image of at most ``max_size`` values (any shape)."""
+    def _tables(self, image: np.ndarray, still: bool) -> tuple[np.ndarray, np.ndarray]:
+        """The image's noise SD (float32) and signal (DN), kept while it stays still."""
+        held = self._looked_up
+        if still and held is not None and held[0] is image:
+            return held[1], held[2]
+        sigma = cv2.LUT(image, self._sigma)
+        signal = image if self._signal is None else cv2.LUT(image, self._signal)
+        self._looked_up = (image, sigma, signal) if still else None
+        return sigma, signal
+
+    def apply(self, image: np.ndarray, rng: np.random.Generator, still: bool = False) -> np.ndarray:
+        """Noisy copy of a uint8 image of at most ``max_size`` values (any shape).
+
+        ``still``: ``image`` is held unchanged from frame to frame (never written
+        to) and its tables are looked up once while the same array comes back."""
         if not self.noise.enabled:
-            return image
+            return image.copy()
         if image.size + self._slack > self._bank.size:
             capacity = self._bank.size - self._slack
             raise ValueError(f"image of {image.size} values exceeds the noise bank ({capacity})")
         offset = int(rng.integers(0, self._bank.size - image.size + 1))
         z = self._bank[offset : offset + image.size].reshape(image.shape)
-        sigma = cv2.LUT(image, self._sigma)
-        cv2.multiply(sigma, z, dst=sigma)
-        signal = image if self._signal is None else cv2.LUT(image, self._signal)
-        return cv2.add(signal, sigma, dtype=cv2.CV_8U)
+        if still:
+            sigma, signal = self._tables(image, still)
+        out = np.empty_like(image)
+        rows = max(1, self.BLOCK // max(1, image[:1].size))
+        block = np.empty((rows, *image.shape[1:]), np.float32)
+        for r in range(0, image.shape[0], rows):
+            part = slice(r, r + rows)
+            noise = block[: len(image[part])]
+            if still:
+                cv2.multiply(sigma[part], z[part], dst=noise)
+                cv2.add(signal[part], noise, dst=out[part], dtype=cv2.CV_8U)
+                continue
+            cv2.LUT(image[part], self._sigma, dst=noise)
+            cv2.multiply(noise, z[part], dst=noise)
+            level = image[part] if self._signal is None else cv2.LUT(image[part], self._signal)
+            cv2.add(level, noise, dst=out[part], dtype=cv2.CV_8U)
+        return out
 
 
 class Bloom:
@@ -116,9 +152,10 @@ def _silhouettes(z: np.ndarray, jump: float) -> np.ndarray:
 
 
 def _min_filter(z: np.ndarray, radius: int) -> np.ndarray:
-    """Nearest depth in a (2r+1)^2 window: foreground fattening."""
+    """Nearest depth in a (2r+1)^2 window: foreground fattening (beyond the image:
+    nothing, +inf; OpenCV's default border is the largest finite float)."""
     kernel = np.ones((2 * radius + 1, 2 * radius + 1), np.uint8)
-    return cv2.erode(z, kernel)
+    return cv2.erode(z, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=np.inf)
 
 
 def correlated_normal(
@@ -216,8 +253,46 @@ def d4_noise(
     return fb_over(fb, d, (z > 0) & (d > 0))
 
 
+@dataclass(frozen=True)
+class DepthGeometry:
+    """What the D4 makes of the scene's exact depth before any random draw: the
+    depth fattened at silhouettes (m, float32 HxW), where there is depth (the
+    occluded band, the left band and below the minimum range taken out), and the
+    pixels near a silhouette where holes may fall.  A still scene's is the same
+    every frame; only the draws differ."""
+
+    z: np.ndarray
+    valid: np.ndarray
+    near_edge: np.ndarray | None
+    fb: np.float32
+
+
+def depth_geometry(
+    z: np.ndarray, intr: Intrinsics, baseline: float, disparity_search: int, model: DepthNoise
+) -> DepthGeometry:
+    """The deterministic part of ``depth_model`` for exact metric depth ``z``
+    (float32 HxW, 0 = nothing)."""
+    z = np.asarray(z, np.float32)
+    valid = z > 0
+    fb = np.float32(intr.fx * baseline)
+    disparity = fb_over(fb, z, valid)
+    near_edge = None
+    if model.edges and model.edge_width > 0:
+        edge = _silhouettes(z, model.edge_jump)
+        fattened = _min_filter(np.where(valid, z, np.inf).astype(np.float32), model.edge_width)
+        near_edge = _min_filter(np.where(edge, 0, 1).astype(np.float32), model.edge_width) == 0
+        z = np.where(near_edge & np.isfinite(fattened), fattened, z)
+    if model.occlusion:
+        valid &= ~_occluded(disparity)
+    if model.left_band:
+        valid &= np.arange(z.shape[1], dtype=np.float32)[None, :] >= disparity
+    if model.min_z:
+        valid &= z >= fb / disparity_search
+    return DepthGeometry(z, valid, near_edge, fb)
+
+
 def depth_model(
-    z: np.ndarray,
+    z: np.ndarray | DepthGeometry,
     intr: Intrinsics,
     baseline: float,
     depth_unit: float,
@@ -228,7 +303,7 @@ def depth_model(
     scale: float = 1.0,
 ) -> np.ndarray:
     """Z16 depth image, in units of ``depth_unit`` metres, from exact metric
-    depth ``z`` (float32 HxW, 0 = nothing).
+    depth ``z`` (float32 HxW, 0 = nothing), or from its ``depth_geometry``.
 
     With ``errors`` enabled (a realistic unit), the error is made where the
     D4 makes it, in the disparity: the window's vote (small objects lost to
@@ -236,23 +311,13 @@ def depth_model(
     over the matcher's window, the periodic subpixel non-linearity, the
     output's disparity step; then the unit's absolute depth ``scale``.  Without, the
     noise is Intel's RMS applied to z, independent per pixel."""
-    z = np.asarray(z, np.float32)
-    valid = z > 0
-    fb = np.float32(intr.fx * baseline)
-    disparity = fb_over(fb, z, valid)
-    if model.edges and model.edge_width > 0:
-        edge = _silhouettes(z, model.edge_jump)
-        fattened = _min_filter(np.where(valid, z, np.inf).astype(np.float32), model.edge_width)
-        near_edge = _min_filter(np.where(edge, 0, 1).astype(np.float32), model.edge_width) == 0
-        z = np.where(near_edge & np.isfinite(fattened), fattened, z)
-        holes = near_edge & (rng.random(z.shape, dtype=np.float32) < model.edge_holes)
-        valid &= ~holes
-    if model.occlusion:
-        valid &= ~_occluded(disparity)
-    if model.left_band:
-        valid &= np.arange(z.shape[1], dtype=np.float32)[None, :] >= disparity
-    if model.min_z:
-        valid &= z >= fb / disparity_search
+    geometry = z if isinstance(z, DepthGeometry) else depth_geometry(
+        z, intr, baseline, disparity_search, model
+    )  # fmt: skip
+    z, valid, fb = geometry.z, geometry.valid, geometry.fb
+    if geometry.near_edge is not None:
+        holes = geometry.near_edge & (rng.random(z.shape, dtype=np.float32) < model.edge_holes)
+        valid = valid & ~holes
     if errors is not None and errors.enabled:
         z = _stereo_depth(z, valid, fb, model, errors, rng) * np.float32(scale)
     elif model.noise:
