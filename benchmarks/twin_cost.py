@@ -12,7 +12,11 @@ column but ``track_ms``) must be identical: these are speed-ups, not changes.
     MUJOCO_GL=egl python benchmarks/twin_cost.py --before bb097b3 [--full] [--docs]
 
 ``--full`` adds the paper's whole protocol (paper-v1, about 3 minutes a run here)
-and the realistic rig's (paper-rig, about 7).
+and the realistic rig's (paper-rig, about 4).  Two cases time a unit of other
+commands: a study's (``twin sweep smoke-study-v1``, its four units' frames.csv as
+before) and an evaluation of ``twin calibrate`` (three on the realistic rig at the
+command's defaults, their objectives and the fitted profile as before); each as
+the command's wall time over its units, start-up included.
 """
 
 from __future__ import annotations
@@ -76,6 +80,38 @@ def bench(args: list[str], out: Path, code: Path | None) -> dict:
             "own": (wall * cores - tracked) / tracked, "digest": frames_digest(out)}  # fmt: skip
 
 
+def _run(command: list[str], code: Path | None) -> tuple[float, str]:
+    """``python -m twin -q <command>`` with ``code`` first on the path: wall s, stdout."""
+    env = dict(os.environ)
+    if code is not None:
+        env["PYTHONPATH"] = f"{code}{os.pathsep}{env.get('PYTHONPATH', '')}"
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, "-m", "twin", "-q", *command], env=env,
+                          capture_output=True, text=True, check=True)  # fmt: skip
+    return time.perf_counter() - start, done.stdout
+
+
+def study_unit(out: Path, code: Path | None) -> dict:
+    """``twin sweep smoke-study-v1``: wall s per unit, its units' frames.csv digest."""
+    wall, _ = _run(["sweep", "smoke-study-v1", "--out", str(out)], code)
+    units = sorted((out / "units").iterdir())
+    digest = hashlib.sha256("".join(frames_digest(u) for u in units).encode()).hexdigest()
+    return {"wall": wall, "units": len(units), "digest": digest}
+
+
+def calibrate_evaluation(out: Path, code: Path | None, evaluations: int = 3) -> dict:
+    """``twin calibrate`` (paper-reference-v2, paper-rig, 2 rigs x 5 frames): wall s per
+    evaluation; the digest of what it prints of the fit and of the fitted profile."""
+    profile = out / "fitted.toml"
+    out.mkdir(parents=True, exist_ok=True)
+    wall, stdout = _run(["calibrate", "--reference", "paper-reference-v2", "--out", str(profile),
+                         "--evaluations", str(evaluations)], code)  # fmt: skip
+    # the fit's objective, magnitudes and residuals, not where it wrote them
+    printed = "".join(line for line in stdout.splitlines(True) if not line.startswith("wrote "))
+    text = printed + profile.read_text()
+    return {"wall": wall, "units": evaluations, "digest": hashlib.sha256(text.encode()).hexdigest()}
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--before", required=True, help="the git revision to compare with")
@@ -110,6 +146,21 @@ def main() -> None:
                     same = "" if name == "before" else str(r["digest"] == old["digest"])
                     lines.append(f"| {label} | {name} | {r['wall']:.1f} | {r['rtf']:.2f} | "
                                  f"{r['trackers']:.1f} | {r['own']:.2f} | {same} |")  # fmt: skip
+                print(lines[-2], lines[-1], sep="\n", flush=True)
+            lines += [
+                "",
+                "| unit | code | command s | units | s per unit | output as before |",
+                "|---|---|---|---|---|---|",
+            ]
+            units = (("a study's unit (`twin sweep smoke-study-v1`)", study_unit),
+                     ("a `twin calibrate` evaluation", calibrate_evaluation))  # fmt: skip
+            for label, measure in units:
+                old = measure(tmp / f"{measure.__name__}-before", before)
+                new = measure(tmp / f"{measure.__name__}-after", None)
+                for name, r in (("before", old), ("after", new)):
+                    same = "" if name == "before" else str(r["digest"] == old["digest"])
+                    lines.append(f"| {label} | {name} | {r['wall']:.1f} | {r['units']} | "
+                                 f"{r['wall'] / r['units']:.2f} | {same} |")  # fmt: skip
                 print(lines[-2], lines[-1], sep="\n", flush=True)
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
