@@ -100,6 +100,12 @@ def test_run_folder_layout(small_run):
     meta = json.loads((small_run / "run.json").read_text())
     assert meta["status"] == "complete" and meta["seed"] == 7 and meta["real_time_factor"] > 0
     assert {"twin", "mujoco", "numpy"} <= set(meta["versions"]) and meta["machine"]["cores"]
+    gl = meta["backend_info"]  # the OpenGL device the frames came from, as its driver names it
+    assert gl["renderer"].strip() and gl["gl_version"][0].isdigit()
+    assert (
+        f"Rendered with {gl['renderer']} (OpenGL {gl['gl_version']})."
+        in (small_run / "report.md").read_text()
+    )
     with open(small_run / "frames.csv") as f:
         rows = list(csv.DictReader(f))
     static = [r for r in rows if r["phase"] == "static"]

@@ -109,12 +109,15 @@ def test_image_noise_statistics():
     assert np.all(gain.apply(colour, rng) == 255)  # saturates, does not wrap
 
 
+@pytest.mark.parametrize("threads", [1, 2])
 @pytest.mark.parametrize("shape", [(1080, 1920, 3), (480, 848), (7, 5)])
-def test_image_noise_in_blocks_is_the_whole_image_computation(shape):
-    """The noiser works in blocks of rows (the last one short) and looks a still image's
-    tables up once: its frames are those of the whole-image formula, bit for bit."""
+def test_image_noise_in_blocks_is_the_whole_image_computation(shape, threads, monkeypatch):
+    """On one OpenCV thread the noiser works in blocks of rows (the last one short), on
+    two on the whole image, and it looks a still image's tables up once: its frames
+    are those of the whole-image formula, bit for bit."""
     import cv2
 
+    monkeypatch.setattr(cv2, "getNumThreads", lambda: threads)
     from twin.sensor_model import ImageNoise
     from twin.sim.sensor import ImageNoiser
 

@@ -65,10 +65,14 @@ def _worker_start(parent: int, threads: int = 0) -> None:
     that took it would report it as its task's result and take the next); and it dies
     with its parent: a parent killed outright (SIGKILL, an out-of-memory kill) cannot
     end its workers, and orphans would finish their units, then idle for ever
-    holding the caller's stdout and stderr.  ``threads``: its renderer's share of
-    the cores, unless the caller set ``LP_NUM_THREADS`` itself (0: llvmpipe's own)."""
+    holding the caller's stdout and stderr.  ``threads``: its renderer's and
+    OpenCV's share of the cores, unless the caller set ``LP_NUM_THREADS`` itself
+    for the renderer (0: llvmpipe's and OpenCV's own)."""
     if threads:
         os.environ.setdefault("LP_NUM_THREADS", str(threads))
+        import cv2  # its own thread pool, as the renderer's: the workers' share of the cores
+
+        cv2.setNumThreads(threads)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if sys.platform.startswith("linux"):
         import ctypes

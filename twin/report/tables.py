@@ -121,6 +121,9 @@ def run_summary(meta: RunInfo, results: Results) -> Lines:
         f"{rtf:.3f}."
         if rtf
         else "",
+        f"Rendered with {meta.backend_info['renderer']} (OpenGL {meta.backend_info['gl_version']})."
+        if meta.backend == "sim" and meta.backend_info.get("renderer")
+        else "",
         "",
     ]
     from twin.camera_spec import device_of

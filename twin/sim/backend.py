@@ -24,7 +24,7 @@ from twin.scenario import Scenario
 from twin.scene import Scene
 from twin.sensor_model import SensorModel
 from twin.sim.arm import SimArm
-from twin.sim.camera import RendererPool, SimCamera
+from twin.sim.camera import RendererPool, SimCamera, renderer_info
 from twin.sim.gt_scan import scanned_ground_truth
 from twin.sim.rig import SimRig, joint_limits
 from twin.tools import get_tool
@@ -143,4 +143,5 @@ class SimBackend:
                           instance, settings.scene, hand=settings.free_tool)  # fmt: skip
 
     def describe(self) -> dict:
-        return {}
+        """The renderer the twin's frames come from (a GPU's, or llvmpipe on the CPU)."""
+        return renderer_info()

@@ -14,6 +14,7 @@ advances the rig's physics to that time.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import cv2
@@ -193,6 +194,24 @@ class RendererPool:
         for r in [r for rs in self._idle.values() for r in rs] + [r for _, r in self._lent]:
             r.close()
         self._idle, self._lent = {}, []
+
+
+@functools.cache
+def renderer_info() -> dict[str, str]:
+    """The OpenGL device this process renders with, as its driver names it: MuJoCo's
+    EGL takes the first device that works (a GPU's driver when one is installed;
+    ``MUJOCO_EGL_DEVICE_ID`` picks another), else Mesa's llvmpipe on the CPU."""
+    from OpenGL import GL
+
+    context = mujoco.GLContext(1, 1)
+    context.make_current()
+    try:
+        return {
+            "renderer": GL.glGetString(GL.GL_RENDERER).decode(),
+            "gl_version": GL.glGetString(GL.GL_VERSION).decode(),
+        }
+    finally:
+        context.free()
 
 
 def render_rgb(renderer: mujoco.Renderer) -> np.ndarray:

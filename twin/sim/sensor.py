@@ -24,10 +24,11 @@ class ImageNoiser:
     the standard normals come from a bank drawn once from the run's generator,
     read at a random offset per frame.  A pixel's noise is thus independent
     from frame to frame, and within a frame, at a fifth of the cost of fresh
-    draws.  The image is worked on in blocks of rows that stay in the core's
-    cache (6 Mpx colour: ~6 ms instead of ~11 ms at once), and a still scene's
-    image (``still``: the same array as the last frame's) has its tables
-    looked up once.
+    draws.  On one OpenCV thread (a pool worker's share of the cores) the image
+    is worked on in blocks of rows that stay in the core's cache (6 Mpx colour:
+    ~6 ms instead of ~11 ms at once); on more, whole, OpenCV sharing it out.  A
+    still scene's image (``still``: the same array as the last frame's) has its
+    tables looked up once.
     """
 
     #: Values per block of rows: its float32 noise (512 KiB) stays in L2.
@@ -72,6 +73,8 @@ class ImageNoiser:
         z = self._bank[offset : offset + image.size].reshape(image.shape)
         if still:
             sigma, signal = self._tables(image, still)
+        if cv2.getNumThreads() > 1:  # OpenCV shares the whole image out between its threads
+            return self._at_once(image, z, still)
         out = np.empty_like(image)
         rows = max(1, self.BLOCK // max(1, image[:1].size))
         block = np.empty((rows, *image.shape[1:]), np.float32)
@@ -87,6 +90,12 @@ class ImageNoiser:
             level = image[part] if self._signal is None else cv2.LUT(image[part], self._signal)
             cv2.add(level, noise, dst=out[part], dtype=cv2.CV_8U)
         return out
+
+    def _at_once(self, image: np.ndarray, z: np.ndarray, still: bool) -> np.ndarray:
+        """``apply`` on the whole image in one call per step: the same numbers."""
+        sigma, signal = self._tables(image, still)
+        noise = cv2.multiply(sigma, z) if still else cv2.multiply(sigma, z, dst=sigma)
+        return cv2.add(signal, noise, dtype=cv2.CV_8U)
 
 
 class Bloom:
