@@ -140,26 +140,6 @@ def test_image_noise_in_blocks_is_the_whole_image_computation(shape, threads, mo
                                   noiser.apply(moved, np.random.default_rng(4)))  # fmt: skip
 
 
-def test_colour_read_with_its_own_resolve_is_mujocos_bit_for_bit():
-    """render_rgb resolves only a multisampled renderer's colour samples: the image is
-    MuJoCo's own read, for the IR pair's 8-sample renderer and the colour one's none."""
-    from twin.sim.camera import RendererPool, render_rgb
-
-    rig = SimRig("active")
-    pool = RendererPool(rig)
-    try:
-        for stream, samples in (("ir1", 8), ("color", 0)):
-            intr = rig.intrinsics[stream]
-            r = pool.borrow(intr.width, intr.height, samples, False)
-            r.update_scene(rig.data, camera=rig.camera_ids[stream])
-            image = render_rgb(r)
-            assert image.shape == (intr.height, intr.width, 3) and image.std() > 1.0
-            np.testing.assert_array_equal(image, r.render())
-            np.testing.assert_array_equal(render_rgb(r), image)  # the state it left reads again
-    finally:
-        pool.close()
-
-
 def test_same_scenario_and_seed_give_byte_identical_frames():
     scenario = load_scenario("render-v1").with_overrides(frames=2)
     runs = []

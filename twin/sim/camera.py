@@ -214,30 +214,6 @@ def renderer_info() -> dict[str, str]:
         context.free()
 
 
-def render_rgb(renderer: mujoco.Renderer) -> np.ndarray:
-    """``renderer.render()`` of a colour renderer (HxWx3 uint8, top row first), bit for
-    bit; with multisampling, only the colour samples are resolved (MuJoCo's read
-    resolves the depth samples too: on llvmpipe ~10 % of a 1280x800 IR render)."""
-    context = renderer._mjr_context  # noqa: SLF001  (MuJoCo's Renderer keeps no public one)
-    if not context.offSamples:
-        return renderer.render()
-    from OpenGL import GL
-
-    renderer._gl_context.make_current()  # noqa: SLF001
-    rect = renderer._rect  # noqa: SLF001
-    mujoco.mjr_render(rect, renderer.scene, context)
-    w, h = rect.width, rect.height
-    GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, context.offFBO)
-    GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, context.offFBO_r)
-    GL.glBlitFramebuffer(0, 0, w, h, 0, 0, w, h, GL.GL_COLOR_BUFFER_BIT, GL.GL_NEAREST)
-    GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, context.offFBO_r)
-    GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
-    image = np.empty((h, w, 3), np.uint8)
-    GL.glReadPixels(0, 0, w, h, GL.GL_RGB, GL.GL_UNSIGNED_BYTE, image)
-    mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, context)
-    return np.flipud(image)
-
-
 def _values(intrinsics, stream: str) -> int:
     """How many uint8 values an image of ``stream`` holds (colour has three a pixel)."""
     return intrinsics.width * intrinsics.height * (3 if stream == "color" else 1)
@@ -347,7 +323,7 @@ class SimCamera(CameraContext):
     def _render(self, stream: str, option: mujoco.MjvOption | None = None) -> np.ndarray:
         r = self._renderers[stream]
         r.update_scene(self.rig.data, camera=self.rig.camera_ids[stream], scene_option=option)
-        return r.render() if stream == "depth" else render_rgb(r)
+        return r.render()
 
     def render_stream(self, stream: str, dots: np.ndarray | None = None) -> np.ndarray:
         """Render one stream of the current state, sensor model applied."""
