@@ -26,7 +26,8 @@ class ImageNoiser:
     from frame to frame, and within a frame, at a fifth of the cost of fresh
     draws.  On one OpenCV thread (a pool worker's share of the cores) the image
     is worked on in blocks of rows that stay in the core's cache (6 Mpx colour:
-    ~6 ms instead of ~11 ms at once); on more, whole, OpenCV sharing it out.  A
+    ~9 ms instead of ~12 ms at once, ~7 ms still; benchmarks/twin_parts.py); on
+    more, whole, OpenCV sharing it out.  A
     still scene's image (``still``: the same array as the last frame's) has its
     tables looked up once.
     """
@@ -71,10 +72,14 @@ class ImageNoiser:
             raise ValueError(f"image of {image.size} values exceeds the noise bank ({capacity})")
         offset = int(rng.integers(0, self._bank.size - image.size + 1))
         z = self._bank[offset : offset + image.size].reshape(image.shape)
-        if still:
-            sigma, signal = self._tables(image, still)
         if cv2.getNumThreads() > 1:  # OpenCV shares the whole image out between its threads
             return self._at_once(image, z, still)
+        return self._in_blocks(image, z, still)
+
+    def _in_blocks(self, image: np.ndarray, z: np.ndarray, still: bool) -> np.ndarray:
+        """``apply`` a block of rows at a time, each step's block in the core's cache."""
+        if still:
+            sigma, signal = self._tables(image, still)
         out = np.empty_like(image)
         rows = max(1, self.BLOCK // max(1, image[:1].size))
         block = np.empty((rows, *image.shape[1:]), np.float32)
