@@ -49,6 +49,8 @@ class ImageNoiser:
         )
         #: The still image last looked up, with its noise SD and signal.
         self._looked_up: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        #: The whole image's noise, float32, reused from frame to frame.
+        self._scratch: np.ndarray | None = None
 
     def _tables(self, image: np.ndarray, still: bool) -> tuple[np.ndarray, np.ndarray]:
         """The image's noise SD (float32) and signal (DN), kept while it stays still."""
@@ -97,9 +99,20 @@ class ImageNoiser:
         return out
 
     def _at_once(self, image: np.ndarray, z: np.ndarray, still: bool) -> np.ndarray:
-        """``apply`` on the whole image in one call per step: the same numbers."""
-        sigma, signal = self._tables(image, still)
-        noise = cv2.multiply(sigma, z) if still else cv2.multiply(sigma, z, dst=sigma)
+        """``apply`` on the whole image in one call per step: the same numbers.  The
+        noise goes into a buffer kept from frame to frame: a fresh 24 MB array a
+        frame costs its page faults, as much as the multiplication itself."""
+        if self._scratch is None or self._scratch.shape != image.shape:
+            self._scratch = np.empty(image.shape, np.float32)
+        noise = self._scratch
+        if still:
+            sigma, signal = self._tables(image, still)
+            cv2.multiply(sigma, z, dst=noise)
+        else:
+            cv2.LUT(image, self._sigma, dst=noise)
+            cv2.multiply(noise, z, dst=noise)
+            signal = image if self._signal is None else cv2.LUT(image, self._signal)
+            self._looked_up = None
         return cv2.add(signal, noise, dtype=cv2.CV_8U)
 
 
