@@ -329,7 +329,7 @@ class SimCamera(CameraContext):
         """Render one stream of the current state, sensor model applied."""
         if stream == "depth":
             return self._depth()
-        light, held = self._still(stream, lambda: self._light(stream, dots))
+        light, held = self._held_light(stream, dots)
         return self._noisers[stream].apply(light, self._rngs[stream], still=held)
 
     def _scene_pose(self) -> np.ndarray:
@@ -407,9 +407,14 @@ class SimCamera(CameraContext):
             z = z * np.float32(rig.instance.depth_scale)
         return z16(z, self.depth_scale)
 
+    def _held_light(self, stream: str, dots: np.ndarray | None) -> tuple[np.ndarray, bool]:
+        """The light a colour or IR stream collects, before the imager's noise, as
+        ``_still`` holds it (never to be written to), and whether it was held."""
+        return self._still(stream, lambda: self._light(stream, dots))
+
     def _clean(self, stream: str, dots: np.ndarray | None) -> np.ndarray:
-        """The light a colour or IR stream collects, before the imager's noise."""
-        return self._unless_still(stream, lambda: self._light(stream, dots))
+        """A copy of ``_held_light``'s image."""
+        return self._held_light(stream, dots)[0].copy()
 
     def _light(self, stream: str, dots: np.ndarray | None) -> np.ndarray:
         rig = self.rig
@@ -517,9 +522,9 @@ class SimCamera(CameraContext):
             if what == "ir":
                 dots = self._dots()
                 for s in stereo:
-                    shots[s].append(self._still(s, lambda s=s, d=dots: self._light(s, d)))
+                    shots[s].append(self._held_light(s, dots))
             elif what == "color":
-                shots["color"].append(self._still("color", lambda: self._light("color", None)))
+                shots["color"].append(self._held_light("color", None))
             else:
                 self._snapshot()
                 if "depth" in self.streams:

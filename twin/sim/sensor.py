@@ -27,9 +27,8 @@ class ImageNoiser:
     draws.  On one OpenCV thread (a pool worker's share of the cores) the image
     is worked on in blocks of rows that stay in the core's cache (6 Mpx colour:
     ~9 ms instead of ~12 ms at once, ~7 ms still; benchmarks/twin_parts.py); on
-    more, whole, OpenCV sharing it out.  A
-    still scene's image (``still``: the same array as the last frame's) has its
-    tables looked up once.
+    more, whole, OpenCV sharing it out.  A still scene's image (``still``: the
+    same array as the last frame's) has its tables looked up once.
     """
 
     #: Values per block of rows: its float32 noise (512 KiB) stays in L2.
@@ -49,18 +48,17 @@ class ImageNoiser:
         )
         #: The still image last looked up, with its noise SD and signal.
         self._looked_up: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        #: The whole image's noise, float32, reused from frame to frame.
+        #: The noise of a block of rows (float32), reused from frame to frame.
         self._scratch: np.ndarray | None = None
 
-    def _tables(self, image: np.ndarray, still: bool) -> tuple[np.ndarray, np.ndarray]:
-        """The image's noise SD (float32) and signal (DN), kept while it stays still."""
+    def _tables(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A still image's noise SD (float32) and signal (DN), kept while the same
+        array comes back."""
         held = self._looked_up
-        if still and held is not None and held[0] is image:
-            return held[1], held[2]
-        sigma = cv2.LUT(image, self._sigma)
-        signal = image if self._signal is None else cv2.LUT(image, self._signal)
-        self._looked_up = (image, sigma, signal) if still else None
-        return sigma, signal
+        if held is None or held[0] is not image:
+            signal = image if self._signal is None else cv2.LUT(image, self._signal)
+            held = self._looked_up = (image, cv2.LUT(image, self._sigma), signal)
+        return held[1], held[2]
 
     def apply(self, image: np.ndarray, rng: np.random.Generator, still: bool = False) -> np.ndarray:
         """Noisy copy of a uint8 image of at most ``max_size`` values (any shape).
@@ -74,20 +72,21 @@ class ImageNoiser:
             raise ValueError(f"image of {image.size} values exceeds the noise bank ({capacity})")
         offset = int(rng.integers(0, self._bank.size - image.size + 1))
         z = self._bank[offset : offset + image.size].reshape(image.shape)
-        if cv2.getNumThreads() > 1:  # OpenCV shares the whole image out between its threads
-            return self._at_once(image, z, still)
-        return self._in_blocks(image, z, still)
-
-    def _in_blocks(self, image: np.ndarray, z: np.ndarray, still: bool) -> np.ndarray:
-        """``apply`` a block of rows at a time, each step's block in the core's cache."""
         if still:
-            sigma, signal = self._tables(image, still)
+            sigma, signal = self._tables(image)
+        else:
+            self._looked_up = None
+        # on several OpenCV threads one block, the whole image, which OpenCV shares out
+        rows = image.shape[0] if cv2.getNumThreads() > 1 else self.BLOCK // image[:1].size
+        rows = max(1, rows)
+        shape = (rows, *image.shape[1:])
+        if self._scratch is None or self._scratch.shape != shape:
+            # kept from frame to frame: a fresh 24 MB array a frame costs its page faults
+            self._scratch = np.empty(shape, np.float32)
         out = np.empty_like(image)
-        rows = max(1, self.BLOCK // max(1, image[:1].size))
-        block = np.empty((rows, *image.shape[1:]), np.float32)
         for r in range(0, image.shape[0], rows):
             part = slice(r, r + rows)
-            noise = block[: len(image[part])]
+            noise = self._scratch[: len(image[part])]
             if still:
                 cv2.multiply(sigma[part], z[part], dst=noise)
                 cv2.add(signal[part], noise, dst=out[part], dtype=cv2.CV_8U)
@@ -97,23 +96,6 @@ class ImageNoiser:
             level = image[part] if self._signal is None else cv2.LUT(image[part], self._signal)
             cv2.add(level, noise, dst=out[part], dtype=cv2.CV_8U)
         return out
-
-    def _at_once(self, image: np.ndarray, z: np.ndarray, still: bool) -> np.ndarray:
-        """``apply`` on the whole image in one call per step: the same numbers.  The
-        noise goes into a buffer kept from frame to frame: a fresh 24 MB array a
-        frame costs its page faults, as much as the multiplication itself."""
-        if self._scratch is None or self._scratch.shape != image.shape:
-            self._scratch = np.empty(image.shape, np.float32)
-        noise = self._scratch
-        if still:
-            sigma, signal = self._tables(image, still)
-            cv2.multiply(sigma, z, dst=noise)
-        else:
-            cv2.LUT(image, self._sigma, dst=noise)
-            cv2.multiply(noise, z, dst=noise)
-            signal = image if self._signal is None else cv2.LUT(image, self._signal)
-            self._looked_up = None
-        return cv2.add(signal, noise, dtype=cv2.CV_8U)
 
 
 class Bloom:
