@@ -112,6 +112,18 @@ def calibrate_evaluation(out: Path, code: Path | None, evaluations: int = 3) -> 
     return {"wall": wall, "units": evaluations, "digest": hashlib.sha256(text.encode()).hexdigest()}
 
 
+def rigs_unit(out: Path, code: Path | None, rigs: int = 3) -> dict:
+    """``twin bench --rigs 3`` on the realistic rig at the quick size: wall s per rig;
+    the digest of every rig's frames.csv."""
+    scenario = out.parent / f"{out.name}.toml"
+    scenario.write_text(RIG_QUICK)
+    wall, _ = _run(["bench", "--scenario", str(scenario), "--rigs", str(rigs), "--out", str(out)],
+                   code)  # fmt: skip
+    runs = sorted(out.glob("rig-*"))
+    digest = hashlib.sha256("".join(frames_digest(r) for r in runs).encode()).hexdigest()
+    return {"wall": wall, "units": len(runs), "digest": digest}
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--before", required=True, help="the git revision to compare with")
@@ -152,8 +164,11 @@ def main() -> None:
                 "| unit | code | command s | units | s per unit | output as before |",
                 "|---|---|---|---|---|---|",
             ]
-            units = (("a study's unit (`twin sweep smoke-study-v1`)", study_unit),
-                     ("a `twin calibrate` evaluation", calibrate_evaluation))  # fmt: skip
+            units = (
+                ("a study's unit (`twin sweep smoke-study-v1`)", study_unit),
+                ("a `twin calibrate` evaluation", calibrate_evaluation),
+                ("a rig of `twin bench --rigs 3` (the rig at quick size)", rigs_unit),
+            )
             for label, measure in units:
                 old = measure(tmp / f"{measure.__name__}-before", before)
                 new = measure(tmp / f"{measure.__name__}-after", None)

@@ -33,3 +33,8 @@ def wait_to_be_killed(pidfile: str, out: str, value: int) -> int:
 def renderer_threads(out: str) -> None:
     """Write what the worker's CPU renderer would be given (LP_NUM_THREADS)."""
     Path(out).write_text(os.environ.get("LP_NUM_THREADS", "unset"))
+
+
+def worker_pid(out: str) -> None:
+    """Write the worker's process id."""
+    Path(out).write_text(str(os.getpid()))

@@ -44,6 +44,28 @@ def test_the_pool_runs_again_the_tasks_a_dead_worker_took(tmp_path):
         LocalPool(1).run([Task("unit-x", always_die, (str(tmp_path / "x"),))], done.append)
 
 
+def test_the_pool_keeps_its_workers_from_one_run_to_the_next_until_closed(tmp_path):
+    from tests.executor_units import worker_pid
+
+    def pids(pool: LocalPool, n: int = 4) -> set[int]:
+        tasks = [Task(f"u{i}", worker_pid, (str(tmp_path / f"pid-{i}"),)) for i in range(n)]
+        pool.run(tasks, lambda key: None)
+        return {int((tmp_path / f"pid-{i}").read_text()) for i in range(n)}
+
+    pool = LocalPool(2)
+    first = pids(pool)
+    workers = set(pool._pool._processes)
+    assert first <= workers and os.getpid() not in workers
+    assert pids(pool) <= workers  # the second run on the same workers
+    done: list[str] = []
+    pool.run(_tasks(tmp_path), done.append)  # a worker dies: its pool is ended
+    _check(tmp_path, done)
+    assert not pids(pool) & workers
+    processes = list(pool._pool._processes.values())
+    pool.close()
+    assert pool._pool is None and not any(p.is_alive() for p in processes)
+
+
 def _killed_mid_task(tmp_path: Path, executor) -> list[str]:
     """Four units; unit 1's worker is killed with SIGKILL from outside while it runs."""
     import threading

@@ -51,6 +51,9 @@ def test_rigs_run_each_instance_and_summarise_the_cells(tmp_path, capsys):
     for rig in ("rig-007", "rig-008"):
         meta = json.loads((out / rig / "run.json").read_text())
         assert meta["realism"]["rig_seed"] == int(rig[-3:])
+        # each rig's report, written while the next rig ran
+        assert (out / rig / "report.md").read_text().startswith("# Benchmark run: rigs-v1")
+        assert (out / rig / "report.html").stat().st_size > 0
     summary = read_rigs(out)  # the one reader of rigs.json
     cell = summary.cell("ir-pnp", "static/overall/tre/norm/mean")
     assert cell.n == 2 and cell.values[0] != cell.values[1]  # two rigs, two errors

@@ -84,49 +84,62 @@ def _worker_start(parent: int, threads: int = 0) -> None:
 
 class LocalPool:
     """A process pool of ``workers`` spawned processes (a forked one inherits the
-    parent's EGL/llvmpipe state and hangs); rebuilt when a worker dies."""
+    parent's EGL/llvmpipe state and hangs), kept from one ``run`` to the next until
+    ``close``: the runs of ``--rigs N`` and a calibration's evaluations do not each
+    pay ~1 s to spawn the workers and import the twin again.  A pool whose worker
+    died, or whose run was stopped (Ctrl-C, a unit's error), is ended and the next
+    run starts a new one."""
 
     name = "pool"
 
     def __init__(self, workers: int, share: bool = True) -> None:
         self.workers = max(1, workers)
         self.share = share  # each worker's renderer on its share of the cores
+        self._pool: ProcessPoolExecutor | None = None
+
+    def _executor(self) -> ProcessPoolExecutor:
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(
+                max_workers=self.workers,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=_worker_start,
+                initargs=(os.getpid(), render_threads(self.workers) if self.share else 0),
+            )
+        return self._pool
 
     def run(self, tasks: Sequence[Task], done: Callable[[str], None]) -> None:
-        context = multiprocessing.get_context("spawn")
         left = {t.key: t for t in tasks}
         deaths = dict.fromkeys(left, 0)
         while left:
-            with ProcessPoolExecutor(
-                max_workers=self.workers,
-                mp_context=context,
-                initializer=_worker_start,
-                initargs=(os.getpid(), render_threads(self.workers) if self.share else 0),
-            ) as pool:
-                futures = {pool.submit(t.fn, *t.args): k for k, t in left.items()}
-                try:
-                    pending = set(futures)
-                    while pending:
-                        finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                        for f in finished:
-                            f.result()
-                            key = futures[f]
-                            del left[key]
-                            done(key)
-                except BrokenProcessPool:
-                    # a worker died: every unfinished task runs again on a new pool
-                    for key in left:
-                        deaths[key] += 1
-                        if deaths[key] > RETRIES:
-                            raise UnitFailed(
-                                f"{key}: its worker died {deaths[key]} times"
-                            ) from None
-                except BaseException:  # Ctrl-C or a unit's error: end the workers now
-                    _end_workers(pool)
-                    raise
+            pool = self._executor()
+            futures = {pool.submit(t.fn, *t.args): k for k, t in left.items()}
+            try:
+                pending = set(futures)
+                while pending:
+                    finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    for f in finished:
+                        f.result()
+                        key = futures[f]
+                        del left[key]
+                        done(key)
+            except BrokenProcessPool:
+                # a worker died: every unfinished task runs again on a new pool
+                self._pool = None
+                pool.shutdown(wait=True)
+                for key in left:
+                    deaths[key] += 1
+                    if deaths[key] > RETRIES:
+                        raise UnitFailed(f"{key}: its worker died {deaths[key]} times") from None
+            except BaseException:  # Ctrl-C or a unit's error: end the workers now
+                self._pool = None
+                _end_workers(pool)
+                raise
 
     def close(self) -> None:
-        """Nothing outlives ``run``: each round's pool is shut down with it."""
+        """Shut the workers down (they finish nothing: every run has returned)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
 
 
 def _end_workers(pool: ProcessPoolExecutor) -> None:

@@ -4,7 +4,9 @@ twin or the real rig, then its results and report."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 import twin.api
@@ -261,6 +263,8 @@ def bench_rigs(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from twin.bench.plan import make_plan
+    from twin.errors import TwinError
+    from twin.report.document import write_report
     from twin.report.rigs import write_rigs_report
     from twin.sim.rig import joint_limits
 
@@ -291,6 +295,10 @@ def bench_rigs(args: argparse.Namespace) -> int:
             executor.close()
         raise
     runs = []
+    # each rig's report is written while the next rig's units run: the workers
+    # would otherwise idle through it
+    reporter = ThreadPoolExecutor(max_workers=1)
+    reported: Future | None = None
     try:
         for seed in range(first, first + args.rigs):
             rig = plan if seed == first else replace(
@@ -298,10 +306,21 @@ def bench_rigs(args: argparse.Namespace) -> int:
             )  # fmt: skip
             run = out / f"rig-{seed:03d}"
             note(f"rig {seed} ({seed - first + 1} of {args.rigs}) -> {run}")
-            twin.api.run(rig, run, progress=progress_bar, source=scenario_source(source),
-                         executor=executor)  # fmt: skip
+            try:
+                twin.api.run(rig, run, progress=progress_bar, source=scenario_source(source),
+                             executor=executor, report=False)  # fmt: skip
+            except BaseException:
+                with contextlib.suppress(TwinError):  # what it recorded, as `twin bench`
+                    write_report(run)
+                raise
             runs.append(run)
+            if reported is not None:
+                reported.result()  # one report at a time, and its error told
+            reported = reporter.submit(write_report, run)
+        if reported is not None:
+            reported.result()
     finally:
+        reporter.shutdown(wait=True)
         if executor is not None:
             executor.close()
     report = write_rigs_report(out, runs, scenario.reference or None)
