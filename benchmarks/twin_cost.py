@@ -9,14 +9,17 @@ frames.csv's ``track_ms``, and the twin's own cost: wall time x the cores in use
 minus the trackers' time, over the trackers' time.  frames.csv of the two (every
 column but ``track_ms``) must be identical: these are speed-ups, not changes.
 
-    MUJOCO_GL=egl python benchmarks/twin_cost.py --before bb097b3 [--full] [--docs]
+    MUJOCO_GL=egl python benchmarks/twin_cost.py --before bb097b3 [--full] [--repeat N] [--docs]
 
 ``--full`` adds the paper's whole protocol (paper-v1, about 3 minutes a run here)
-and the realistic rig's (paper-rig, about 4).  Two cases time a unit of other
+and the realistic rig's (paper-rig, about 4).  Three cases time a unit of other
 commands: a study's (``twin sweep smoke-study-v1``, its four units' frames.csv as
-before) and an evaluation of ``twin calibrate`` (three on the realistic rig at the
-command's defaults, their objectives and the fitted profile as before); each as
-the command's wall time over its units, start-up included.
+before), an evaluation of ``twin calibrate`` (three on the realistic rig at the
+command's defaults, their objectives and the fitted profile as before) and a rig
+of ``twin bench --rigs 3`` at the quick size (every rig's frames.csv as before);
+each as the command's wall time over its units, start-up included.  This
+machine's speed drifts by more than some changes gain: ``--repeat N`` runs each
+case N times with each code, taking turns, and shows each side's fastest.
 """
 
 from __future__ import annotations
@@ -26,10 +29,12 @@ import csv
 import hashlib
 import os
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -124,10 +129,34 @@ def rigs_unit(out: Path, code: Path | None, rigs: int = 3) -> dict:
     return {"wall": wall, "units": len(runs), "digest": digest}
 
 
+def side_by_side(
+    measure: Callable[[Path, Path | None], dict], out: Path, before: Path, repeat: int
+) -> tuple[dict, dict]:
+    """``measure(folder, code)`` with the code before and with this checkout's, taking
+    turns ``repeat`` times (this machine's speed drifts): each side's fastest run, the
+    second's ``same`` whether every run's output was the same."""
+    runs: dict[str, list[dict]] = {"before": [], "after": []}
+    for k in range(repeat):
+        for name, code in (("before", before), ("after", None)):
+            folder = out / f"{name}-{k}"
+            folder.parent.mkdir(parents=True, exist_ok=True)
+            runs[name].append(measure(folder, code))
+            shutil.rmtree(folder, ignore_errors=True)
+    old, new = (min(r, key=lambda run: run["wall"]) for r in runs.values())
+    new["same"] = len({run["digest"] for r in runs.values() for run in r}) == 1
+    return old, new
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--before", required=True, help="the git revision to compare with")
     p.add_argument("--full", action="store_true", help="add paper-v1 and paper-rig")
+    p.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        help="runs of each case with each code, taking turns; the fastest counts",
+    )
     p.add_argument("--docs", action="store_true", help="write benchmarks/results/twin_cost.md")
     a = p.parse_args()
     with tempfile.TemporaryDirectory(prefix="twin-cost-") as tmp:
@@ -152,10 +181,10 @@ def main() -> None:
                 "|---|---|---|---|---|---|---|",
             ]
             for i, (label, args) in enumerate(cases):
-                old = bench(args, tmp / f"b{i}", before)
-                new = bench(args, tmp / f"a{i}", None)
+                old, new = side_by_side(lambda out, code, args=args: bench(args, out, code),
+                                        tmp / f"case{i}", before, a.repeat)  # fmt: skip
                 for name, r in (("before", old), ("after", new)):
-                    same = "" if name == "before" else str(r["digest"] == old["digest"])
+                    same = "" if name == "before" else str(new["same"])
                     lines.append(f"| {label} | {name} | {r['wall']:.1f} | {r['rtf']:.2f} | "
                                  f"{r['trackers']:.1f} | {r['own']:.2f} | {same} |")  # fmt: skip
                 print(lines[-2], lines[-1], sep="\n", flush=True)
@@ -170,22 +199,28 @@ def main() -> None:
                 ("a rig of `twin bench --rigs 3` (the rig at quick size)", rigs_unit),
             )
             for label, measure in units:
-                old = measure(tmp / f"{measure.__name__}-before", before)
-                new = measure(tmp / f"{measure.__name__}-after", None)
+                old, new = side_by_side(measure, tmp / measure.__name__, before, a.repeat)
                 for name, r in (("before", old), ("after", new)):
-                    same = "" if name == "before" else str(r["digest"] == old["digest"])
+                    same = "" if name == "before" else str(new["same"])
                     lines.append(f"| {label} | {name} | {r['wall']:.1f} | {r['units']} | "
                                  f"{r['wall'] / r['units']:.2f} | {same} |")  # fmt: skip
                 print(lines[-2], lines[-1], sep="\n", flush=True)
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
                             str(before)], check=False, capture_output=True)  # fmt: skip
-    command = f"MUJOCO_GL=egl python benchmarks/twin_cost.py --before {a.before}" + (
-        " --full" if a.full else ""
+    command = (
+        f"MUJOCO_GL=egl python benchmarks/twin_cost.py --before {a.before}"
+        + (" --full" if a.full else "")
+        + (f" --repeat {a.repeat}" if a.repeat > 1 else "")
     )
-    intro = ("Each case run with the code of the revision before and with this checkout's, "
-             "one after the other; the twin's own cost is the command's wall time x the 2 "
-             "cores minus the trackers' summed time, over the trackers' time.")  # fmt: skip
+    turns = (
+        f"taking turns {a.repeat} times, the fastest of each shown"
+        if a.repeat > 1
+        else ("one after the other")
+    )
+    intro = (f"Each case run with the code of the revision before and with this checkout's, "
+             f"{turns}; the twin's own cost is the command's wall time x the 2 cores minus "
+             "the trackers' summed time, over the trackers' time.")  # fmt: skip
     print("\n".join([intro, "", *lines]))
     if a.docs:
         write("twin_cost", command, [intro, "", *lines])

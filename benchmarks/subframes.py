@@ -1,0 +1,94 @@
+"""What the realistic rig's sub-frames cost and what they change, side by side.
+
+A moving tool smears over its exposure: the twin draws a sub-frame every
+``[realism.motion] blur_step_px`` of image motion (1 px by default) and blends
+them.  Coarser sub-frames would be an approximation that saves renders.  This
+runs the realistic rig's dynamic loop (the recommended paper-rig profile, the
+20 s loop, every tracker, 2 pool workers) at each blur step, one after the
+other, and prints each run's wall time and real-time factor, and how many of
+its results.json cells moved against the 1 px run, the largest relative moves
+first.  Run headless:
+``MUJOCO_GL=egl python benchmarks/subframes.py [--steps 1 2 4] [--docs]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+from pathlib import Path
+
+from bench_workers import bench
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import record  # noqa: E402  (this folder's: the machine line)
+
+LOOP = """kind = "bench"
+base = "{base}"
+id = "subframes-{step:g}"
+description = "the realistic rig's dynamic loop, a sub-frame every {step:g} px"
+phases = ["dynamic"]
+
+[realism.motion]
+blur_step_px = {step}
+"""
+#: Cells that are counts or timings, not errors.
+SKIP = ("frames", "detected", "track_ms_median")
+
+
+def cells(run: Path) -> dict[str, float]:
+    """Every numeric cell of a run's results.json trackers, by its path."""
+
+    def walk(x: object, path: str):
+        if isinstance(x, dict):
+            for k, v in x.items():
+                yield from walk(v, f"{path}/{k}")
+        elif isinstance(x, int | float) and not isinstance(x, bool):
+            yield path, float(x)
+
+    trackers = json.loads((run / "results.json").read_text())["trackers"]
+    return {p: v for p, v in walk(trackers, "") if not p.endswith(SKIP)}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--base", default="paper-rig-matcher-v3", help="the realistic profile")
+    p.add_argument("--steps", type=float, nargs="+", default=[1.0, 2.0])
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--docs", action="store_true", help="write benchmarks/results/subframes.md")
+    a = p.parse_args()
+    lines = [
+        f"The dynamic loop of {a.base} on {a.workers} workers, a run per blur step; "
+        "cells moved: results.json cells that differ from the first step's run.",
+        "",
+        "| blur step px | command s | real-time factor | cells moved | largest moves |",
+        "|---|---|---|---|---|",
+    ]
+    print(f"machine: {record.machine()}")
+    with tempfile.TemporaryDirectory(prefix="twin-subframes-") as tmp:
+        first: dict[str, float] | None = None
+        for step in a.steps:
+            scenario = Path(tmp) / f"loop-{step:g}.toml"
+            scenario.write_text(LOOP.format(base=a.base, step=step))
+            out = Path(tmp) / f"run-{step:g}"
+            wall, meta = bench(["--scenario", str(scenario), "--workers", str(a.workers)], out)
+            now = cells(out)
+            first = first if first is not None else now
+            moves = sorted(
+                ((v - first[k]) / abs(first[k]), k) for k, v in now.items()
+                if k in first and first[k] != 0 and v != first[k]
+            )  # fmt: skip
+            moves.sort(key=lambda m: -abs(m[0]))
+            largest = ", ".join(f"{k.lstrip('/')} {100 * r:+.0f} %" for r, k in moves[:3])
+            lines.append(f"| {step:g} | {wall:.1f} | {meta['real_time_factor']:.2f} | "
+                         f"{len(moves)} of {len(now)} | {largest} |")  # fmt: skip
+            print(lines[-1], flush=True)
+    print("\n".join(lines))
+    if a.docs:
+        record.write("subframes", "MUJOCO_GL=egl python benchmarks/subframes.py", lines)
+
+
+if __name__ == "__main__":
+    main()
