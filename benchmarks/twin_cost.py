@@ -1,8 +1,8 @@
 """What the twin costs beside what it tests, before and after a change, side by side.
 
 Each case runs ``twin bench`` twice in this one run: with the code of ``--before``
-(a git revision, checked out in a temporary worktree and put first on the path;
-the models and scenarios are this checkout's) and with this checkout's.  For each:
+(a git revision, checked out in a temporary worktree, run there with its own
+models and scenarios) and with this checkout's.  For each:
 the command's wall time, the runner's real-time factor (protocol seconds over its
 wall seconds, as `twin bench` prints it), the trackers' own time summed from
 frames.csv's ``track_ms``, and the twin's own cost: wall time x the cores in use
@@ -70,30 +70,35 @@ def trackers_s(run: Path) -> float:
         return sum(float(r["track_ms"] or 0.0) for r in csv.DictReader(f)) / 1e3
 
 
-def bench(args: list[str], out: Path, code: Path | None) -> dict:
-    env = dict(os.environ)
-    if code is not None:
-        env["PYTHONPATH"] = f"{code}{os.pathsep}{env.get('PYTHONPATH', '')}"
+def _run(command: list[str], code: Path | None) -> tuple[float, str]:
+    """``python -m twin -q <command>`` on ``code`` (a checkout; None: this one): wall s,
+    stdout.  It runs in that checkout's folder, which ``-m`` puts first on the path:
+    from another folder with the code on PYTHONPATH, a run started in this checkout
+    would import this checkout's twin, not the revision's."""
+    root = code if code is not None else ROOT
+    env = {**os.environ, "PYTHONPATH": f"{root}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
     start = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "twin", "-q", "bench", *args, "--out", str(out)],
-                          env=env, capture_output=True, text=True, check=True)  # fmt: skip
-    wall = time.perf_counter() - start
-    rtf = float(re.search(r"real-time factor ([0-9.]+)", done.stdout)[1])
+    done = subprocess.run([sys.executable, "-m", "twin", "-q", *command], env=env, cwd=root,
+                          capture_output=True, text=True, check=True)  # fmt: skip
+    return time.perf_counter() - start, done.stdout
+
+
+def bench(args: list[str], out: Path, code: Path | None) -> dict:
+    wall, stdout = _run(["bench", *args, "--out", str(out)], code)
+    rtf = float(re.search(r"real-time factor ([0-9.]+)", stdout)[1])
     cores = min(os.cpu_count() or 1, 2)
     tracked = trackers_s(out)
     return {"wall": wall, "rtf": rtf, "trackers": tracked,
             "own": (wall * cores - tracked) / tracked, "digest": frames_digest(out)}  # fmt: skip
 
 
-def _run(command: list[str], code: Path | None) -> tuple[float, str]:
-    """``python -m twin -q <command>`` with ``code`` first on the path: wall s, stdout."""
-    env = dict(os.environ)
-    if code is not None:
-        env["PYTHONPATH"] = f"{code}{os.pathsep}{env.get('PYTHONPATH', '')}"
-    start = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "twin", "-q", *command], env=env,
-                          capture_output=True, text=True, check=True)  # fmt: skip
-    return time.perf_counter() - start, done.stdout
+def imported_from(code: Path | None) -> Path:
+    """Where ``_run`` on ``code`` imports the twin from (checked before anything is timed)."""
+    root = code if code is not None else ROOT
+    env = {**os.environ, "PYTHONPATH": f"{root}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    done = subprocess.run([sys.executable, "-c", "import twin; print(twin.__file__)"], env=env,
+                          cwd=root, capture_output=True, text=True, check=True)  # fmt: skip
+    return Path(done.stdout.strip()).parent.parent
 
 
 def study_unit(out: Path, code: Path | None) -> dict:
@@ -165,6 +170,9 @@ def main() -> None:
         subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(before),
                         a.before], check=True, capture_output=True)  # fmt: skip
         try:
+            for code, want in ((before, before), (None, ROOT)):
+                if imported_from(code).resolve() != want.resolve():
+                    raise SystemExit(f"the twin imported for {want} is {imported_from(code)}")
             (tmp / "rig-quick.toml").write_text(RIG_QUICK)
             cases = [
                 ("`twin bench --quick`", ["--quick"]),
