@@ -5,10 +5,11 @@ A moving tool smears over its exposure: the twin draws a sub-frame every
 them.  Coarser sub-frames would be an approximation that saves renders.  This
 runs the realistic rig's dynamic loop (the recommended paper-rig profile, the
 20 s loop, every tracker, 2 pool workers) at each blur step, one after the
-other, and prints each run's wall time and real-time factor, and how many of
-its results.json cells moved against the 1 px run, the largest relative moves
+other, ``--repeat`` times taking turns (this machine's speed drifts), and prints
+each step's fastest wall time and real-time factor, and how many of its
+results.json cells moved against the 1 px run, the largest relative moves
 first.  Run headless:
-``MUJOCO_GL=egl python benchmarks/subframes.py [--steps 1 2 4] [--docs]``.
+``MUJOCO_GL=egl python benchmarks/subframes.py [--steps 1 2] [--repeat 2] [--docs]``.
 """
 
 from __future__ import annotations
@@ -57,34 +58,45 @@ def main() -> None:
     p.add_argument("--base", default="paper-rig-matcher-v3", help="the realistic profile")
     p.add_argument("--steps", type=float, nargs="+", default=[1.0, 2.0])
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument(
+        "--repeat", type=int, default=2, help="runs of each step, taking turns; the fastest counts"
+    )
     p.add_argument("--docs", action="store_true", help="write benchmarks/results/subframes.md")
     a = p.parse_args()
     lines = [
-        f"The dynamic loop of {a.base} on {a.workers} workers, a run per blur step; "
-        "cells moved: results.json cells that differ from the first step's run.",
+        f"The dynamic loop of {a.base} on {a.workers} workers, each blur step {a.repeat} "
+        "times taking turns, the fastest shown (real-time factor: protocol s over command "
+        "s); cells moved: results.json cells that differ from the first step's run.",
         "",
         "| blur step px | command s | real-time factor | cells moved | largest moves |",
         "|---|---|---|---|---|",
     ]
     print(f"machine: {record.machine()}")
     with tempfile.TemporaryDirectory(prefix="twin-subframes-") as tmp:
-        first: dict[str, float] | None = None
+        walls: dict[float, list[float]] = {step: [] for step in a.steps}
+        found: dict[float, tuple[dict[str, float], float]] = {}
+        for k in range(a.repeat):  # taking turns: this machine's speed drifts
+            for step in a.steps:
+                scenario = Path(tmp) / f"loop-{step:g}.toml"
+                scenario.write_text(LOOP.format(base=a.base, step=step))
+                out = Path(tmp) / f"run-{step:g}-{k}"
+                wall, meta = bench(["--scenario", str(scenario), "--workers", str(a.workers)],
+                                   out)  # fmt: skip
+                walls[step].append(wall)
+                found.setdefault(step, (cells(out), meta["protocol_s"]))
+                print(f"blur step {step:g} px, run {k + 1}: {wall:.1f} s", flush=True)
+        first = found[a.steps[0]][0]
         for step in a.steps:
-            scenario = Path(tmp) / f"loop-{step:g}.toml"
-            scenario.write_text(LOOP.format(base=a.base, step=step))
-            out = Path(tmp) / f"run-{step:g}"
-            wall, meta = bench(["--scenario", str(scenario), "--workers", str(a.workers)], out)
-            now = cells(out)
-            first = first if first is not None else now
+            now, protocol = found[step]
             moves = sorted(
                 ((v - first[k]) / abs(first[k]), k) for k, v in now.items()
                 if k in first and first[k] != 0 and v != first[k]
             )  # fmt: skip
             moves.sort(key=lambda m: -abs(m[0]))
             largest = ", ".join(f"{k.lstrip('/')} {100 * r:+.0f} %" for r, k in moves[:3])
-            lines.append(f"| {step:g} | {wall:.1f} | {meta['real_time_factor']:.2f} | "
+            wall = min(walls[step])
+            lines.append(f"| {step:g} | {wall:.1f} | {protocol / wall:.2f} | "
                          f"{len(moves)} of {len(now)} | {largest} |")  # fmt: skip
-            print(lines[-1], flush=True)
     print("\n".join(lines))
     if a.docs:
         record.write("subframes", "MUJOCO_GL=egl python benchmarks/subframes.py", lines)
