@@ -70,16 +70,20 @@ def trackers_s(run: Path) -> float:
         return sum(float(r["track_ms"] or 0.0) for r in csv.DictReader(f)) / 1e3
 
 
-def _run(command: list[str], code: Path | None) -> tuple[float, str]:
-    """``python -m twin -q <command>`` on ``code`` (a checkout; None: this one): wall s,
-    stdout.  It runs in that checkout's folder, which ``-m`` puts first on the path:
-    from another folder with the code on PYTHONPATH, a run started in this checkout
-    would import this checkout's twin, not the revision's."""
+def _python(args: list[str], code: Path | None) -> subprocess.CompletedProcess:
+    """``python <args>`` on ``code`` (a checkout; None: this one), in that checkout's
+    folder: ``-m`` and ``-c`` put the folder first on the path, so a command started
+    in this checkout would import this checkout's twin whatever PYTHONPATH says."""
     root = code if code is not None else ROOT
     env = {**os.environ, "PYTHONPATH": f"{root}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    return subprocess.run([sys.executable, *args], env=env, cwd=root, capture_output=True,
+                          text=True, check=True)  # fmt: skip
+
+
+def _run(command: list[str], code: Path | None) -> tuple[float, str]:
+    """``python -m twin -q <command>`` on ``code``: wall s, stdout."""
     start = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "twin", "-q", *command], env=env, cwd=root,
-                          capture_output=True, text=True, check=True)  # fmt: skip
+    done = _python(["-m", "twin", "-q", *command], code)
     return time.perf_counter() - start, done.stdout
 
 
@@ -94,10 +98,7 @@ def bench(args: list[str], out: Path, code: Path | None) -> dict:
 
 def imported_from(code: Path | None) -> Path:
     """Where ``_run`` on ``code`` imports the twin from (checked before anything is timed)."""
-    root = code if code is not None else ROOT
-    env = {**os.environ, "PYTHONPATH": f"{root}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
-    done = subprocess.run([sys.executable, "-c", "import twin; print(twin.__file__)"], env=env,
-                          cwd=root, capture_output=True, text=True, check=True)  # fmt: skip
+    done = _python(["-c", "import twin; print(twin.__file__)"], code)
     return Path(done.stdout.strip()).parent.parent
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import sys
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor, wait
 from pathlib import Path
 
 import twin.api
@@ -310,6 +310,8 @@ def bench_rigs(args: argparse.Namespace) -> int:
                 twin.api.run(rig, run, progress=progress_bar, source=scenario_source(source),
                              executor=executor, report=False)  # fmt: skip
             except BaseException:
+                if reported is not None:  # the last rig's report first: one at a time
+                    wait([reported])
                 with contextlib.suppress(TwinError):  # what it recorded, as `twin bench`
                     write_report(run)
                 raise
