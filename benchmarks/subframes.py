@@ -99,7 +99,9 @@ def main() -> None:
                          f"{len(moves)} of {len(now)} | {largest} |")  # fmt: skip
     print("\n".join(lines))
     if a.docs:
-        record.write("subframes", "MUJOCO_GL=egl python benchmarks/subframes.py", lines)
+        steps = " ".join(f"{step:g}" for step in a.steps)
+        command = "MUJOCO_GL=egl python benchmarks/subframes.py"
+        record.write("subframes", f"{command} --steps {steps} --repeat {a.repeat}", lines)
 
 
 if __name__ == "__main__":
