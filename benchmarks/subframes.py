@@ -26,6 +26,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import record  # noqa: E402  (this folder's: the machine line)
 
+from twin.report.rigs import leaves  # noqa: E402
+
 LOOP = """kind = "bench"
 base = "{base}"
 id = "subframes-{step:g}"
@@ -40,17 +42,10 @@ SKIP = ("frames", "detected", "track_ms_median")
 
 
 def cells(run: Path) -> dict[str, float]:
-    """Every numeric cell of a run's results.json trackers, by its path."""
-
-    def walk(x: object, path: str):
-        if isinstance(x, dict):
-            for k, v in x.items():
-                yield from walk(v, f"{path}/{k}")
-        elif isinstance(x, int | float) and not isinstance(x, bool):
-            yield path, float(x)
-
+    """Every numeric cell of a run's results.json trackers, by its path (as
+    ``twin bench --rigs`` gathers them)."""
     trackers = json.loads((run / "results.json").read_text())["trackers"]
-    return {p: v for p, v in walk(trackers, "") if not p.endswith(SKIP)}
+    return {p: v for p, v in leaves(trackers).items() if not p.endswith(SKIP)}
 
 
 def main() -> None:
@@ -75,13 +70,14 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="twin-subframes-") as tmp:
         walls: dict[float, list[float]] = {step: [] for step in a.steps}
         found: dict[float, tuple[dict[str, float], float]] = {}
+        scenarios = {step: Path(tmp) / f"loop-{step:g}.toml" for step in a.steps}
+        for step, scenario in scenarios.items():
+            scenario.write_text(LOOP.format(base=a.base, step=step))
         for k in range(a.repeat):  # taking turns: this machine's speed drifts
             for step in a.steps:
-                scenario = Path(tmp) / f"loop-{step:g}.toml"
-                scenario.write_text(LOOP.format(base=a.base, step=step))
                 out = Path(tmp) / f"run-{step:g}-{k}"
-                wall, meta = bench(["--scenario", str(scenario), "--workers", str(a.workers)],
-                                   out)  # fmt: skip
+                wall, meta = bench(["--scenario", str(scenarios[step]), "--workers",
+                                    str(a.workers)], out)  # fmt: skip
                 walls[step].append(wall)
                 found.setdefault(step, (cells(out), meta["protocol_s"]))
                 print(f"blur step {step:g} px, run {k + 1}: {wall:.1f} s", flush=True)
@@ -89,11 +85,11 @@ def main() -> None:
         for step in a.steps:
             now, protocol = found[step]
             moves = sorted(
-                ((v - first[k]) / abs(first[k]), k) for k, v in now.items()
-                if k in first and first[k] != 0 and v != first[k]
+                (((v - first[k]) / abs(first[k]), k) for k, v in now.items()
+                 if k in first and first[k] != 0 and v != first[k]),
+                key=lambda m: -abs(m[0]),  # the largest first
             )  # fmt: skip
-            moves.sort(key=lambda m: -abs(m[0]))
-            largest = ", ".join(f"{k.lstrip('/')} {100 * r:+.0f} %" for r, k in moves[:3])
+            largest = ", ".join(f"{k} {100 * r:+.0f} %" for r, k in moves[:3])
             wall = min(walls[step])
             lines.append(f"| {step:g} | {wall:.1f} | {protocol / wall:.2f} | "
                          f"{len(moves)} of {len(now)} | {largest} |")  # fmt: skip

@@ -71,12 +71,12 @@ def read_rigs(folder: str | Path) -> RigsSummary:
     return RigsSummary(raw.get("scenario"), tuple(raw.get("rigs", ())), trackers, raw.get("paper"))
 
 
-def _leaves(node: object, prefix: str = "") -> dict[str, float]:
+def leaves(node: object, prefix: str = "") -> dict[str, float]:
     """The numeric leaves of a results tree by their path (lists and bools skipped)."""
     out: dict[str, float] = {}
     if isinstance(node, dict):
         for k, v in node.items():
-            out.update(_leaves(v, f"{prefix}/{k}" if prefix else str(k)))
+            out.update(leaves(v, f"{prefix}/{k}" if prefix else str(k)))
     elif isinstance(node, int | float) and not isinstance(node, bool):
         out[prefix] = float(node)
     return out
@@ -87,7 +87,7 @@ def aggregate(run_dirs: list[Path]) -> dict:
     results = [Results.load(d) for d in run_dirs]
     trackers: dict[str, dict[str, dict]] = {}
     for name in dict.fromkeys(n for r in results for n in r.trackers):
-        per_rig = [_leaves(r.raw["trackers"].get(name, {})) for r in results]
+        per_rig = [leaves(r.raw["trackers"].get(name, {})) for r in results]
         cells: dict[str, dict] = {}
         for path in dict.fromkeys(p for leaves in per_rig for p in leaves):
             values = np.array([leaves.get(path, np.nan) for leaves in per_rig], float)
