@@ -229,3 +229,64 @@ def test_the_name_check_catches_a_scenario_and_a_tool_name(tmp_path):
     code.write_text("def f(s: BenchScenario, tool: str, n: int, camera: str | None = None): ...\n")
     found = [b.split(" ", 1)[1] for b in name_parameters(code, tmp_path)]
     assert found == ["f(s: BenchScenario)", "f(tool: str)", "f(camera: str | None)"]
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Module -> the project's modules it imports (a ``from pkg import mod`` counts
+    the module), imports inside functions included."""
+    known = {m for m, _ in modules()}
+    graph: dict[str, set[str]] = {}
+    for module, path in modules():
+        out = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                out |= {a.name for a in node.names if a.name in known}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module in known:
+                subs = {f"{node.module}.{a.name}" for a in node.names} & known
+                out |= subs or {node.module}
+        graph[module] = out - {module}
+    return graph
+
+
+def circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected groups of more than one module (Tarjan's algorithm)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    found: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            group = []
+            while True:
+                w = stack.pop()
+                group.append(w)
+                if w == v:
+                    break
+            if len(group) > 1:
+                found.append(sorted(group))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_no_module_imports_in_a_circle():
+    """No two of the project's modules import each other, even through others or
+    inside a function: a circle is one idea split across files."""
+    assert circles(import_graph()) == []
+
+
+def test_the_circle_check_finds_a_circle():
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
+    assert circles(graph) == [["a", "b", "c"]]
+    assert circles({"a": {"b"}, "b": set()}) == []

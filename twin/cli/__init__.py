@@ -64,6 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     for group in COMMAND_GROUPS:
         group.add_parsers(sub)
+    parser.set_defaults(root_parser=parser)  # `twin completion` reads every command from it
     return parser
 
 

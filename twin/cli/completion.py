@@ -11,9 +11,7 @@ SHELLS = ("bash", "zsh", "tcsh")
 def cmd_completion(args: argparse.Namespace) -> int:
     import shtab
 
-    from twin.cli import build_parser
-
-    print(shtab.complete(build_parser(), shell=args.shell))
+    print(shtab.complete(args.root_parser, shell=args.shell))
     return 0
 
 

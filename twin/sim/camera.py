@@ -29,6 +29,7 @@ from twin.sensor_model import SensorModel
 from twin.sim.as_built import GLOW_GROUP, GLOW_PREFIX
 from twin.sim.compose import CAMERA_PREFIX, IR_BRIGHT, TOOL_PREFIX
 from twin.sim.exposure import (
+    IR_AMBIENT,
     GlobalExposure,
     RollingExposure,
     color_start,
@@ -51,9 +52,6 @@ from twin.sim.sensor import (
 from twin.sim.stereo_matcher import matched_depth, to_mode
 from twin.transforms import apply, invert
 
-#: Near-infrared ambient light relative to the visible lighting (no sunlight,
-#: little NIR from the lab's LED lighting).
-IR_AMBIENT = 0.35
 #: A scene whose every pose moved less than this since a stream was last rendered
 #: (m, and rotation entries: 1 nm, 1 nrad) is not rendered again: the move is
 #: below the renderer's float32 resolution of the rig (~30 nm at 0.5 m), and an

@@ -17,6 +17,10 @@ import numpy as np
 
 from twin.realism import MotionErrors
 
+#: Near-infrared ambient light relative to the visible lighting (no sunlight,
+#: little NIR from the lab's LED lighting): what an IR stream's exposure sees of the
+#: scene's light, MuJoCo's look and the path-traced one alike.
+IR_AMBIENT = 0.35
 #: Most sub-frames per exposure (a fast tool is smeared, not skipped).
 MAX_SUBFRAMES = 8
 

@@ -32,6 +32,7 @@ from twin.errors import TwinError
 from twin.paths import models_dir
 from twin.render_settings import RenderSettings
 from twin.sim.compose import IR_BRIGHT
+from twin.sim.exposure import IR_AMBIENT
 from twin.sim.scene_graph import Shape, pose, shapes
 
 #: The colour of a white matte surface under the exposure's illuminance (8 bit, sRGB).
@@ -343,8 +344,6 @@ class PbrScene:
         if not self.look.infrared:
             lux = self.settings.exposure_lux or lab["illuminance_lux"] + lab["ambient_lux"]
             return lux / math.pi
-        from twin.sim.camera import IR_AMBIENT
-
         nir = (lab["illuminance_lux"] + lab["ambient_lux"]) * lab["nir_fraction"]
         return nir / math.pi / IR_AMBIENT
 

@@ -212,9 +212,10 @@ def _origin(factory: object) -> str:
 
 
 def create(name: str, config: object | None = None, model: ToolModel | None = None) -> Tracker:
-    """A tracker by name, with its default config and the shipped tool model."""
-    import twin.trackers  # noqa: F401  (registers the methods)
+    """A tracker by name, with its default config and the shipped tool model.
 
+    Importing this module ran the package's face first (``twin/trackers/__init__.py``),
+    which registered the shipped methods and the plugins'."""
     if name not in REGISTRY:
         from twin.trackers.plugins import plugin_problems
 

@@ -33,21 +33,18 @@ import numpy as np
 
 from twin.errors import TwinError
 from twin.limits import MAX_LOG_BYTES
-from twin.trackers.pose_log import QUATERNION_TOLERANCE, is_number, read_pose_log
+from twin.trackers.pose_log import (
+    QUATERNION_TOLERANCE,
+    is_number,
+    read_pose_log,
+    shown_columns,
+)
 from twin.transforms import make_T, matrix_from_quat
 
 #: Unity's left-handed axes (y up) to OpenCV's (y down): a mirror in y.
 MIRROR_Y = np.diag([1.0, -1.0, 1.0])
 #: The first cell of the CSV NDI's Combined API sample writes (``writeCSV``).
 NDI_SAMPLE_FIRST_CELL = "#Tools"
-
-
-def shown_columns(names) -> str:
-    """A file's column names for a one-line message: each quoted (a newline or a
-    control character in one is shown escaped), cut to 24 characters, the first 12."""
-    names = list(names)
-    shown = ", ".join(repr(str(n)[:24]) for n in names[:12])
-    return shown + (f", ... ({len(names)} in all)" if len(names) > 12 else "")
 
 
 class PoseFormatError(TwinError, ValueError):

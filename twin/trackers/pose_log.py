@@ -36,6 +36,14 @@ class PoseLogConfig:
     tolerance_s: float = 0.010
 
 
+def shown_columns(names) -> str:
+    """A file's column names for a one-line message: each quoted (a newline or a
+    control character in one is shown escaped), cut to 24 characters, the first 12."""
+    names = list(names)
+    shown = ", ".join(repr(str(n)[:24]) for n in names[:12])
+    return shown + (f", ... ({len(names)} in all)" if len(names) > 12 else "")
+
+
 def is_number(text: str, empty_ok: bool) -> bool:
     """Whether a cell reads as a number (or is empty where a loss is logged so)."""
     try:
@@ -59,8 +67,6 @@ def read_pose_log(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"pose log {path} has no rows")
     header = rows[0]
     if "t" not in header:
-        from twin.trackers.pose_formats import shown_columns
-
         raise ValueError(f"pose log {path}: no 't' column (has: {shown_columns(sorted(header))})")
     kind = (
         QUATERNION if set(QUATERNION) <= set(header)
