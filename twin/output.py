@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import json
 import os
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -150,6 +151,15 @@ def write_text(
     with replacing_file(path, root, durable) as f:
         f.write(text)
     return Path(path)
+
+
+def write_json(
+    path: str | Path, value: object, root: str | Path | None = None, durable: bool = False,
+    allow_nan: bool = True, indent: int | None = 1,
+) -> Path:  # fmt: skip
+    """``value`` as JSON, the whole of ``path``, replaced at once; with ``allow_nan``
+    False a NaN or infinity is a ValueError (strict JSON), nothing written."""
+    return write_text(path, json.dumps(value, indent=indent, allow_nan=allow_nan), root, durable)
 
 
 def write_bytes(path: str | Path, data: bytes, root: str | Path | None = None) -> Path:

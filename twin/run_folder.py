@@ -8,6 +8,7 @@ paths).  SI units; quaternions (w, x, y, z) in the CSV, converted to TUM's
 from __future__ import annotations
 
 import csv
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,6 +22,8 @@ from twin.transforms import matrix_from_quat, quat_from_matrix
 N_MARKERS = 4
 POSE = ("qw", "qx", "qy", "qz", "x", "y", "z")
 GT_POSE = tuple(f"gt_{c}" for c in POSE)
+#: The run's record: what ran, how it went and the units it completed.
+RUN_JSON = "run.json"
 FRAME_COLUMNS = (
     ("tracker", "phase", "config", "frame", "t", "stream", "detected", "reason")
     + POSE
@@ -61,7 +64,7 @@ TEXT_COLUMNS = ("tracker", "phase", "config", "stream", "reason")
 
 def read_meta(run_dir: Path) -> dict:
     """``run.json`` of a run folder; RunFolderError when it is missing or not a run's."""
-    path = Path(run_dir) / "run.json"
+    path = Path(run_dir) / RUN_JSON
     if not Path(run_dir).is_dir():
         raise RunFolderError(f"{run_dir} is not a run folder: expected a folder of `twin bench`")
     try:
@@ -122,7 +125,7 @@ class RunInfo:
     scenario_file: str | None = None
     scenario_sha256: str | None = None
     camera: str = "d435i"  # the camera's registry name (runs before cameras: the D435i)
-    camera_device: str | None = None  # its full name, as the run recorded it
+    camera_device: str | None = None  # its full name (None: a camera no longer registered)
     #: the physically based renderer's settings and build (None: MuJoCo's frames)
     render: dict | None = None
     #: the file as read, for a writer that copies it (twin score's scored run)
@@ -165,7 +168,7 @@ def read_run(run_dir: Path) -> RunInfo:
     """``run.json`` of a run folder as a RunInfo; RunFolderError names the key whose
     value has the wrong type, or what is missing."""
     meta = read_meta(run_dir)
-    path = Path(run_dir) / "run.json"
+    path = Path(run_dir) / RUN_JSON
     values = {}
     for key, kinds in _RUN_TYPES.items():
         if key not in meta:
@@ -179,6 +182,10 @@ def read_run(run_dir: Path) -> RunInfo:
             found = _JSON_KIND.get(type(v), "null")
             raise RunFolderError(f"{path}: {key} is {found}, expected {wanted}")
         values[key] = v
+    if values.get("camera_device") is None:  # a run from before it was recorded
+        from twin.camera_spec import device_of
+
+        values["camera_device"] = device_of(values.get("camera", RunInfo.camera))
     from twin.tools import is_tool, known_tools
 
     trackers = {}
@@ -279,6 +286,26 @@ def unit_of(meta: dict, tracker: str, phase: str, config: str) -> str:
     return f"{group}/{phase}" if phase == "dynamic" else f"{group}/{phase}/{config}"
 
 
+def unit_rank(meta: dict) -> Callable[[str], int]:
+    """A unit's place in the protocol (run.json's ``units``; an unknown unit last)."""
+    rank = {u: i for i, u in enumerate(meta.get("units", []))}
+    return lambda unit: rank.get(unit, len(rank))
+
+
+def in_protocol_order(meta: dict) -> bool:
+    """Whether a run's completed units are in the protocol's order (the order of a run
+    in one process; a run folder that names no order is taken as in it)."""
+    done = meta.get("completed_units", [])
+    return not meta.get("units") or done == sorted(done, key=unit_rank(meta))
+
+
+def protocol_order(meta: dict, header: list[str], body: list[list[str]]) -> list[list[str]]:
+    """``body``'s rows with their units in the protocol's order, each unit's rows as
+    they were."""
+    rank, (i, j, k) = unit_rank(meta), (header.index(c) for c in ("tracker", "phase", "config"))
+    return sorted(body, key=lambda r: rank(unit_of(meta, r[i], r[j], r[k])))
+
+
 def check_recorded(meta: RunInfo, cols: dict[str, np.ndarray], where: Path) -> None:
     """RunFolderError when a complete run's frames.csv lacks rows its run.json says
     each unit recorded (a file cut or edited after the run): a report of what is
@@ -299,3 +326,23 @@ def check_recorded(meta: RunInfo, cols: dict[str, np.ndarray], where: Path) -> N
             f"recorded {total} ({unit}: {have} of {recorded}, and {len(short) - 1} units more): "
             "it changed after the run; run the scenario again"
         )
+
+
+def programmed_path_file(run_dir: Path, tracker: str) -> Path:
+    """Where a tracker's programmed tooltip path of the dynamic phase is kept."""
+    return Path(run_dir) / "trajectories" / f"{tracker}_dynamic_programmed.csv"
+
+
+def read_programmed_path(run_dir: Path, tracker: str) -> np.ndarray:
+    """A tracker's programmed tooltip path (N, 3, m, lens frame), empty when the run has
+    none; RunFolderError names the file when it is not N rows of x,y,z."""
+    path = programmed_path_file(run_dir, tracker)
+    if not path.exists():
+        return np.zeros((0, 3))
+    try:
+        points = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except ValueError:
+        raise RunFolderError(f"{path}: expected rows of three numbers x,y,z (m)") from None
+    if points.size and (points.shape[1] != 3 or not np.isfinite(points).all()):
+        raise RunFolderError(f"{path}: expected rows of three finite numbers x,y,z (m)")
+    return points.reshape(-1, 3)

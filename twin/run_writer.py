@@ -30,16 +30,22 @@ from twin.output import (
     replacing,
     replacing_file,
     sync,
+    write_json,
     write_text,
 )
 from twin.provenance import now
 from twin.run_folder import (
     FRAME_COLUMNS,
+    RUN_JSON,
     UNIT_COLUMNS,
     RunFolderError,
+    in_protocol_order,
+    programmed_path_file,
+    protocol_order,
     read_meta,
     read_rows,
     unit_of,
+    unit_rank,
 )
 from twin.transforms import quat_from_matrix
 
@@ -59,7 +65,11 @@ class RunWriter:
     Ctrl-C). A write the system refuses is a WriteFailed; ``close`` then marks the
     run failed in run.json (on a full disk with the space kept aside for it)."""
 
-    def __init__(self, out: Path, metadata: dict, append: bool = False) -> None:
+    def __init__(
+        self, out: Path, metadata: dict, append: bool = False, files: dict[str, str] | None = None
+    ) -> None:
+        """A new run in ``out`` with ``metadata`` as its run.json and ``files`` (name:
+        text) beside it, or with ``append`` a stopped run's folder reopened."""
         self.out = Path(out)
         with refused_as(self.out / "trajectories"):
             (self.out / "trajectories").mkdir(parents=True, exist_ok=True)
@@ -69,9 +79,11 @@ class RunWriter:
                 reserve.write(bytes(RESERVE_BYTES))
         self.metadata = metadata if append else {**metadata, "start": now(), "status": "running"}
         self.metadata["status"] = "running"
-        self._write_meta()
+        write_json(self.out / RUN_JSON, self.metadata, self.out, durable=True)
         if not append:
             write_text(self.out / "frames.csv", ",".join(FRAME_COLUMNS) + "\r\n", self.out)
+        for name, text in (files or {}).items():
+            write_text(self.out / name, text, self.out)
         self._file = open_append(self.out / "frames.csv", self.out)
         self._csv = csv.writer(self._file)
         self._rows: dict[str, int] = {}  # rows written by this process, per unit
@@ -121,11 +133,7 @@ class RunWriter:
         sync(self._file)
         self.metadata.setdefault("completed_units", []).append(key)
         self.metadata.setdefault("unit_rows", {})[key] = self._rows.get(key, 0)
-        self._write_meta()
-
-    def _write_meta(self) -> None:
-        write_text(self.out / "run.json", json.dumps(self.metadata, indent=1), self.out,
-                   durable=True)  # fmt: skip
+        write_json(self.out / RUN_JSON, self.metadata, self.out, durable=True)
 
     def _count(self, row: list) -> None:
         unit = unit_of(self.metadata, *(row[i] for i in UNIT_COLUMNS))
@@ -150,9 +158,9 @@ class RunWriter:
         its part removed; its ``protocol_s`` and ``warnings``."""
         csv_path, json_path = part_paths(self.out, key)
         with open(csv_path, newline="") as f:
-            for row in csv.reader(f):
-                self._count(row)
-                self._csv.writerow(row)
+            rows = list(csv.reader(f))
+        self._csv.writerows(rows)
+        self._rows[key] = self._rows.get(key, 0) + len(rows)  # a part holds one unit
         summary = json.loads(json_path.read_text())
         self.unit_done(key)
         csv_path.unlink()
@@ -169,22 +177,6 @@ class RunWriter:
         self._file.flush()
         shutil.rmtree(folder, ignore_errors=True)
 
-    def order(self, units: list[str]) -> None:
-        """Rewrite frames.csv with its units in ``units``' order (the order of a run in
-        one process), each unit's rows as they were."""
-        self._file.close()
-        header, body = read_rows(self.out)
-        i_tracker, i_phase, i_config = (header.index(c) for c in ("tracker", "phase", "config"))
-        rank = {u: i for i, u in enumerate(units)}
-        body.sort(key=lambda r: rank.get(
-            unit_of(self.metadata, r[i_tracker], r[i_phase], r[i_config]), len(rank)))  # fmt: skip
-        with replacing_file(self.out / "frames.csv", self.out, durable=True, newline="") as f:
-            w = csv.writer(f)
-            w.writerow(header)
-            w.writerows(body)
-        self._file = open_append(self.out / "frames.csv", self.out)
-        self._csv = csv.writer(self._file)
-
     def close(self, status: str, **extra: object) -> None:
         """The run's end in run.json (``status``, its times); WriteFailed when frames.csv's
         last rows could not be written (the run is then marked failed) or run.json
@@ -193,6 +185,15 @@ class RunWriter:
         try:
             sync(self._file)
             self._file.close()
+            # units that joined out of order (an executor's, a resumed run's) are put
+            # in the protocol's: the frames.csv of a run in one process
+            if status == "complete" and not in_protocol_order(self.metadata):
+                header, body = read_rows(self.out)
+                rows = [header, *protocol_order(self.metadata, header, body)]
+                done = self.metadata["completed_units"]
+                self.metadata["completed_units"] = sorted(done, key=unit_rank(self.metadata))
+                with replacing_file(self.out / "frames.csv", self.out, True, newline="") as f:
+                    csv.writer(f).writerows(rows)
         except WriteFailed as e:
             failed = e
             self._file.abandon()
@@ -201,13 +202,12 @@ class RunWriter:
             self.metadata.setdefault("error", str(failed))
         self.metadata.update(status=status, end=now(), **extra)
         try:
-            self._write_meta()
+            write_json(self.out / RUN_JSON, self.metadata, self.out, durable=True)
         except WriteFailed as e:
             if e.disk_full:
                 (self.out / RESERVE).unlink(missing_ok=True)  # the space kept for this
-                self._write_meta()
-            else:  # an fsync refused: said in the page cache at least (EROFS refuses this too)
-                write_text(self.out / "run.json", json.dumps(self.metadata, indent=1), self.out)
+            # an fsync refused: said in the page cache at least (EROFS refuses this too)
+            write_json(self.out / RUN_JSON, self.metadata, self.out, durable=e.disk_full)
         with contextlib.suppress(OSError):
             (self.out / RESERVE).unlink(missing_ok=True)
         if failed is not None:
@@ -230,8 +230,7 @@ def frame_row(values: dict) -> list:
 
 def save_programmed_path(out: Path, name: str, points: np.ndarray) -> None:
     """The programmed tooltip path of one tracker's dynamic phase (CSV, m)."""
-    path = Path(out) / "trajectories" / f"{name}_dynamic_programmed.csv"
-    with replacing(path, out) as tmp:
+    with replacing(programmed_path_file(out, name), out) as tmp:
         np.savetxt(tmp, points, delimiter=",", header="x,y,z", comments="", fmt="%.9f")
 
 
@@ -266,7 +265,7 @@ class PartWriter:
         self._file.close()
         if kind is None:  # the unit finished: its seconds say so
             summary = {"protocol_s": self.protocol_s, "warnings": self.warnings}
-            write_text(self.json_path, json.dumps(summary), self.out)
+            write_json(self.json_path, summary, self.out, indent=None)
 
 
 def _whole(meta: dict, unit: str, rows: int) -> bool:

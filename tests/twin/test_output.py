@@ -144,7 +144,9 @@ def test_two_benches_started_together_on_one_out(tmp_path):
     refused = next(err for code, err in results if code == 2)
     lines = refused.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("twin bench: error: "), refused
-    assert "is being written by process" in lines[0] or "is not empty" in lines[0]
+    # "by process N (twin bench)", or "by another process" when it looked between the
+    # holder's lock and the holder writing its name into the lock file
+    assert "is being written by" in lines[0] or "is not empty" in lines[0]
     with open(out / "frames.csv", newline="") as f:
         rows = list(csv.reader(f))
     fresh = tmp_path / "fresh"

@@ -65,3 +65,26 @@ def test_a_tool_the_run_recorded_is_read_where_it_is_not_registered(tmp_path):
     with pytest.raises(RunFolderError, match=r"trackers.mine.tool_model: expected a tip of 3"):
         _run(tmp_path, trackers={"mine": bad})
     assert _run(tmp_path).trackers["ir-pnp"].tip is None  # a run from before: the registry's
+
+
+def test_a_run_from_before_devices_were_recorded_names_its_camera_s_device(tmp_path):
+    """The reader fills in what an older run.json lacks, so no report looks a name up."""
+    assert _run(tmp_path).camera_device == "Intel RealSense D435i"
+    assert _run(tmp_path, camera_device="My bench camera").camera_device == "My bench camera"
+    assert _run(tmp_path, camera="gone-camera").camera_device is None
+
+
+def test_units_that_joined_out_of_order_are_put_in_the_protocol_s():
+    from twin.run_folder import in_protocol_order, protocol_order
+
+    meta = {"units": ["g/static/C1", "g/static/C2", "g/dynamic"], "groups": {"a": "g"},
+            "completed_units": ["g/dynamic", "g/static/C1", "g/static/C2"]}  # fmt: skip
+    header = ["tracker", "phase", "config", "frame"]
+    body = [["a", "dynamic", "", "0"], ["a", "dynamic", "", "1"], ["a", "static", "C1", "0"],
+            ["a", "static", "C2", "0"], ["a", "static", "C1", "1"]]  # fmt: skip
+    assert not in_protocol_order(meta)
+    assert [r[2:] for r in protocol_order(meta, header, body)] == [
+        ["C1", "0"], ["C1", "1"], ["C2", "0"], ["", "0"], ["", "1"]
+    ]  # each unit's rows as they were, the units in order
+    assert in_protocol_order({**meta, "completed_units": meta["units"][:2]})
+    assert in_protocol_order({"completed_units": ["g/dynamic", "g/static/C1"]})  # no order named

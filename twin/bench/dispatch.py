@@ -1,6 +1,7 @@
 """A run's units as tasks of an executor (``twin/bench/executors.py``: a process
 pool or Ray): each unit runs in a worker process on the twin, into its own part of
-the run folder, and joins ``frames.csv`` as it finishes.  A unit starts from its
+the run folder, and joins ``frames.csv`` as it finishes (the run's writer puts the
+units in the protocol's order at the end).  A unit starts from its
 canonical state (``twin/bench/plan.py``), so a worker gives the frames a run in
 one process gives."""
 
@@ -59,7 +60,6 @@ def run_on_executor(
         executor.run(tasks, unit_finished)
     finally:
         writer.take_partial_parts()  # the frames of units cut short are kept too
-    writer.order(plan.unit_keys())
     return protocol_s
 
 

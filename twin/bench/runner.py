@@ -17,7 +17,7 @@ from twin.bench.capture import FrameObserver, GroupRun, Progress
 from twin.bench.executors import Executor
 from twin.bench.plan import RunPlan
 from twin.config import plain_values
-from twin.output import WriteFailed, write_text
+from twin.output import WriteFailed
 from twin.provenance import git_revision, json_settings, machine, versions
 from twin.reference import REFERENCE_FILE
 from twin.run_writer import RunWriter
@@ -81,6 +81,8 @@ def run_metadata(plan: RunPlan, backend: Backend) -> dict:
         "git": git_revision(),
         "machine": machine(),
         "groups": {t.name: g.group.label for g in plan.groups for t in g.trackers},
+        # the protocol's units in order: frames.csv holds them so, however they ran
+        "units": [u.key for g in plan.groups for u in g.units],
         "intrinsics": plan.reported_intrinsics(),
         "completed_units": [],
     }
@@ -97,13 +99,14 @@ def open_run(
     An ``executor`` runs the twin's units only, without ``observers``."""
     if executor is not None and (backend.name != "sim" or observers):
         raise ValueError("an executor runs the twin's units without observers")
-    if resume:
+    new = None if resume else run_metadata(plan, backend)
+    if new is None:
         writer = RunWriter.resume(out, plan.id)
     else:
-        writer = RunWriter(out, run_metadata(plan, backend))
-        write_text(Path(out) / RESOLVED_SCENARIO, plan.source.resolved, out)
+        files = {RESOLVED_SCENARIO: plan.source.resolved}
         if plan.reference is not None:
-            write_text(Path(out) / REFERENCE_FILE, plan.reference.text, out)
+            files[REFERENCE_FILE] = plan.reference.text
+        writer = RunWriter(out, new, files=files)
     if executor is not None:
         writer.metadata["executor"] = {"name": executor.name, "workers": executor.workers}
     return writer

@@ -18,14 +18,16 @@ from pathlib import Path
 import numpy as np
 
 from twin.errors import TwinError
-from twin.output import replacing_file, write_bytes, write_text
+from twin.output import replacing_file, write_bytes, write_json
 from twin.run_folder import (
     FRAME_COLUMNS,
     GT_POSE,
     POSE,
+    RUN_JSON,
     RunFolderError,
     pose_from_values,
     pose_values,
+    programmed_path_file,
     read_frames,
     read_rows,
     read_run,
@@ -364,10 +366,9 @@ def _write(
             rows_of[unit] = rows_of.get(unit, 0) + 1
     entry = {**meta["trackers"][tracker], "settings": source}
     new_meta = {**meta, "trackers": {EXTERNAL: entry}, "groups": {EXTERNAL: EXTERNAL},
-                "status": "complete", "completed_units": units, "unit_rows": rows_of,
-                "score": info}  # fmt: skip
-    write_text(out / "run.json", json.dumps(new_meta, indent=1), out, durable=True)
-    programmed = source_dir / "trajectories" / f"{tracker}_dynamic_programmed.csv"
+                "status": "complete", "units": units, "completed_units": units,
+                "unit_rows": rows_of, "score": info}  # fmt: skip
+    write_json(out / RUN_JSON, new_meta, out, durable=True)
+    programmed = programmed_path_file(source_dir, tracker)
     if programmed.is_file():  # the dynamic phase's GT path, for THD
-        target = out / "trajectories" / f"{EXTERNAL}_dynamic_programmed.csv"
-        write_bytes(target, programmed.read_bytes(), out)
+        write_bytes(programmed_path_file(out, EXTERNAL), programmed.read_bytes(), out)

@@ -24,12 +24,12 @@ from twin.run_folder import (
     GT_POSE,
     N_MARKERS,
     POSE,
-    RunFolderError,
     RunInfo,
     TrackerEntry,
     check_recorded,
     pose_from_values,
     read_frames,
+    read_programmed_path,
     read_run,
 )
 from twin.run_writer import write_tum
@@ -58,20 +58,6 @@ def _fle_split(samples: list[tuple[np.ndarray, np.ndarray]]) -> dict:
         "fle_systematic": {"unit": "m", "rms": rms(systematic),
                            "what": "each marker's mean error in its configuration"},
     }  # fmt: skip
-
-
-def _programmed_path(path: Path) -> np.ndarray:
-    """The programmed tooltip path (N, 3, m) of ``trajectories/*_programmed.csv``, empty
-    when there is none; RunFolderError names the file when it is not N rows of x,y,z."""
-    if not path.exists():
-        return np.zeros((0, 3))
-    try:
-        points = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    except ValueError:
-        raise RunFolderError(f"{path}: expected rows of three numbers x,y,z (m)") from None
-    if points.size and (points.shape[1] != 3 or not np.isfinite(points).all()):
-        raise RunFolderError(f"{path}: expected rows of three finite numbers x,y,z (m)")
-    return points.reshape(-1, 3)
 
 
 def _camera_matrix(meta: RunInfo, tracker: str, result: dict) -> np.ndarray:
@@ -234,14 +220,13 @@ def analyse(run_dir: Path) -> dict:
         if dynamic.any():
             tips = _columns(cols, dynamic, ["tip_x", "tip_y", "tip_z"])
             detected = np.isfinite(tips).all(axis=1)
-            path_file = run_dir / "trajectories" / f"{name}_dynamic_programmed.csv"
             dyn: dict = {
                 "frames": int(dynamic.sum()),
                 "detected": int(detected.sum()),
                 "detection_rate": float(detected.mean()),
                 "unit": "m",
             }
-            path = _programmed_path(path_file)
+            path = read_programmed_path(run_dir, name)
             length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
             if detected.sum() >= 3 and length >= 3 * PATH_SPACING:
                 r = thd(path, tips[detected])

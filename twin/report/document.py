@@ -9,20 +9,22 @@ import html
 import re
 from pathlib import Path
 
-from twin.camera_spec import DEFAULT_CAMERA, device_of
+from twin.camera_spec import DEFAULT_CAMERA
 from twin.output import write_text
 from twin.reference import read_reference
 from twin.report import paper, tables
 from twin.report.findings import findings
 from twin.results import Results
-from twin.run_folder import read_run
+from twin.run_folder import RunInfo, read_frames, read_programmed_path, read_run
 
 
 def render_markdown(run_dir: Path) -> str:
     """The report of a run folder (run.json and results.json) as Markdown."""
-    run_dir = Path(run_dir)
-    meta = read_run(run_dir)
-    results = Results.load(run_dir)
+    return report_markdown(Path(run_dir), read_run(run_dir), Results.load(run_dir))
+
+
+def report_markdown(run_dir: Path, meta: RunInfo, results: Results) -> str:
+    """The report of the run in ``run_dir``, read as ``meta`` and ``results``, as Markdown."""
     static = results.static()
     # One paper reference throughout, the run's own (its reference.toml): the newest
     # version of the one its scenario names when that has every cell (v2)
@@ -37,7 +39,7 @@ def render_markdown(run_dir: Path) -> str:
         lines += tables.scored_log(meta.score)
     other = None
     if meta.camera != DEFAULT_CAMERA:  # the paper's camera
-        other = meta.camera_device or device_of(meta.camera) or meta.camera
+        other = meta.camera_device or meta.camera
     lines += findings(results, compared, realistic=bool(meta.realism), camera=other)
     lines += tables.rig_as_built(meta)
     if static:
@@ -136,8 +138,10 @@ def write_report(run_dir: Path) -> tuple[Path, Path]:
     from twin.report.figures import write_figures
 
     run_dir = Path(run_dir)
-    figures = write_figures(run_dir)
-    md = render_markdown(run_dir)
+    meta, results = read_run(run_dir), Results.load(run_dir)
+    programmed = {n: read_programmed_path(run_dir, n) for n in meta.trackers}
+    figures = write_figures(run_dir / "figures", results, read_frames(run_dir), programmed)
+    md = report_markdown(run_dir, meta, results)
     if figures:
         md += "\n## Figures\n\n" + "\n".join(
             f"![{f.stem}](figures/{f.name})\n\n*{CAPTIONS.get(f.stem, f.stem)}*\n" for f in figures

@@ -12,7 +12,6 @@ from matplotlib.figure import Figure
 
 from twin.output import replacing
 from twin.results import Results
-from twin.run_folder import read_frames
 from twin.units import MM
 
 
@@ -73,11 +72,13 @@ def _bars(
     return log
 
 
-def write_figures(run_dir: Path) -> list[Path]:
-    """Write ``figures/*.png`` for a run folder; returns the paths."""
-    run_dir = Path(run_dir)
-    results = Results.load(run_dir)
-    figdir = run_dir / "figures"
+def write_figures(
+    figdir: Path, results: Results, cols: dict[str, np.ndarray], programmed: dict[str, np.ndarray]
+) -> list[Path]:
+    """Write a run's figures (PNG) into ``figdir`` from its ``results``, its frames
+    (``cols``, the columns of frames.csv) and each tracker's ``programmed`` path of the
+    dynamic phase (N, 3, m; empty where there is none); returns the paths."""
+    figdir = Path(figdir)
     figdir.mkdir(exist_ok=True)
     written = []
     static = results.static()
@@ -112,7 +113,6 @@ def write_figures(run_dir: Path) -> list[Path]:
             }
             _bars(ax, measured, configs, data, f"{metric.upper()}: mean and 95 % CI", {})
         written.append(_save(fig, figdir / "fle_fre.png"))
-    cols = read_frames(run_dir)
     static_rows = cols["phase"] == "static"
     if static_rows.any():  # every configuration (a row) of every tracker (a column)
         configs = list(dict.fromkeys(cols["config"][static_rows]))
@@ -147,12 +147,8 @@ def write_figures(run_dir: Path) -> list[Path]:
         names = list(dict.fromkeys(cols["tracker"][dyn]))
         fig, axes = subplots(2, len(names), figsize=(3.2 * len(names), 6.0), squeeze=False)
         for k, n in enumerate(names):
-            path_file = run_dir / "trajectories" / f"{n}_dynamic_programmed.csv"
-            path = (
-                np.loadtxt(path_file, delimiter=",", skiprows=1, ndmin=2) * MM
-                if path_file.exists()
-                else None
-            )
+            points = programmed.get(n, np.zeros((0, 3)))
+            path = points * MM if len(points) else None
             m = dyn & (cols["tracker"] == n)
             lost = m & ~np.isfinite(cols["tip_x"])
             for row, (a, b) in enumerate((("x", "y"), ("x", "z"))):

@@ -137,9 +137,7 @@ def run_summary(meta: RunInfo, results: Results) -> Lines:
         _path_traced(meta.render) if meta.backend == "sim" and meta.render else "",
         "",
     ]
-    from twin.camera_spec import device_of
-
-    device = meta.camera_device or device_of(meta.camera) or "a camera no longer registered"
+    device = meta.camera_device or "a camera no longer registered"
     lines += [f"Camera: {device} (`{meta.camera}`).", ""]
     filtered = {n: e.filter for n, e in meta.trackers.items() if e.filter}
     if filtered:
