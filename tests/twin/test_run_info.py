@@ -84,7 +84,11 @@ def test_units_that_joined_out_of_order_are_put_in_the_protocol_s():
             ["a", "static", "C2", "0"], ["a", "static", "C1", "1"]]  # fmt: skip
     assert not in_protocol_order(meta)
     assert [r[2:] for r in protocol_order(meta, header, body)] == [
-        ["C1", "0"], ["C1", "1"], ["C2", "0"], ["", "0"], ["", "1"]
+        ["C1", "0"],
+        ["C1", "1"],
+        ["C2", "0"],
+        ["", "0"],
+        ["", "1"],
     ]  # each unit's rows as they were, the units in order
     assert in_protocol_order({**meta, "completed_units": meta["units"][:2]})
     assert in_protocol_order({"completed_units": ["g/dynamic", "g/static/C1"]})  # no order named
