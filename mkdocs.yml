@@ -19,6 +19,13 @@ markdown_extensions:
   - pymdownx.snippets:
       base_path: ["."]
       check_paths: true
+  - pymdownx.arithmatex:
+      generic: true
+# the math typeset as MathML at build time (docs/hooks/mathml.py): no script, no CDN
+hooks:
+  - docs/hooks/mathml.py
+exclude_docs: |
+  hooks/
 plugins:
   - search
   - mkdocstrings:
@@ -26,6 +33,9 @@ plugins:
         python:
           paths: [.]
           options:
+            docstring_style: numpy
+            show_signature_annotations: true
+            separate_signature: true
             show_source: false
             show_root_heading: true
             heading_level: 3

@@ -2,7 +2,7 @@
 (one row per tracker and frame), ``trajectories/`` (TUM files and the programmed
 paths).  SI units; quaternions (w, x, y, z) in the CSV, converted to TUM's
 (x, y, z, w) on write.  ``twin/run_writer.py`` writes it; every reader takes
-:func:`read_run` and :func:`read_frames`.
+`read_run` and `read_frames`.
 """
 
 from __future__ import annotations
@@ -99,7 +99,7 @@ class TrackerEntry:
 
 @dataclass(frozen=True)
 class RunInfo:
-    """``run.json``, read and checked (:func:`read_run`): what a run ran and how it
+    """``run.json``, read and checked (`read_run`): what a run ran and how it
     went.  RunWriter writes the file; every reader of it takes this.  Times in s."""
 
     scenario: str

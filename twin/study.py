@@ -142,13 +142,12 @@ class StudyRecord:
 
 def write_record(folder: Path, study: Study) -> Path:
     """``folder/study.json``: the study as run (the one writer)."""
-    import json
 
     from twin.config import plain_values
-    from twin.output import write_text
+    from twin.output import write_json
 
     record = {"schema": RECORD_SCHEMA, "study": plain_values(study)}
-    return write_text(folder / STUDY_RECORD, json.dumps(record, indent=1), folder)
+    return write_json(folder / STUDY_RECORD, record, folder)
 
 
 def read_record(folder: Path) -> StudyRecord:

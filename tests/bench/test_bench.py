@@ -100,7 +100,7 @@ def test_run_folder_layout(small_run):
         "Table 5",
         "THD",
         "Ground-truth uncertainty",
-        "Beside the paper, cell by cell",
+        "Beside the paper",
     ):
         assert heading in report
 

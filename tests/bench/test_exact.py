@@ -65,17 +65,24 @@ def test_exact_dynamic_phase_and_report(exact_run):
     )
     report = (exact_run / "report.md").read_text()
     assert "A dash: not measured by this method" in report  # FLE for the image target and PnP
-    # the paper's per-configuration values beside the run's, in each table
+    # the paper's values beside the run's in each table: overall, and its mean per
+    # configuration in brackets (image-target at C1: 11.682 mm; ir-pnp's TOE at C4)
     tre = report.split("## TRE at the tooltip (Table 3)")[1].split("##")[0]
-    assert "| paper TRE |" in tre
-    assert "| image-target | C1 |" in tre and "| 11.682 ± 0.254 |" in tre
-    assert "| ir-pnp | C4 |" in tre and "| 1.623 ± 0.205 |" in tre
+    assert "| paper TRE |" in tre and "| 14.207 ± 2.908 |" in tre
+    c1 = next(r for r in tre.splitlines() if r.startswith("| image-target | ") and "(" in r)
+    assert c1.split(" | ")[1].endswith("(11.682)")
+    assert "(1.623) |" in next(
+        r for r in tre.splitlines() if r.startswith("| ir-pnp |") and "(" in r
+    )
     toe = report.split("## TOE (Table 4)")[1].split("##")[0]
-    assert "| paper TOE |" in toe and "| 15.331 ± 0.203 |" in toe
+    assert "| paper TOE |" in toe and "(15.331) |" in toe
     assert "| paper TJM (6 sigma) |" in report
-    # one paper reference throughout: the end sets every cell of paper-reference-v2 beside
-    # the run's (exact-v1 names v1, whose newest version is v2)
-    beside = report.split("## Beside the paper, cell by cell")[1]
-    for row in ("| table3 | tre |", "| table4 | toe |", "| table5 | tjm |", "| table2 | fle |",
-                "| thd | thd_s |"):  # fmt: skip
-        assert row in beside
+    # one paper reference throughout: the end counts the headline cells of
+    # paper-reference-v2 (exact-v1 names v1, whose newest version is v2), and its CSV
+    # holds every cell, the components too
+    beside = report.split("## Beside the paper")[1]
+    assert "headline cells" in beside and "[paper_cells.csv](paper_cells.csv)" in beside
+    cells = (exact_run / "paper_cells.csv").read_text()
+    for row in ("table3,tre,", "table4,toe,", "table5,tjm,", "table2,fle,", "thd,thd_s,",
+                "table3,tre_x,"):  # fmt: skip
+        assert row in cells

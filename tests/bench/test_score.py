@@ -430,3 +430,31 @@ def test_a_time_that_holds_two_different_poses_is_refused_and_a_repeated_one_kep
     world = ["--align"] if fmt == "motive" else []  # a motive take is in its own frame
     _, scored = score(run, same, fmt, tmp_path, capsys, *world)
     assert scored["static"]["overall"]["tre"]["norm"]["mean"] < 1e-5
+
+
+def test_align_on_one_part_keeps_the_error_elsewhere_that_align_absorbs(run, tmp_path, capsys):
+    """A world-frame log (NDI) exact at C1, where it was registered, and 2 mm off in L
+    everywhere else: --align-on C1 scores C4 at 2 mm and leaves C1 out; --align fits
+    the 2 mm of the many off frames away."""
+    t, T = truth(run)
+    cols = read_frames(run)
+    off = np.array([0.002, 0.0, 0.0])
+    elsewhere = ~((cols["phase"] == "static") & (cols["config"] == "C1"))
+    logged = with_error(T, sd=2e-5)
+    logged[elsewhere, :3, 3] += off
+    log = write("ndi", tmp_path / "registered.csv", t, logged)
+    out, r = score(run, log, "ndi", tmp_path, capsys, "--align-on", "C1")
+    c4 = r["static"]["configurations"]["C4"]["tre"]["norm"]["mean"]
+    assert c4 == pytest.approx(0.002, abs=1e-4)
+    assert "C1" not in r["static"]["configurations"]
+    info = json.loads((out / "run.json").read_text())["score"]
+    assert info["aligned_on"] == "C1" and info["aligned_frames"] == int((~elsewhere).sum())
+    assert info["align_rms_m"] < 1e-4
+    assert "rigid fit on `C1`" in (out / "report.md").read_text()
+    _, aligned = score(run, log, "ndi", tmp_path / "all", capsys, "--align")
+    assert aligned["static"]["configurations"]["C4"]["tre"]["norm"]["mean"] < 0.5e-3
+    for part, said in (("C9", "expected static, dynamic, a configuration (C1, C4)"),
+                       ("3:1", "expected A:B"), ("1000:2000", "no frame of the run"),
+                       ("0:1000", "every frame of the run is in it")):  # fmt: skip
+        assert said in refused(run, log, "ndi", tmp_path, capsys, "--align-on", part)
+    assert "use one" in refused(run, log, "ndi", tmp_path, capsys, "--align", "--align-on", "C1")

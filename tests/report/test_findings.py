@@ -8,7 +8,7 @@ import re
 import pytest
 
 from twin.cli import main
-from twin.report.document import CAPTIONS, render_markdown
+from twin.report.document import ALT, CAPTIONS, render_markdown
 
 #: Heavy: left out of the quick inner loop (`pytest -m "not slow"`).
 pytestmark = pytest.mark.slow
@@ -41,10 +41,34 @@ def test_the_findings_name_the_best_and_worst_tre_with_the_runs_own_figures(quic
     assert re.search(r"welch-t by frame p = \S+ \(\*+\)", line)  # the test that separates them
     assert "no prediction of the paper's rig" in text  # the ideal twin, said so
     assert (quick / "figures" / "tre_time.png").is_file()  # the dynamic test's, over time
+    page = (quick / "report.html").read_text()
+    drawn = 0
     for stem, caption in CAPTIONS.items():
         if (quick / "figures" / f"{stem}.png").is_file():
-            assert f"![{stem}](figures/{stem}.png)\n\n*{caption}*" in md
+            drawn += 1
+            assert f"![{ALT[stem]}](figures/{stem}.png)\n\n*{caption}*" in md
+            assert f'<figure><img alt="{ALT[stem]}" src="data:image/png' in page
+            assert f"<figcaption>{caption}</figcaption>" in page
+    assert drawn == page.count("<figure>") == 5
     assert "paper-reference-v1" not in md  # one paper reference throughout (v2)
+
+
+def test_the_report_states_one_agreement_with_the_paper(quick):
+    """The findings and the paper section give the same count of headline cells within
+    x2, which paper_cells.csv bears out; the cell-by-cell table is that file."""
+    import csv
+
+    md = (quick / "report.md").read_text()
+    said = re.findall(
+        r"(\d+) of (?:the paper's )?(\d+) (?:headline )?cells(?: \([^)]*\))?(?: are)? within x2", md
+    )
+    assert len(said) == 2 and said[0] == said[1], said
+    rows = list(csv.DictReader(open(quick / "paper_cells.csv")))
+    headline = [r for r in rows if r["ratio"] and float(r["ratio"]) > 0
+                and not r["metric"].endswith(("_x", "_y", "_z"))]  # fmt: skip
+    within = sum(0.5 <= float(r["ratio"]) <= 2.0 for r in headline)
+    assert (str(within), str(len(headline))) == said[0]
+    assert len(rows) > len(headline) and "| table3 | tre |" not in md
 
 
 def test_the_findings_change_when_the_results_change(quick):

@@ -1,6 +1,6 @@
-"""The paper's protocol from Python: a scenario planned once (:func:`plan`), run into
-a run folder and analysed (:func:`run`, :func:`bench`), a run's report and results
-read back (:func:`report`, :func:`results`, :func:`rigs`)."""
+"""The paper's protocol from Python: a scenario planned once (`plan`), run into a run
+folder and analysed (`run`, `bench`), a run's report and results read back
+(`report`, `results`, `rigs`)."""
 
 from __future__ import annotations
 
@@ -70,12 +70,35 @@ def run(
     report: bool = True,
 ) -> dict:
     """Run ``plan`` into the run folder ``out`` (made by the caller), then write its
-    ``results.json`` and report; returns run.json's metadata.
+    ``results.json`` and report.
 
-    ``backend`` defaults to the twin; ``executor`` runs the twin's units on a pool
-    or Ray; ``report=False`` writes results.json alone (a study's unit, a fit's
-    evaluation). If the run stops (Ctrl-C, or the real rig fails mid-run) what was
-    recorded is analysed and reported before the exception goes on."""
+    If the run stops (Ctrl-C, or the real rig fails mid-run) what was recorded is
+    analysed and reported before the exception goes on.
+
+    Parameters
+    ----------
+    plan : RunPlan
+        What to run (`plan`).
+    out : str or Path
+        The run folder, made (and locked) by the caller.
+    progress : callable, optional
+        ``progress(label, done, total, frames_per_s)``.
+    resume : bool
+        Continue the stopped run in ``out``, keeping its completed units.
+    backend : Backend, optional
+        The rig (default the twin, `twin.sim.backend.SimBackend`).
+    observers : sequence of FrameObserver
+        Each sees every recorded frame (a live viewer, OpenIGTLink).
+    executor : Executor, optional
+        Runs the twin's units on a process pool or Ray (default: in this process).
+    report : bool
+        Also write the report (False: ``results.json`` alone).
+
+    Returns
+    -------
+    dict
+        run.json's metadata as the run ended.
+    """
     from twin.bench.runner import open_run, run_units
     from twin.output import WriteFailed, release_lock
     from twin.report.analysis import analyse
@@ -166,8 +189,18 @@ def bench(
 
 
 def report(run_dir: str | Path) -> tuple[Path, Path]:
-    """Recompute ``results.json`` and the report of a run folder; returns
-    ``(report.md, report.html)``."""
+    """Recompute ``results.json`` and the report of a run folder.
+
+    Parameters
+    ----------
+    run_dir : str or Path
+        A run folder of `twin bench` (or of `twin score`).
+
+    Returns
+    -------
+    tuple of Path
+        ``(report.md, report.html)``.
+    """
     from twin.output import lock_folder, release_lock
     from twin.report.analysis import analyse
     from twin.report.document import write_report
@@ -183,13 +216,34 @@ def report(run_dir: str | Path) -> tuple[Path, Path]:
 
 
 def results(run_dir: str | Path) -> Results:
-    """The results of a run folder (``results.json``, read and checked)."""
+    """The results of a run folder.
+
+    Parameters
+    ----------
+    run_dir : str or Path
+        A run folder with its ``results.json``.
+
+    Returns
+    -------
+    Results
+        ``results.json``, read and checked (SI units: m, rad, s).
+    """
     return Results.load(Path(run_dir))
 
 
 def rigs(run_dir: str | Path) -> RigsSummary:
-    """What ``twin bench --rigs N`` found in ``run_dir``: a ``RigsSummary`` of every
-    results.json cell across the rigs (median, 5-95 % band, each rig's value)."""
+    """What ``twin bench --rigs N`` found.
+
+    Parameters
+    ----------
+    run_dir : str or Path
+        The folder of ``twin bench --rigs N`` (its ``rigs.json``).
+
+    Returns
+    -------
+    RigsSummary
+        Every results.json cell across the rigs: median, 5-95 % band, each rig's value.
+    """
     from twin.report.rigs import read_rigs
 
     return read_rigs(run_dir)

@@ -61,14 +61,41 @@ def calibrate(
     executor=None,
     note: Callable[[str], None] = lambda _: None,
 ) -> Calibration:
-    """Fit a realistic rig's magnitudes to ``reference`` (a reference file or a real
-    run's folder) on the static tables and write the fitted profile to ``out`` (a
-    bench scenario, TOML). Each evaluation runs ``scenario`` on ``rigs`` instances at
-    ``frames`` frames per configuration (its units on ``executor``, else in this
-    process); ``metrics`` the static norms scored; ``magnitudes`` a comma list of
-    ``realism.<source>.<key>`` or ``trackers.<name>.settings.<key>`` (each within its
-    documented range, or ``PATH=LOW:HIGH``; default the documented set, less the
-    settings of trackers not run); ``note`` hears each evaluation's objective."""
+    """Fit a realistic rig's magnitudes to a reference on the static tables and write
+    the fitted profile (a bench scenario, TOML).
+
+    Parameters
+    ----------
+    reference : str or Path
+        A reference file (``paper-reference-v2``) or a real run's folder.
+    out : str or Path
+        The fitted profile's file.
+    scenario : str or Path
+        The realistic scenario each evaluation runs.
+    metrics : sequence of str
+        The static norms scored.
+    magnitudes : str, optional
+        A comma list of ``realism.<source>.<key>`` or ``trackers.<name>.settings.<key>``,
+        each within its documented range, or ``PATH=LOW:HIGH`` (default the documented
+        set, less the settings of trackers not run).
+    rigs : int
+        Rig instances per evaluation.
+    frames : int
+        Frames per configuration per evaluation.
+    evaluations : int
+        Evaluations of the objective.
+    force : bool
+        Write over an existing ``out``.
+    executor : Executor, optional
+        Runs each evaluation's units (default: in this process).
+    note : callable
+        Hears each evaluation's objective, a line of text.
+
+    Returns
+    -------
+    Calibration
+        The fitted profile, the fit (start and end) and its record.
+    """
     import shutil
     import tempfile
 

@@ -28,22 +28,53 @@ def score(
     body: str | None = None,
     rate_hz: float | None = None,
     force: bool = False,
+    align_on: str | None = None,
 ):
     """Score an external tracker's pose log against the GT of the run in ``run_dir``,
-    matched by timestamp, into the run folder ``out`` (default ``<run>-<log name>``),
-    with its results and report; returns ``(the match, the scored results)``.
+    matched by timestamp, into a run folder with its results and report.
 
-    ``fmt`` one of ``twin.trackers.pose_formats.READERS`` (default from the suffix, else
-    csv); ``sync`` finds a clock offset from the tooltip's speed (refused when the
-    evidence is weak or ambiguous), ``t_offset`` (s, added to the log's times) gives a
-    known one; ``align`` registers the log's frame to the lens frame (absorbing any
-    constant error with it), ``registration`` gives a known ``T_L_log`` instead (a
-    file: JSON ``{"T_L_log": ...}`` or four lines of four numbers, metres); ``body``
-    names the rigid body of a Motive export (or the tool of an NDI one) that holds
-    several; ``rate_hz`` reads the log's times as frame numbers at that rate (a
-    counter, not seconds; an NDI log without a time column needs it). A log that
-    matches too few of the run's frames, or whose clock visibly disagrees with the
-    run's, is refused (ScoreError) before ``out`` is made."""
+    A log that matches too few of the run's frames, or whose clock visibly disagrees
+    with the run's, is refused (`twin.bench.score.ScoreError`) before ``out`` is made.
+
+    Parameters
+    ----------
+    pose_log : str or Path
+        The tracker's log (the formats: docs/pose-logs).
+    run_dir : str or Path
+        The run whose ground truth scores it.
+    fmt : str, optional
+        One of ``twin.trackers.pose_formats.READERS`` (default from the suffix, else csv).
+    out : str or Path, optional
+        The scored run folder (default ``<run>-<log name>``).
+    tracker : str, optional
+        Whose ground-truth rows of the run (default its first tracker).
+    align : bool
+        Register the log's frame to the lens frame by a rigid fit on every frame
+        (absorbing any constant error with it).
+    sync : bool
+        Find the clock offset from the tooltip's speed (refused when the evidence is
+        weak or ambiguous).
+    tolerance_s : float, optional
+        Match within this many seconds (default half a frame).
+    t_offset : float, optional
+        A known clock offset, s, added to the log's times.
+    registration : str or Path, optional
+        A known ``T_L_log`` (m): JSON ``{"T_L_log": ...}`` or four lines of four numbers.
+    body : str, optional
+        The rigid body of a Motive export (or the tool of an NDI one) that holds several.
+    rate_hz : float, optional
+        Read the log's times as frame numbers at this rate (a counter, not seconds).
+    force : bool
+        Write into a non-empty ``out``.
+    align_on : str, optional
+        Fit the alignment on one part of the run (``static``, ``dynamic``, a
+        configuration such as ``C1``, or ``A:B`` s on the run's clock) and score the rest.
+
+    Returns
+    -------
+    tuple
+        ``(the match, a twin.bench.score.Scored; the scored results, a Results)``.
+    """
     import shutil
 
     import numpy as np
@@ -74,10 +105,10 @@ def score(
     make_out_dir(folder, force)
     try:
         scored = score_log(run_dir, t, T, folder, tracker, align, sync, tolerance_s,
-                           {"pose_log": str(log.resolve()), "format": fmt,
+                           {"pose_log": str(log), "format": fmt,
                             **({"body": body} if body else {}),
                             **({"rate_hz": rate_hz} if rate_hz else {})},
-                           t_offset, T_L_log)  # fmt: skip
+                           t_offset, T_L_log, align_on)  # fmt: skip
     except TwinError:
         if new:  # refused before anything was written into it: leave no empty --out
             shutil.rmtree(folder, ignore_errors=True)

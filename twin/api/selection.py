@@ -38,10 +38,32 @@ def select(
     force: bool = False,
     progress: Callable[[int, int], None] | None = None,
 ) -> SelectionOutputs:
-    """Run a selection task (``twin select``): every compatible candidate on every
-    rig instance as a unit of a study (each checked before anything is written), on
-    a pool of ``workers`` or on Ray (``ray``), resuming with ``resume``; then its
-    tables and its ranked report. ``progress(units done, units in all)``."""
+    """Run a selection task (``twin select``): every compatible candidate on every rig
+    instance as a unit of a study (each checked before anything is written), then its
+    tables and its ranked report.
+
+    Parameters
+    ----------
+    task : str or Path
+        A task file or a shipped task id (`twin scenarios`).
+    out : str or Path
+        The selection's folder.
+    workers : int, optional
+        Worker processes of the pool (default every core), or a local Ray's CPUs.
+    ray : str, optional
+        Run on Ray: ``""`` for a local cluster, else the cluster's address.
+    resume : bool
+        Run what a stopped selection in ``out`` left.
+    force : bool
+        Write into a non-empty ``out``.
+    progress : callable, optional
+        ``progress(units done, units in all)``.
+
+    Returns
+    -------
+    SelectionOutputs
+        Its id, candidates, units, tables and report.
+    """
     import json
     import time
 
@@ -49,7 +71,7 @@ def select(
     from twin.bench.select import plan_task, unit_measures
     from twin.bench.study import run_study, write_table
     from twin.config import plain_values, read_json_table
-    from twin.output import WriteFailed, lock_folder, release_lock, write_text
+    from twin.output import WriteFailed, lock_folder, release_lock, write_json
     from twin.report.select import summarise, write_select_report
     from twin.run_writer import make_out_dir
     from twin.task import read_task
@@ -75,7 +97,7 @@ def select(
             lock_folder(folder)
         else:
             folder = make_out_dir(folder, force)
-        write_text(folder / TASK_RECORD, json.dumps(record, indent=1), folder)
+        write_json(folder / TASK_RECORD, record, folder)
     except BaseException:
         executor.close()
         raise

@@ -78,11 +78,33 @@ def sweep(
     progress: Callable[[int, int], None] | None = None,
     checked: Callable[[int, int], None] | None = None,
 ) -> StudyOutputs:
-    """Run a study's units (each checked before anything is written) on a process
-    pool of ``workers`` (default every core) or on Ray (``ray``: "" for a local
-    cluster, else its address) into ``out``, resuming what a stopped study left with
-    ``resume``; write its tidy table and report. ``progress(units done, units in all)``;
-    ``checked(units checked, units in all)`` while the plan is checked."""
+    """Run a study's units into ``out`` and write its tidy table and report; every unit
+    is checked before anything is written.
+
+    Parameters
+    ----------
+    study : str or Path
+        A study file or a shipped study id (`twin scenarios`).
+    out : str or Path
+        The study's folder.
+    workers : int, optional
+        Worker processes of the pool (default every core), or a local Ray's CPUs.
+    ray : str, optional
+        Run on Ray: ``""`` for a local cluster, else the cluster's address.
+    resume : bool
+        Run what a stopped study in ``out`` left.
+    force : bool
+        Write into a non-empty ``out``.
+    progress : callable, optional
+        ``progress(units done, units in all)``.
+    checked : callable, optional
+        ``checked(units checked, units in all)`` while the plan is checked.
+
+    Returns
+    -------
+    StudyOutputs
+        The study's id, its units' count, its table and its report.
+    """
     from twin.bench.executors import UnitFailed, refuse_unguarded
     from twin.bench.study import prepare, run_study, write_table
     from twin.output import WriteFailed, release_lock

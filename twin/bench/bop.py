@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 from twin.interfaces import GroundTruth, Intrinsics
-from twin.output import replacing, write_bytes, write_text
+from twin.output import replacing, write_bytes, write_json, write_text
 
 IMAGE_FOLDER = {"color": "rgb", "ir1": "gray", "ir2": "gray", "depth": "depth"}
 TOOL_OBJ_ID = 1
@@ -88,7 +88,7 @@ class BopStreamWriter:
             ("scene_gt.json", self.gt),
             ("scene_markers.json", self.markers),
         ):
-            write_text(self.dir / name, json.dumps(data, indent=1), self.root)
+            write_json(self.dir / name, data, self.root)
 
 
 #: A stream of the D435i as a BOP sensor and the modality it carries.
@@ -141,7 +141,7 @@ class BopDatasetWriter:
             camera = {"cx": intr.cx, "cy": intr.cy, "fx": intr.fx, "fy": intr.fy,
                       "width": intr.width, "height": intr.height,
                       "depth_scale": self.depth_scale_mm}  # fmt: skip
-            write_text(self.root / f"camera_{SENSORS[s][0]}.json", json.dumps(camera, indent=1),
+            write_json(self.root / f"camera_{SENSORS[s][0]}.json", camera,
                        self.root)  # fmt: skip
 
     def _write_models(self) -> None:
@@ -238,7 +238,7 @@ class BopDatasetWriter:
             for table, name in (("camera", "scene_camera"), ("gt", "scene_gt"),
                                 ("info", "scene_gt_info")):  # fmt: skip
                 path = scene["dir"] / f"{name}_{sensor}.json"
-                write_text(path, json.dumps(scene[table][sensor], indent=1), self.root)
+                write_json(path, scene[table][sensor], self.root)
 
     def close(self, provenance: dict) -> None:
         self.close_scene()
@@ -246,7 +246,7 @@ class BopDatasetWriter:
         sensors = {
             SENSORS[s][0]: {"stream": s, "modalities": [SENSORS[s][1]]} for s in self.streams
         }
-        write_text(self.root / "test_targets_bop19.json", json.dumps(self.targets, indent=1),
+        write_json(self.root / "test_targets_bop19.json", self.targets,
                    self.root)  # fmt: skip
         sensor, modality = SENSORS[self.eval_stream]
         info = {**provenance, "split": self.split, "sensors": sensors,
@@ -255,7 +255,7 @@ class BopDatasetWriter:
                                "model": f"models/obj_{TOOL_OBJ_ID:06d}.ply",
                                "frame": "the tool frame T (tool.toml), mm"}},
                 "units": "mm (models, translations); depth PNG x depth_scale = mm"}  # fmt: skip
-        write_text(self.root / "dataset_info.json", json.dumps(info, indent=1), self.root)
+        write_json(self.root / "dataset_info.json", info, self.root)
 
 
 def _ascii_ply(mesh) -> bytes:

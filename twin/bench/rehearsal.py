@@ -11,7 +11,6 @@ be compared with the twin run's (``twin compare``).
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +23,7 @@ from twin.bench.runner import run_bench
 from twin.config import ConfigError
 from twin.gt_file import entry, new_gt_file
 from twin.interfaces import STREAMS, CameraWrapper, FrameSet
-from twin.output import write_text
+from twin.output import write_json
 from twin.sim.backend import SimBackend, SimSession
 
 
@@ -148,5 +147,5 @@ def rehearse(
         meta = run_bench(plan, out / "sim", progress, backend=backend)
     finally:
         count = backend.close()
-        write_text(out / "gt.json", json.dumps(backend.gt_file, indent=1), out)
+        write_json(out / "gt.json", backend.gt_file, out)
     return {**meta, "recording": str(backend.recording), "framesets": count}

@@ -19,6 +19,7 @@ import numpy as np
 
 from twin.errors import TwinError
 from twin.output import replacing_file, write_bytes, write_json
+from twin.provenance import now
 from twin.run_folder import (
     FRAME_COLUMNS,
     GT_POSE,
@@ -54,6 +55,10 @@ SMOOTH_S = 0.2
 #: share of the run's frames, or the score is refused: a result from a few
 #: matched frames would look like a result and not be one.
 MIN_MATCHED_SHARE = 0.5
+#: What a scored run does not copy of its source's run.json: the source session's
+#: timings, resumptions and executor.
+SOURCE_ONLY = frozenset({"wall_s", "protocol_s", "real_time_factor", "start", "end",
+                         "resumed", "executor", "error"})  # fmt: skip
 #: The axis points of a pose the alignment fits, beside its origin and tooltip (m).
 AXIS_M = 0.1
 
@@ -225,6 +230,7 @@ def score_log(
     source: dict | None = None,
     t_offset: float | None = None,
     registration: np.ndarray | None = None,
+    align_on: str | None = None,
 ) -> Scored:
     """Write ``out`` (a run folder): the GT rows of ``tracker`` (default the run's first)
     in ``run_dir`` with the log's poses as the estimate of tracker ``external``.
@@ -233,11 +239,18 @@ def score_log(
     offset ``sync`` finds (refused when its evidence is weak or ambiguous).  Without
     either, a log whose tooltip speed lines up with the run's only at another offset
     is refused, and so is one that has a pose in time for fewer than
-    ``MIN_MATCHED_SHARE`` of the run's frames: ScoreError says what was found."""
+    ``MIN_MATCHED_SHARE`` of the run's frames: ScoreError says what was found.
+
+    ``align_on`` (a part of the run: ``static``, ``dynamic``, a static configuration's
+    name, or ``A:B`` seconds on the run's clock) fits the alignment on that part's
+    frames alone and scores the rest, as evo's ``--n_to_align`` registers on the
+    first poses: an error of the tracker outside that part stays in the TRE."""
     if sync and t_offset is not None:
         raise ScoreError("--sync finds the clock offset and --t-offset gives it: use one")
-    if align and registration is not None:
+    if (align or align_on) and registration is not None:
         raise ScoreError("--align fits the log's frame and --registration gives it: use one")
+    if align and align_on:
+        raise ScoreError("--align fits on every frame and --align-on on a part: use one")
     run = read_run(run_dir)
     tracker = tracker or next(iter(run.trackers))
     if tracker not in run.trackers:
@@ -248,6 +261,7 @@ def score_log(
     mine = cols["tracker"] == tracker
     rows = [r for r, m in zip(rows, mine, strict=True) if m]
     t = cols["t"][mine]
+    part = None if align_on is None else part_of(align_on, cols, mine)
     gt = pose_from_values(np.column_stack([cols[c][mine] for c in GT_POSE]))
     model = ToolModel.named(run.trackers[tracker].tool)
     tip_gt = gt[:, :3, :3] @ model.tip + gt[:, :3, 3]
@@ -288,10 +302,13 @@ def score_log(
     if registration is not None:  # known: a constant error of the tracker stays in the TRE
         T_L_log = np.asarray(registration, float)
         est = np.einsum("ij,njk->nik", T_L_log, est)
-    if align:
+    if align or part is not None:
         both = np.isfinite(est[:, 0, 0]) & np.isfinite(gt[:, 0, 0])
+        if part is not None:
+            both &= part
         if both.sum() < 3:
-            raise RunFolderError(f"--align: {both.sum()} frames with both poses, need 3")
+            option = "--align" if part is None else f"--align-on {align_on}"
+            raise ScoreError(f"{option}: {both.sum()} frames with both poses, need 3")
         # each pose's origin, tooltip and two axis points: the tools' orientations
         # pin the rotation, which origins alone (a few cm apart) leave loose
         body = np.array([[0.0, 0.0, 0.0], model.tip, [AXIS_M, 0.0, 0.0], [0.0, AXIS_M, 0.0]])
@@ -304,19 +321,54 @@ def score_log(
         align_rms = float(
             np.sqrt(np.mean(np.sum((est[both, :3, 3] - gt[both, :3, 3]) ** 2, axis=1)))
         )
-    scored = Scored(len(t), int(np.isfinite(est[:, 0, 0]).sum()), offset, T_L_log, align_rms,
-                    how, match.peak, match.second_peak)  # fmt: skip
+    keep = np.ones(len(t), bool) if part is None else ~part  # the fit's frames score nothing
+    rows, est, dt, in_time = [r for r, k in zip(rows, keep, strict=True) if k], est[keep], \
+        dt[keep], in_time[keep]  # fmt: skip
+    scored = Scored(int(keep.sum()), int(np.isfinite(est[:, 0, 0]).sum()), offset, T_L_log,
+                    align_rms, how, match.peak, match.second_peak)  # fmt: skip
     info = {"scored_from": str(run_dir), "tracker_gt": tracker, "frames": scored.frames,
             "matched": scored.matched, "in_time": int(in_time.sum()),
             "clock_offset_s": offset, "clock_offset_from": how,
             "speed_correlation": {"peak": match.peak, "second_peak": match.second_peak,
                                   "best_offset_s": match.offset_s},
             "T_L_log": None if T_L_log is None else T_L_log.tolist(), "align_rms_m": align_rms,
-            "registration": "given" if registration is not None else "fitted" if align else None,
+            "registration": "given" if registration is not None
+            else "fitted" if align or part is not None else None,
+            "aligned_on": align_on, "aligned_frames": None if part is None else int(part.sum()),
             "tolerance_s": tolerance_s, **(source or {})}  # fmt: skip
     _write(out, Path(run_dir), run.raw, tracker, header, rows, est, dt, tolerance_s, model,
            source or {}, info)  # fmt: skip
     return scored
+
+
+def part_of(spec: str, cols: dict[str, np.ndarray], mine: np.ndarray) -> np.ndarray:
+    """The frames of ``mine`` in a part of the run (``static``, ``dynamic``, a static
+    configuration's name, or ``A:B`` seconds on the run's clock); ScoreError names the
+    parts there are when ``spec`` is none of them, or leaves no frame to score."""
+    t, phase, config = cols["t"][mine], cols["phase"][mine], cols["config"][mine]
+    configs = list(dict.fromkeys(config[phase == "static"]))
+    if spec in ("static", "dynamic"):
+        part = phase == spec
+    elif spec in configs:
+        part = (phase == "static") & (config == spec)
+    elif ":" in spec:
+        try:
+            a, b = (float(x) for x in spec.split(":"))
+        except ValueError:
+            a = b = float("nan")
+        if not (np.isfinite(a) and np.isfinite(b) and a < b):
+            raise ScoreError(f"--align-on {spec}: expected A:B, two times in s with A < B")
+        part = (t >= a) & (t <= b)
+    else:
+        raise ScoreError(f"--align-on {spec!r}: expected static, dynamic, a configuration ("
+                         f"{', '.join(configs) or 'none'}) or A:B seconds on the run's clock "
+                         f"({t.min():.6g} to {t.max():.6g} s)")  # fmt: skip
+    if not part.any():
+        raise ScoreError(f"--align-on {spec}: no frame of the run is in it")
+    if part.all():
+        raise ScoreError(f"--align-on {spec}: every frame of the run is in it, none is left "
+                         "to score: --align fits on every frame")  # fmt: skip
+    return part
 
 
 def _weak(match: ClockMatch) -> str:
@@ -365,9 +417,15 @@ def _write(
                 units.append(unit)
             rows_of[unit] = rows_of.get(unit, 0) + 1
     entry = {**meta["trackers"][tracker], "settings": source}
-    new_meta = {**meta, "trackers": {EXTERNAL: entry}, "groups": {EXTERNAL: EXTERNAL},
-                "status": "complete", "units": units, "completed_units": units,
-                "unit_rows": rows_of, "score": info}  # fmt: skip
+    # the source run's provenance stays (scenario, seed, rig, camera); its timings and
+    # its session's notes are the source's, not this scoring's
+    kept = {k: v for k, v in meta.items() if k not in SOURCE_ONLY}
+    log = source.get("pose_log", "the log")
+    new_meta = {**kept, "trackers": {EXTERNAL: entry}, "groups": {EXTERNAL: EXTERNAL},
+                "description": f"{log}, scored against the ground truth of {tracker} in "
+                f"{info['scored_from']}", "status": "complete", "start": now(), "end": now(),
+                "units": units, "completed_units": units, "unit_rows": rows_of,
+                "score": info}  # fmt: skip
     write_json(out / RUN_JSON, new_meta, out, durable=True)
     programmed = programmed_path_file(source_dir, tracker)
     if programmed.is_file():  # the dynamic phase's GT path, for THD

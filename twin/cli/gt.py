@@ -7,7 +7,7 @@ import argparse
 import json
 
 from twin.cli.common import UsageError, at_least, finite_nonneg, out_file
-from twin.output import write_text
+from twin.output import write_json
 from twin.tools import get_tool
 
 
@@ -32,7 +32,7 @@ def cmd_gt_fit(args: argparse.Namespace) -> int:
         gt = gt_from_scans(args.camera_scan, scans, T_C_L)
     except ScanError as e:
         raise UsageError(str(e)) from None
-    write_text(out, json.dumps(gt, indent=1))
+    write_json(out, gt)
     print(f"wrote the GT of {len(scans)} configurations to {args.out}")
     return 0
 
@@ -57,7 +57,7 @@ def cmd_gt_qualify(args: argparse.Namespace) -> int:
     )
     b = q.budget
     if out:
-        write_text(out, json.dumps(json_safe(b.to_dict()), indent=1))
+        write_json(out, json_safe(b.to_dict()))
     if args.json:
         print(json.dumps(json_safe(b.to_dict()), indent=1))
         return 0

@@ -15,6 +15,7 @@ def cmd_score(args: argparse.Namespace) -> int:
         args.pose_log, args.run, fmt=args.format, out=args.out, tracker=args.tracker,
         align=args.align, sync=args.sync, tolerance_s=tolerance, t_offset=args.t_offset,
         registration=args.registration, body=args.body, rate_hz=args.rate, force=args.force,
+        align_on=args.align_on,
     )  # fmt: skip
     out = Path(args.out or f"{Path(args.run)}-{Path(args.pose_log).stem}")
     external = results.static().get("external")
@@ -27,7 +28,10 @@ def cmd_score(args: argparse.Namespace) -> int:
         line += ")"
     if args.registration:
         line += f"; registered by {args.registration} (a constant error stays in the TRE)"
-    if scored.align_rms is not None:
+    if scored.align_rms is not None and args.align_on:
+        line += (f"; aligned on {args.align_on}, RMS {scored.align_rms * 1e3:.3f} mm, scored on "
+                 "the rest")  # fmt: skip
+    elif scored.align_rms is not None:
         line += (f"; aligned, RMS {scored.align_rms * 1e3:.3f} mm (the alignment absorbs any "
                  "constant error)")  # fmt: skip
     if tre is not None:
@@ -61,6 +65,11 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "NDI log without a Time column needs it",
     )
     p.add_argument("--align", action="store_true", help="align the log's frame to L (rigid)")
+    p.add_argument(
+        "--align-on", metavar="PART",
+        help="align on one part of the run and score the rest: static, dynamic, a "
+        "configuration (C1) or A:B seconds on the run's clock",
+    )  # fmt: skip
     p.add_argument(
         "--registration",
         metavar="FILE",

@@ -6,7 +6,6 @@ TRE, the statistics and the GT uncertainty.  Schema: ``docs/scenarios.md``
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,7 +17,7 @@ from twin.metrics.registration import fle_parts, predicted_tre, ray_residuals
 from twin.metrics.results import across_configurations, json_safe, metric_summary, static_result
 from twin.metrics.statistics import kruskal, pairwise
 from twin.metrics.trajectory import PATH_SPACING, thd, thd_interval, tracking_lag
-from twin.output import replacing_file, write_text
+from twin.output import replacing_file, write_json
 from twin.results import SCHEMA, Results
 from twin.run_folder import (
     GT_POSE,
@@ -270,6 +269,13 @@ def analyse(run_dir: Path) -> dict:
             _export_tum(run_dir, name, "dynamic", cols, dynamic, model.tip)
             dyn["failures"] = _reasons(cols["reason"][dynamic])
             result["dynamic"] = dyn
+        # the tracker's whole run as an external tracker's log would be (every phase,
+        # the run's clock, lost frames not logged): what `twin score` takes
+        t_mine = cols["t"][mine]
+        order = np.argsort(t_mine, kind="stable")  # the phases in the order they ran
+        poses = pose_from_values(_columns(cols, mine, POSE))
+        write_tum(run_dir / "trajectories" / f"{name}_est.tum", t_mine[order], poses[order],
+                  run_dir)  # fmt: skip
         ms = cols["track_ms"][mine]  # none for a scored external log
         result["track_ms_median"] = float(np.nanmedian(ms)) if np.isfinite(ms).any() else None
         out["trackers"][name] = result
@@ -301,7 +307,7 @@ def analyse(run_dir: Path) -> dict:
             )
     out["comparisons"] = {"tre_norm": comparisons, "distinguishable_given_U3d": flags}
     out = json_safe(out)
-    write_text(run_dir / "results.json", json.dumps(out, indent=1, allow_nan=False), run_dir)
+    write_json(run_dir / "results.json", out, run_dir, allow_nan=False)
     write_metrics_csv(run_dir, Results.from_dict(out, str(run_dir / "results.json")))
     return out
 

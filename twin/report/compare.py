@@ -8,6 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from twin.results import Results
+from twin.run_folder import RunFolderError, RunInfo, check_recorded, read_frames, read_run
 from twin.units import DEG, MM
 
 #: (label, path into a tracker's results, scale, unit)
@@ -26,12 +27,10 @@ ROWS = (
 )
 
 
-def _checked(run: Path) -> Results:
-    """A run's results, refused when they are not its run's: results.json of another
-    scenario or seed than run.json's, or a complete run's frames.csv that lost rows
-    since (``twin report RUN`` recomputes the results)."""
-    from twin.run_folder import RunFolderError, check_recorded, read_frames, read_run
-
+def _checked(run: Path) -> tuple[Results, RunInfo]:
+    """A run's results and run.json, refused when they are not its run's: results.json
+    of another scenario or seed than run.json's, or a complete run's frames.csv that
+    lost rows since (``twin report RUN`` recomputes the results)."""
     results, meta = Results.load(run), read_run(run)
     if (results.scenario, results.seed) != (meta.scenario, meta.seed):
         raise RunFolderError(
@@ -39,21 +38,31 @@ def _checked(run: Path) -> Results:
             f"of {meta.scenario} seed {meta.seed}: `twin report {run}` makes it again"
         )
     check_recorded(meta, read_frames(run), run)
-    return results
+    return results, meta
+
+
+def _row_names(meta: RunInfo) -> dict[str, str]:
+    """A run's trackers by the row each stands in: a scored log's in the row of the
+    tracker whose ground truth scored it, so that it stands beside that tracker."""
+    names = {n: n for n in meta.trackers}
+    if meta.score and meta.score.get("tracker_gt"):
+        names = {n: meta.score["tracker_gt"] for n in names}
+    return names
 
 
 def compare_data(runs: list[Path]) -> dict:
     """Every run's figures per tracker and metric (SI), each run's difference from the
     first, and whether a length difference exceeds the first run's GT U_3D."""
-    results = [_checked(Path(r)) for r in runs]
+    checked = [_checked(Path(r)) for r in runs]
+    results = [r for r, _ in checked]
+    # each run's trackers by row: {row: the tracker's results}
+    by_row = [{_row_names(m)[n]: t for n, t in r.trackers.items()} for r, m in checked]
     U = results[0].U_3d
-    names = list(dict.fromkeys(n for r in results for n in r.trackers))
+    names = list(dict.fromkeys(n for r in by_row for n in r))
     rows = []
     for name in names:
         for label, path, scale, unit in ROWS:
-            values = [
-                r.trackers[name].value(*path) if name in r.trackers else None for r in results
-            ]
+            values = [r[name].value(*path) if name in r else None for r in by_row]
             if all(v is None for v in values):
                 continue
             base = values[0]
@@ -67,8 +76,13 @@ def compare_data(runs: list[Path]) -> dict:
             )  # fmt: skip
     return {
         "runs": [
-            {"path": str(r), "scenario": res.scenario} for r, res in zip(runs, results, strict=True)
-        ],
+            {
+                "path": str(r),
+                "scenario": res.scenario,
+                "log_of": (meta.score or {}).get("tracker_gt"),
+            }
+            for r, (res, meta) in zip(runs, checked, strict=True)
+        ],  # fmt: skip
         "U_3d": U,
         "rows": rows,
     }
@@ -77,7 +91,11 @@ def compare_data(runs: list[Path]) -> dict:
 def render_markdown(data: dict) -> str:
     """The comparison as a Markdown table: a column per run, then each run minus the first."""
     runs = data["runs"]
-    label = [f"{Path(r['path']).name} ({r['scenario']})" for r in runs]
+    label = [
+        f"{Path(r['path']).name} (" + (f"log scored as {r['log_of']}" if r.get("log_of")
+                                       else r["scenario"]) + ")"
+        for r in runs
+    ]  # fmt: skip
     head = ["tracker", "metric", *label[:1], *label[1:], *(f"{x} - first" for x in label[1:])]
     lines = [
         f"# {len(runs)} runs against {label[0]}",
@@ -92,7 +110,7 @@ def render_markdown(data: dict) -> str:
         s, unit = row["scale"], row["unit"]
         cells = ["n/a" if v is None else f"{v * s:.3f} {unit}".strip() for v in row["values"]]
         for d, flag in zip(row["minus_first"], row["distinguishable"], strict=True):
-            text = "" if d is None else f"{d * s:+.3f}"
+            text = "" if d is None else f"{round(d * s, 3) + 0.0:+.3f}"  # no -0.000
             cells.append(text + (" (no)" if flag is False else ""))
         lines.append(f"| {row['tracker']} | {row['metric']} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

@@ -17,14 +17,19 @@ from twin.report.findings import findings
 from twin.results import Results
 from twin.run_folder import RunInfo, read_frames, read_programmed_path, read_run
 
+#: The report's table of every paper cell beside the run's, a file beside it.
+PAPER_CELLS = "paper_cells.csv"
+
 
 def render_markdown(run_dir: Path) -> str:
     """The report of a run folder (run.json and results.json) as Markdown."""
-    return report_markdown(Path(run_dir), read_run(run_dir), Results.load(run_dir))
+    return report_parts(Path(run_dir), read_run(run_dir), Results.load(run_dir))[0]
 
 
-def report_markdown(run_dir: Path, meta: RunInfo, results: Results) -> str:
-    """The report of the run in ``run_dir``, read as ``meta`` and ``results``, as Markdown."""
+def report_parts(run_dir: Path, meta: RunInfo, results: Results) -> tuple[str, dict[str, str]]:
+    """The report of the run in ``run_dir``, read as ``meta`` and ``results``: its
+    Markdown and the files it links to, by name (``PAPER_CELLS``: every paper cell)."""
+    files: dict[str, str] = {}
     static = results.static()
     # One paper reference throughout, the run's own (its reference.toml): the newest
     # version of the one its scenario names when that has every cell (v2)
@@ -55,11 +60,13 @@ def report_markdown(run_dir: Path, meta: RunInfo, results: Results) -> str:
     if dynamic:
         lines += tables.dynamic_thd(dynamic)
     lines += tables.gt_uncertainty(results)
-    if compared is not None:  # a v2 reference: every cell
-        lines += paper.markdown(compared, paper.rankings(reference, results.lookup), band=False)
+    if compared is not None:  # a v2 reference: every cell, in the file beside the report
+        files[PAPER_CELLS] = paper.cells_csv(compared)
+        ranks = paper.rankings(reference, results.lookup)
+        lines += paper.markdown(compared, ranks, band=False, cells_file=PAPER_CELLS)
     elif reference:
         lines += tables.beside_paper(results, reference, reference.get("id", meta.reference))
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n", files
 
 
 #: What each figure shows, printed under it.
@@ -79,10 +86,22 @@ CAPTIONS = {
     "lost the tool.",
 }
 
+#: What each figure draws, for a reader who cannot see it (its alt text).
+ALT = {
+    "tre": "Grouped bars: each tracker's mean TRE per static configuration, with 95 % CIs",
+    "fle_fre": "Two panels of grouped bars: FLE and FRE per configuration and tracker",
+    "jitter": "A grid of line plots, a configuration a row and a tracker a column: the "
+    "tooltip's offset from its mean along x, y and z over the frames",
+    "trajectories": "Scatter of the tracked tooltip over the programmed path's line, seen "
+    "from the front and from above, one column per tracker",
+    "tre_time": "Lines of each tracker's TRE against time over the dynamic loop",
+}
+
 STYLE = (
     "body{font-family:sans-serif;max-width:70em;margin:auto;padding:0 1em}"
     "table{border-collapse:collapse;margin:0.5em 0}"
     "td,th{border:1px solid #bbb;padding:2px 6px;text-align:right}img{max-width:100%}"
+    "figure{margin:1em 0}figcaption{font-size:0.9em;color:#333}"
 )
 _FIGURE = re.compile(r'<img alt="([^"]*)" src="([^"]*)"\s*/?>')
 _HREF = re.compile(r'href="([^"]*)"')
@@ -124,6 +143,9 @@ def html_page(md: str, run_dir: Path) -> str:
         return m[0]
 
     body = _FIGURE.sub(inline, body)
+    # a figure and the caption under it (report.md's image, then its italic line)
+    body = re.sub(r"<p>(<img [^>]*>)</p>\s*<p><em>(.*?)</em></p>",
+                  r"<figure>\1<figcaption>\2</figcaption></figure>", body, flags=re.S)  # fmt: skip
     body = _HREF.sub(link, body)
     body = re.sub(r'href="([^"]*)report\.md"', r'href="\1report.html"', body)
     title = html.escape(run_dir.name)
@@ -141,11 +163,14 @@ def write_report(run_dir: Path) -> tuple[Path, Path]:
     meta, results = read_run(run_dir), Results.load(run_dir)
     programmed = {n: read_programmed_path(run_dir, n) for n in meta.trackers}
     figures = write_figures(run_dir / "figures", results, read_frames(run_dir), programmed)
-    md = report_markdown(run_dir, meta, results)
+    md, files = report_parts(run_dir, meta, results)
     if figures:
         md += "\n## Figures\n\n" + "\n".join(
-            f"![{f.stem}](figures/{f.name})\n\n*{CAPTIONS.get(f.stem, f.stem)}*\n" for f in figures
+            f"![{ALT.get(f.stem, f.stem)}](figures/{f.name})\n\n*{CAPTIONS.get(f.stem, f.stem)}*\n"
+            for f in figures
         )
+    for name, text in files.items():
+        write_text(run_dir / name, text, run_dir)
     write_text(run_dir / "report.md", md, run_dir)
     write_text(run_dir / "report.html", html_page(md, run_dir), run_dir)
     return run_dir / "report.md", run_dir / "report.html"

@@ -176,9 +176,12 @@ def _tre_over_time(cols: dict, dyn: np.ndarray, names: list[str]):
     """The dynamic test's TRE at each frame (the tracked tooltip's distance from the
     true one, mm) against the run's time, a panel per tracker; a lost frame marked at
     the axis' foot."""
-    fig, axes = subplots(len(names), 1, figsize=(8.0, 1.8 * len(names) + 0.6), squeeze=False,
+    grid = (-(-len(names) // 2), min(len(names), 2))  # two panels a row
+    fig, axes = subplots(*grid, figsize=(4.6 * grid[1], 1.9 * grid[0] + 0.6), squeeze=False,
                          sharex=True)  # fmt: skip
-    for ax, n in zip(axes[:, 0], names, strict=True):
+    for ax in axes.flat[len(names) :]:
+        ax.set_axis_off()
+    for ax, n in zip(axes.flat, names, strict=False):
         m = dyn & (cols["tracker"] == n)
         t = cols["t"][m] - cols["t"][m].min() if m.any() else cols["t"][m]
         tip = np.column_stack([cols[f"tip_{a}"][m] for a in "xyz"])
@@ -193,7 +196,9 @@ def _tre_over_time(cols: dict, dyn: np.ndarray, names: list[str]):
         ax.set_ylabel("TRE, mm", fontsize=8)
         ax.set_title(n, fontsize=9)
         ax.tick_params(labelsize=7)
-    axes[-1, 0].set_xlabel("time in the dynamic test, s", fontsize=8)
+    for ax in axes.flat[max(len(names) - grid[1], 0) : len(names)]:
+        ax.set_xlabel("time in the dynamic test, s", fontsize=8)
+        ax.tick_params(labelbottom=True)  # the last of its column
     return fig
 
 

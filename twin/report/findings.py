@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+from twin.report.paper import headline
 from twin.results import Results
 from twin.units import DEG, MM
 
@@ -134,10 +135,7 @@ def _predicted(results: Results) -> Lines:
 
 def _against_paper(cells: Sequence, realistic: bool, camera: str | None = None) -> Lines:
     """The paper's headline cells (norms and angles, not per-axis components)."""
-    rated = [
-        c for c in cells
-        if c.ratio is not None and c.ratio > 0 and not c.metric.endswith(("_x", "_y", "_z"))
-    ]  # fmt: skip
+    rated = headline(cells)
     if not rated:
         return []
     within = sum(1 for c in rated if 0.5 <= c.ratio <= 2.0)

@@ -180,12 +180,55 @@ def summary(found: list[Cell]) -> dict:
     }
 
 
+def headline(found: Sequence[Cell]) -> list[Cell]:
+    """The paper's headline cells the twin has a ratio for: norms and angles (not the
+    per-axis components), per configuration and overall, THD's too."""
+    return [c for c in found if c.ratio is not None and c.ratio > 0
+            and not c.metric.endswith(("_x", "_y", "_z"))]  # fmt: skip
+
+
+#: The columns of ``paper_cells.csv``, a run's every cell beside the paper.
+CELL_COLUMNS = ("table", "metric", "method", "tracker", "config", "unit", "paper", "twin",
+                "p05", "p95", "ratio", "within_x2")  # fmt: skip
+
+
+def cells_csv(found: Sequence[Cell]) -> str:
+    """Every cell beside the paper as CSV (``CELL_COLUMNS``; mm and degrees)."""
+    import csv
+    import io
+
+    text = io.StringIO()
+    w = csv.writer(text, lineterminator="\n")
+    w.writerow(CELL_COLUMNS)
+    for c in _in_order(found):
+        w.writerow([c.table, c.metric, c.method, c.tracker, c.config, c.unit, f"{c.paper:.6g}",
+                    *("" if v is None else f"{v:.6g}" for v in (c.twin, c.p05, c.p95, c.ratio)),
+                    "" if c.within_x2 is None else int(c.within_x2)])  # fmt: skip
+    return text.getvalue()
+
+
+def _in_order(found: Sequence[Cell]) -> list[Cell]:
+    return sorted(found, key=lambda c: (not c.overall, c.table, c.metric, c.method, c.config))
+
+
 def _fmt(v: float | None) -> str:
     return "n/a" if v is None else f"{v:.3f}"
 
 
-def markdown(found: list[Cell], ranks: list[dict], band: bool) -> list[str]:
-    """The paper table (overall cells first, then per configuration) and the rankings."""
+def markdown(
+    found: list[Cell], ranks: list[dict], band: bool, cells_file: str | None = None
+) -> list[str]:
+    """The paper table (overall cells first, then per configuration) and the rankings;
+    with ``cells_file`` (the run's CSV of every cell) one agreement count, the headline
+    cells', and a link to the file in place of the table."""
+    if cells_file is not None:
+        rated = headline(found)
+        within = sum(1 for c in rated if c.within_x2)
+        lines = ["## Beside the paper", "",
+                 f"{within} of the paper's {len(rated)} headline cells (norms and angles, per "
+                 f"configuration and overall) are within x2 of this run's. Every cell, the "
+                 f"components too, with its ratio: [{cells_file}]({cells_file}).", ""]  # fmt: skip
+        return lines + _toe_note(found) + _rankings(ranks) + [""]
     s = summary(found)
     lines = ["## Beside the paper, cell by cell", ""]
     for key, label in (
@@ -197,24 +240,11 @@ def markdown(found: list[Cell], ranks: list[dict], band: bool) -> list[str]:
         d = s[key]
         if d["judged"]:
             lines.append(f"- {label}: {d['yes']} of {d['judged']}")
-    toe = [c for c in found if c.metric == "toe" and c.ratio is not None]
-    low = [c for c in toe if c.ratio < 0.5]
-    if low:
-        lines.append(
-            f"- TOE below half the reference's in {len(low)} of {len(toe)} cells.  A marker's "
-            "localisation error (every source the twin models) turns the pose about the "
-            "markers and moves the tip with it; a TOE that leaves the tip in place, as the "
-            "paper's does, is a rotation about the tip (docs/scenarios.md, twin calibrate)"
-        )
-    lines += ["", "| ranking | paper | twin | agrees |", "|---|---|---|---|"]
-    for r in ranks:
-        agrees = "n/a" if r["agrees"] is None else ("yes" if r["agrees"] else "no")
-        twin = "n/a" if r["twin"] is None else f"method {r['twin']}"
-        lines.append(f"| {r['ranking']} | method {r['paper']} | {twin} | {agrees} |")
+    lines += _toe_note(found) + _rankings(ranks)
     header = "| table | metric | method | tracker | C | paper | twin | "
     header += "5-95 % band | " if band else ""
     lines += ["", header + "ratio | x2 |", "|" + "---|" * (10 if band else 9)]
-    for c in sorted(found, key=lambda c: (not c.overall, c.table, c.metric, c.method, c.config)):
+    for c in _in_order(found):
         mark = "" if c.within_x2 is None else ("" if c.within_x2 else "outside")
         row = [c.table, c.metric, str(c.method), c.tracker, c.config, f"{c.paper:.3f}",
                _fmt(c.twin)]  # fmt: skip
@@ -223,6 +253,29 @@ def markdown(found: list[Cell], ranks: list[dict], band: bool) -> list[str]:
         row += ["n/a" if c.ratio is None else f"{c.ratio:.2f}", mark]
         lines.append("| " + " | ".join(row) + " |")
     return lines + [""]
+
+
+def _toe_note(found: Sequence[Cell]) -> list[str]:
+    toe = [c for c in found if c.metric == "toe" and c.ratio is not None]
+    low = [c for c in toe if c.ratio < 0.5]
+    if not low:
+        return []
+    return [
+        f"- TOE below half the reference's in {len(low)} of {len(toe)} cells.  A marker's "
+        "localisation error (every source the twin models) turns the pose about the "
+        "markers and moves the tip with it; a TOE that leaves the tip in place, as the "
+        "paper's does, is a rotation about the tip (docs/scenarios.md, twin calibrate)"
+    ]
+
+
+def _rankings(ranks: list[dict]) -> list[str]:
+    """The paper's rankings of the methods against the twin's."""
+    lines = ["", "| ranking | paper | twin | agrees |", "|---|---|---|---|"]
+    for r in ranks:
+        agrees = "n/a" if r["agrees"] is None else ("yes" if r["agrees"] else "no")
+        twin = "n/a" if r["twin"] is None else f"method {r['twin']}"
+        lines.append(f"| {r['ranking']} | method {r['paper']} | {twin} | {agrees} |")
+    return lines
 
 
 #: The metrics of each table, for a reference made from a run.

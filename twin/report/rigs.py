@@ -9,7 +9,6 @@ value, in SI units like results.json.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,7 +16,7 @@ import numpy as np
 
 from twin.config import read_json_table
 from twin.errors import TwinError
-from twin.output import write_text
+from twin.output import write_json, write_text
 from twin.results import Results
 
 SCHEMA = "tracking-twin/rigs/1"
@@ -111,7 +110,7 @@ def aggregate(run_dirs: list[Path]) -> dict:
 def write_rigs(out: Path, run_dirs: list[Path]) -> dict:
     """``out/rigs.json`` of the runs in ``run_dirs``."""
     summary = aggregate(run_dirs)
-    write_text(Path(out) / "rigs.json", json.dumps(summary, indent=1, allow_nan=False), out)
+    write_json(Path(out) / "rigs.json", summary, out, allow_nan=False)
     return summary
 
 
@@ -160,7 +159,7 @@ def write_rigs_report(out: Path, run_dirs: list[Path], reference_name: str | Non
             "summary": paper.summary(found),
             "rankings": paper.rankings(reference, lookup),
         }
-        write_text(out / "rigs.json", json.dumps(summary, indent=1, allow_nan=False), out)
+        write_json(out / "rigs.json", summary, out, allow_nan=False)
         lines += paper.markdown(found, summary["paper"]["rankings"], band=True)
     md = "\n".join(lines) + "\n"
     write_text(out / "report.md", md, out)

@@ -48,15 +48,41 @@ def _num(v: float | None, scale: float) -> str:
     return "n/a" if v is None else f"{v * scale:.3f}"
 
 
-def _config_rows(
+def _overall_rows(
     static: dict[str, StaticResults], cells: Callable[[dict], list[str]]
 ) -> list[list[str]]:
-    """One row per tracker and configuration, then its 'all' row: [tracker, C, *cells(d)]."""
-    return [
-        [n, c, *cells(d)]
-        for n, s in static.items()
-        for c, d in [*s.configurations.items(), ("all", s.overall)]
-    ]
+    """One row per tracker over its configurations: [tracker, 'all', *cells(d)]."""
+    return [[n, "all", *cells(s.overall)] for n, s in static.items()]
+
+
+def _without_config(header: list[str], rows: list[list[str]]) -> tuple[list[str], list[list[str]]]:
+    """A table of overall rows without its 'C' column (every row's is 'all')."""
+    return [header[0], *header[2:]], [[r[0], *r[2:]] for r in rows]
+
+
+def _per_configuration(
+    static: dict[str, StaticResults], value: Callable[[dict], str], what: str,
+    paper: PaperValue | None = None, cell: tuple[str, str] | None = None,
+) -> Lines:  # fmt: skip
+    """``what`` per tracker (a row) and configuration (a column), the paper's mean in
+    brackets where ``cell`` (its table and metric) is given; a tracker that measures
+    none of it is named once, not drawn as a row of dashes."""
+    configs = list(dict.fromkeys(c for s in static.values() for c in s.configurations))
+    rows, unmeasured = [], []
+    for n, s in static.items():
+        cells = []
+        for c in configs:
+            d = s.configurations.get(c)
+            v = value(d) if d else "n/a"
+            p = paper(n, *cell, c) if paper and cell else ""
+            cells.append(f"{v} ({p.split(' ±')[0]})" if p and v != "-" else v)
+        (unmeasured.append(n) if all(x == "-" for x in cells) else rows.append([n, *cells]))
+    if not rows:
+        return []
+    lines = [f"{what} per configuration" + (" (the paper's mean)" if paper and cell else "")
+             + ":", ""]  # fmt: skip
+    lines += table(["tracker", *configs], rows)
+    return lines + ([f"Not measured by {', '.join(unmeasured)}.", ""] if unmeasured else [])
 
 
 #: The paper's value of a cell: (tracker, table, metric, config) -> "mean ± SD" or "".
@@ -121,6 +147,10 @@ def _path_traced(render: dict) -> str:
 
 def run_summary(meta: RunInfo, results: Results) -> Lines:
     """Title, provenance, the rig, and detection per tracker."""
+    if meta.score:  # a scored log: its own title; the timings were the source run's
+        return [f"# Scored log: {meta.score.get('pose_log', '?')}", "", meta.description, "",
+                f"Scenario {meta.scenario}, seed {meta.seed}, backend {meta.backend}.", "",
+                f"Camera: {meta.camera_device or meta.camera} (`{meta.camera}`).", ""]  # fmt: skip
     lines = [f"# Benchmark run: {meta.scenario}", "", meta.description, ""]
     rtf = meta.real_time_factor
     lines += [
@@ -239,14 +269,17 @@ def table2_fle_fre(static: dict[str, StaticResults], paper: PaperValue | None = 
         "A dash: not measured by this method.",
         "",
     ]
-    rows = _config_rows(
+    rows = _overall_rows(
         static,
         lambda d: [_ms(d["fle"], MM), _ms(d.get("fle_px"), 1.0), _ms(d["fre"], MM),
                    _ms(d["reprojection"], 1.0)],
     )  # fmt: skip
     rows = _with_paper(rows, paper, [("table2", "fle", 2), ("table2", "fre", 4)])
     header = ["tracker", "C", "FLE", "FLE px", "FRE", "reprojection px"]
-    return lines + table(_paper_header(header, paper, [("paper FLE", 2), ("paper FRE", 4)]), rows)
+    header = _paper_header(header, paper, [("paper FLE", 2), ("paper FRE", 4)])
+    lines += table(*_without_config(header, rows))
+    return lines + _per_configuration(static, lambda d: _ms(d["fle"], MM), "FLE (mm)", paper,
+                                      ("table2", "fle"))  # fmt: skip
 
 
 def table3_tre(static: dict[str, StaticResults], paper: PaperValue | None = None) -> Lines:
@@ -259,14 +292,16 @@ def table3_tre(static: dict[str, StaticResults], paper: PaperValue | None = None
         "per-frame norms, not the norm of the mean.",
         "",
     ]
-    rows = _config_rows(
+    rows = _overall_rows(
         static,
         lambda d: [*(_ms(d["tre"][a], MM) for a in ("x", "y", "z", "norm")),
                    _num(d["tre"]["norm"].get("rms"), MM)],
     )  # fmt: skip
     rows = _with_paper(rows, paper, [("table3", "tre", 5)])
     header = ["tracker", "C", "TRE_x", "TRE_y", "TRE_z", "TRE", "RMS"]
-    lines += table(_paper_header(header, paper, [("paper TRE", 5)]), rows)
+    lines += table(*_without_config(_paper_header(header, paper, [("paper TRE", 5)]), rows))
+    lines += _per_configuration(static, lambda d: _ms(d["tre"]["norm"], MM), "TRE (mm)", paper,
+                                ("table3", "tre"))  # fmt: skip
     lines += [
         "Measured against predicted TRE (Fitzpatrick, West and Maurer 1998, eq. 46, "
         "from the measured FLE):",
@@ -289,21 +324,25 @@ def table3_tre(static: dict[str, StaticResults], paper: PaperValue | None = None
 
 def table4_toe(static: dict[str, StaticResults], paper: PaperValue | None = None) -> Lines:
     """Table 4: TOE, rotation-vector components and geodesic angle."""
-    rows = _config_rows(static, lambda d: [_ms(d["toe"][a], DEG) for a in ("x", "y", "z", "angle")])
+    rows = _overall_rows(
+        static, lambda d: [_ms(d["toe"][a], DEG) for a in ("x", "y", "z", "angle")]
+    )
     rows = _with_paper(rows, paper, [("table4", "toe", 5)])
     header = _paper_header(["tracker", "C", "TOE_x", "TOE_y", "TOE_z", "TOE"], paper,
                            [("paper TOE", 5)])  # fmt: skip
-    return ["## TOE (Table 4), degrees", ""] + table(header, rows)
+    lines = ["## TOE (Table 4), degrees", ""] + table(*_without_config(header, rows))
+    return lines + _per_configuration(static, lambda d: _ms(d["toe"]["angle"], DEG),
+                                      "TOE (degrees)", paper, ("table4", "toe"))  # fmt: skip
 
 
 def table5_tjm(static: dict[str, StaticResults], paper: PaperValue | None = None) -> Lines:
-    """Table 5: tip jitter per configuration and over configurations."""
+    """Table 5: tip jitter over configurations, then per configuration."""
     lines = [
         "## TJM (Table 5), mm",
         "",
-        "SD per axis (ddof 1) and its norm per configuration; the last row is the mean ± SD "
-        "over configurations. Range: norm of the per-axis peak-to-peak; p95: 95th percentile "
-        "of the distance from the mean tip."
+        "SD of the tip per axis (ddof 1) and its norm in each configuration: the mean ± SD "
+        "over configurations, then the norm per configuration (its range and 95th "
+        "percentile of the distance from the mean tip: metrics.csv)."
         + (
             " The paper's TJM is a +-3 sigma band (docs/metrics.md): 6 x TJM sits beside it."
             if paper
@@ -313,21 +352,14 @@ def table5_tjm(static: dict[str, StaticResults], paper: PaperValue | None = None
     ]
     rows = []
     for n, s in static.items():
-        for c, d in s.configurations.items():
-            j = d["tjm"]
-            sd = j["sd"]
-            rows.append(
-                [n, c, *(_num(v, MM) for v in (sd["x"], sd["y"], sd["z"], j["norm"],
-                                               j["ptp_norm"], j["p95"]))]
-                + ([_num(j["norm"], 6 * MM)] if paper else [])
-            )  # fmt: skip
         o = s.overall["tjm"]
-        rows.append([n, "all", *(_ms(o[a], MM) for a in ("x", "y", "z", "norm")), "", ""]
+        rows.append([n, "all", *(_ms(o[a], MM) for a in ("x", "y", "z", "norm"))]
                     + ([_ms(o["norm"], 6 * MM)] if paper else []))  # fmt: skip
-    rows = _with_paper(rows, paper, [("table5", "tjm", 8)])
-    header = ["tracker", "C", "TJM_x", "TJM_y", "TJM_z", "TJM", "range", "p95"]
-    header = header + (["6 x TJM"] if paper else [])
-    return lines + table(_paper_header(header, paper, [("paper TJM (6 sigma)", 8)]), rows)
+    rows = _with_paper(rows, paper, [("table5", "tjm", 6)])
+    header = ["tracker", "C", "TJM_x", "TJM_y", "TJM_z", "TJM"] + (["6 x TJM"] if paper else [])
+    header = _paper_header(header, paper, [("paper TJM (6 sigma)", 6)])
+    lines += table(*_without_config(header, rows))
+    return lines + _per_configuration(static, lambda d: _num(d["tjm"]["norm"], MM), "TJM (mm)")
 
 
 def statistics(static: dict[str, StaticResults], comparisons: dict) -> Lines:
@@ -341,33 +373,37 @@ def statistics(static: dict[str, StaticResults], comparisons: dict) -> Lines:
     ]
     rows = []
     for n, s in static.items():
-        for m, k in (("TRE", "kruskal_tre"), ("TOE", "kruskal_toe")):
+        row = [n]
+        for k in ("kruskal_tre", "kruskal_toe"):
             test = s.overall[k]
             stat, p = test["statistic"], test["p"]
-            rows.append(
-                [n, m, "n/a" if stat is None else f"{stat:.1f}",
-                 "n/a" if p is None else f"{p:.2e}", test["stars"]]
-            )  # fmt: skip
-    lines += table(["tracker", "metric", "H", "p", ""], rows)
+            row += ["n/a" if stat is None else f"{stat:.1f}",
+                    "n/a" if p is None else f"{p:.2e} {test['stars']}".strip()]  # fmt: skip
+        rows.append(row)
+    lines += table(["tracker", "TRE: H", "TRE: p", "TOE: H", "TOE: p"], rows)
     for unit, tests in comparisons["tre_norm"].items():
         if not tests:  # one tracker, or one configuration: no pair to test
             continue
-        lines += [f"Pairwise on the TRE norm, unit {unit}, Holm-adjusted within each test:", ""]
-        lines += table(
-            ["test", "pair", "n", "p", "p Holm", ""],
-            [
-                [
-                    t["test"],
-                    " vs ".join(t["groups"]),
-                    "/".join(map(str, t["n"])),
-                    f"{t['p']:.2e}" if t["p"] is not None else "n/a",
-                    f"{t['p_adjusted']:.2e}" if t["p_adjusted"] is not None else "n/a",
-                    t["stars"],
-                ]
-                for t in tests
-            ],
-        )
+        lines += _pairwise(unit, tests)
     return lines
+
+
+def _pairwise(unit: str, tests: list[dict]) -> Lines:
+    """The pairwise tests of one unit as a matrix: a row per tracker, a column per
+    later one, each cell the Holm-adjusted stars of every test (Welch's t / Mann-Whitney U)."""
+    names = list(dict.fromkeys(g for t in tests for g in t["groups"]))
+    kinds = list(dict.fromkeys(t["test"] for t in tests))
+    stars = {(*t["groups"], t["test"]): t["stars"] or "n/a" for t in tests}
+    rows = [
+        [a, *(" / ".join(stars.get((a, b, k), "") for k in kinds) if j > i else ""
+              for j, b in enumerate(names[1:], 1))]
+        for i, a in enumerate(names[:-1])
+    ]  # fmt: skip
+    n = "/".join(map(str, tests[0]["n"]))
+    lines = [f"Pairwise on the TRE norm, unit {unit} ({n} per pair), Holm-adjusted within each "
+             f"test: {' / '.join(kinds)} (ns: p >= 0.05; the p-values are results.json's "
+             "`comparisons`):", ""]  # fmt: skip
+    return lines + table(["", *names[1:]], rows)
 
 
 def dynamic_thd(dynamic: dict) -> Lines:
@@ -385,7 +421,13 @@ def dynamic_thd(dynamic: dict) -> Lines:
 
     def rerun(d: dict) -> str:  # where another run of the rig would put THD_H
         lo_hi = (d.get("thd_ci95") or {}).get("thd_h")
-        return f"{_num(lo_hi[0], MM)} to {_num(lo_hi[1], MM)}" if lo_hi else "-"
+        if not lo_hi:
+            return "-"
+        text = f"{_num(lo_hi[0], MM)} to {_num(lo_hi[1], MM)}"
+        h = d.get("thd_h")
+        if h is not None and None not in lo_hi and not lo_hi[0] <= h <= lo_hi[1]:
+            text += " (**THD_H outside it**: this run's worst point is not where a re-run puts it)"
+        return text
 
     rows = [
         [n, str(d.get("points", d["detected"])), f"{d['detection_rate'] * 100:.1f} %",
@@ -489,6 +531,11 @@ def scored_log(info: dict) -> Lines:
     if info.get("registration") == "given":
         lines += ["", "Registered to the lens frame by the given T_L_log (--registration): a "
                   "constant error of the tracker stays in the TRE below."]  # fmt: skip
+    elif info.get("aligned_on"):
+        lines += ["", f"Aligned to the lens frame by a rigid fit on `{info['aligned_on']}` "
+                  f"({info.get('aligned_frames')} frames, RMS {info['align_rms_m'] * MM:.3f} mm), "
+                  "which the figures below leave out: an error of the tracker outside that "
+                  "part stays in the TRE."]  # fmt: skip
     elif info.get("T_L_log") is not None:
         lines += ["", f"Aligned to the lens frame by a rigid fit (RMS "
                   f"{info['align_rms_m'] * MM:.3f} mm). The alignment absorbs any constant "
