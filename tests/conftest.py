@@ -56,6 +56,27 @@ def check_metrics_csv(run_dir, results: dict) -> None:
                        and r["metric"] == "tre.norm" for r in rows), name  # fmt: skip
 
 
+def check_errors_csv(run_dir, results: dict) -> None:
+    """errors.csv's per-frame errors give results.json's figures back: the mean of each
+    static configuration's TRE norms and TOE angles, to float rounding."""
+    import csv
+    import math
+
+    with open(run_dir / "errors.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    for name, t in results["trackers"].items():
+        for config, d in (t.get("static") or {}).get("configurations", {}).items():
+            mine = [r for r in rows if r["tracker"] == name and r["phase"] == "static"
+                    and r["config"] == config and r["tre"] != ""]  # fmt: skip
+            for column, path in (("tre", ("tre", "norm")), ("toe", ("toe", "angle"))):
+                want = d[path[0]][path[1]]["mean"]
+                if want is None or not mine:
+                    assert want is None and not mine, (name, config, column)
+                    continue
+                got = sum(float(r[column]) for r in mine) / len(mine)
+                assert math.isclose(got, want, rel_tol=1e-6, abs_tol=1e-12), (name, config, column)
+
+
 @pytest.fixture(scope="session", autouse=True)
 def every_results_json_matches_the_schema():
     """Every results.json that ``analyse`` writes in this session (the CLI's, the API's,
@@ -80,6 +101,7 @@ def every_results_json_matches_the_schema():
         )
         assert error is None, f"{path}: {error.json_path}: {error.message}"
         check_metrics_csv(Path(run_dir), json.loads(path.read_text()))
+        check_errors_csv(Path(run_dir), json.loads(path.read_text()))
         VALIDATED.append(str(path))
         return out
 

@@ -18,6 +18,7 @@ def test_the_quickstart_notebook_executes(tmp_path):
     nb = nbformat.read(NOTEBOOK, as_version=4)
     client = nbclient.NotebookClient(nb, timeout=600, kernel_name="python3",
                                      resources={"metadata": {"path": str(tmp_path)}})  # fmt: skip
+    stored = printed(nb)  # as a reader sees the notebook before running it
     client.execute()
     outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
     assert not [o for o in outputs if o.get("output_type") == "error"]
@@ -25,3 +26,11 @@ def test_the_quickstart_notebook_executes(tmp_path):
     assert "lowest mean TRE over the configurations: " in text
     assert any("image/png" in o.get("data", {}) for o in outputs)  # the figure was drawn
     assert (tmp_path / "runs" / "quickstart" / "results.json").is_file()
+    # the notebook is stored with its outputs, and they are a run's: the same words now
+    assert stored and stored == printed(nb)
+
+
+def printed(nb) -> str:
+    """What a notebook's cells printed (stream outputs), as stored or as just run."""
+    return "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code"
+                   for o in c.get("outputs", []) if o.get("output_type") == "stream")  # fmt: skip

@@ -36,8 +36,8 @@ def test_the_example_plugin_installs_into_a_fresh_venv_and_is_benchmarked(tmp_pa
     names = {t["name"] for t in json.loads(listed.stdout)}
     assert "ir-epnp" in names and "ir-pnp" in names
     out = tmp_path / "run"
-    run = subprocess.run(
-        [python, "-m", "twin.cli", "-q", "bench", "--quick", "--trackers", "ir-epnp",
+    run = subprocess.run(  # the tutorial's command
+        [python, "-m", "twin.cli", "-q", "bench", "--quick", "--trackers", "ir-epnp,ir-pnp",
          "--out", str(out), "--workers", "1"],
         capture_output=True, text=True, timeout=900, cwd=tmp_path,
     )  # fmt: skip
@@ -50,7 +50,19 @@ def test_the_example_plugin_installs_into_a_fresh_venv_and_is_benchmarked(tmp_pa
     assert 0.2 < static["detection_rate"] < 1.0
     assert 1e-3 < static["tre"]["norm"]["mean"] < 0.05
     meta = json.loads((out / "run.json").read_text())
-    assert list(meta["trackers"]) == ["ir-epnp"] and meta["trackers"]["ir-epnp"]["tool"] == "active"
+    assert list(meta["trackers"]) == ["ir-epnp", "ir-pnp"]
+    assert meta["trackers"]["ir-epnp"]["tool"] == "active"
+    # the tutorial's figures are this run's, as it prints them: they cannot drift
+    tutorial = " ".join((ROOT / "docs" / "tutorials" / "your-tracker.md").read_text().split())
+    pnp = results["trackers"]["ir-pnp"]["static"]["overall"]
+    measured = (
+        f"within 3 px in {static['detected']} of 100 static frames and put the tip "
+        f"{static['tre']['norm']['mean'] * 1e3:.1f} mm from the truth on average"
+    )
+    assert measured in tutorial, f"docs/tutorials/your-tracker.md should say: {measured}"
+    assert pnp["detection_rate"] == 1.0
+    measured = f"found every frame at {pnp['tre']['norm']['mean'] * 1e3:.2f} mm"
+    assert measured in tutorial, f"docs/tutorials/your-tracker.md should say: {measured}"
     # the plugin's tool, a model folder whose tool.xml includes the shipped ../common.xml:
     # the shipped ir-pnp runs on it from a scenario, its LEDs where its tool.toml says
     scenario = tmp_path / "tall.toml"
@@ -73,6 +85,9 @@ def test_the_example_plugin_installs_into_a_fresh_venv_and_is_benchmarked(tmp_pa
     assert results["tool"] == "active-tall"
     static = results["static"]["overall"]  # 0.8 and 0.19 mm; the shipped tool: 1.0, 0.26 mm
     assert static["detection_rate"] >= 0.6 and static["tre"]["norm"]["mean"] < 1e-3
+    measured = (f"finds it in {static['detected']} of 100 static frames of quick-v1, at a "
+                f"{static['tre']['norm']['mean'] * 1e3:.2f} mm TRE")  # fmt: skip
+    assert measured in tutorial, f"docs/tutorials/your-tracker.md should say: {measured}"
 
 
 def test_trackers_adds_a_registered_tracker_the_scenario_does_not_list():

@@ -13,7 +13,8 @@ import numpy as np
 
 from twin.camera_spec import load_camera_spec
 from twin.metrics.gum import distinguishable, gt_uncertainty
-from twin.metrics.registration import fle_parts, predicted_tre, ray_residuals
+from twin.metrics.orientation import toe_checked
+from twin.metrics.registration import fle_parts, predicted_tre, ray_residuals, tre_checked
 from twin.metrics.results import across_configurations, json_safe, metric_summary, static_result
 from twin.metrics.statistics import kruskal, pairwise
 from twin.metrics.trajectory import PATH_SPACING, thd, thd_interval, tracking_lag
@@ -309,7 +310,40 @@ def analyse(run_dir: Path) -> dict:
     out = json_safe(out)
     write_json(run_dir / "results.json", out, run_dir, allow_nan=False)
     write_metrics_csv(run_dir, Results.from_dict(out, str(run_dir / "results.json")))
+    tips = {name: _model(info).tip for name, info in meta.trackers.items()}
+    write_errors_csv(run_dir, cols, tips)
     return out
+
+
+#: errors.csv's columns: each frame's error against its GT (m and rad, as frames.csv).
+ERRORS_COLUMNS = ("tracker", "phase", "config", "frame", "t", "detected",
+                  "tre_x", "tre_y", "tre_z", "tre", "toe")  # fmt: skip
+
+
+def write_errors_csv(run_dir: Path, cols: dict[str, np.ndarray], tips: dict) -> Path:
+    """``errors.csv``: a row per row of frames.csv with that frame's TRE at the tooltip
+    (signed components and norm, m, lens frame) and TOE (geodesic angle, rad); empty
+    where the tracker found no pose or the frame has no GT (a hardware run's motion)."""
+    import csv
+
+    n = len(cols["tracker"])
+    e, angle = np.full((n, 3), np.nan), np.full(n, np.nan)
+    est, gt = (pose_from_values(_columns(cols, np.ones(n, bool), c)) for c in (POSE, GT_POSE))
+    for name, tip in tips.items():
+        m = cols["tracker"] == name
+        if m.any():
+            e[m] = tre_checked(est[m], gt[m], np.asarray(tip, float))
+            angle[m] = toe_checked(est[m], gt[m])[1]
+    path = run_dir / "errors.csv"
+    with replacing_file(path, run_dir, newline="") as f:
+        w = csv.writer(f)
+        w.writerow(ERRORS_COLUMNS)
+        for i in range(n):
+            values = [*e[i], np.linalg.norm(e[i]), angle[i]]
+            w.writerow([cols["tracker"][i], cols["phase"][i], cols["config"][i],
+                        int(cols["frame"][i]), f"{cols['t'][i]:.6f}", int(cols["detected"][i]),
+                        *("" if not np.isfinite(v) else f"{v:.9g}" for v in values)])  # fmt: skip
+    return path
 
 
 #: metrics.csv's columns (Results.metric_rows: one row per metric cell).
