@@ -69,6 +69,21 @@ def test_an_unguarded_script_is_refused_in_one_line_naming_the_guard(tmp_path):
     assert not (tmp_path / "runs").exists()
 
 
+def test_a_script_read_from_standard_input_is_refused_in_one_line(tmp_path):
+    """``python - < FILE``: the workers cannot import the script again; refused before
+    the run folder exists, naming the fix (a worker dying four times named nothing)."""
+    script = 'import twin.api\n\nif __name__ == "__main__":\n    twin.api.bench("quick", ' \
+        'out="runs/quick", trackers=["ir-pnp"], workers=2)\n'  # fmt: skip
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    done = subprocess.run([sys.executable, "-"], input=script, cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert done.returncode == 1
+    last = done.stderr.strip().splitlines()[-1]
+    assert last.startswith("twin.bench.executors.MainNotGuarded: a script read as <stdin>")
+    assert "run it from its file (python FILE), or pass workers=1" in last
+    assert not (tmp_path / "runs").exists()
+
+
 def test_a_guarded_call_and_an_interactive_one_are_not_refused(tmp_path):
     """Where a call sits decides: at the top level of a script (refused), under the
     guard, in ``python -c`` and under pytest (a package's ``__main__``, which

@@ -147,6 +147,14 @@ def refuse_unguarded() -> None:
     """MainNotGuarded, naming the script's line, when the running script calls the
     twin at its top level unguarded: called before a run, study or selection writes
     anything, and by the pool itself."""
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    if path is not None and getattr(main, "__spec__", None) is None and not os.path.isfile(path):
+        raise MainNotGuarded(
+            f"a script read as {path} (python - < FILE): the twin's worker processes import "
+            "the script again and cannot read it; run it from its file (python FILE), or "
+            "pass workers=1"
+        )
     where = unguarded_call()
     if where is not None:
         path, line = where
@@ -353,7 +361,9 @@ class RayExecutor:
                         "(which starts one; twin.bench.loopback.run_confined from Python), "
                         "or give the address of a cluster you run"
                     )
-                ray.init(num_cpus=max(1, workers), include_dashboard=False,
+                # "local": a cluster of this command's own, never one that another
+                # command on this machine started (its address file is in a shared /tmp)
+                ray.init(address="local", num_cpus=max(1, workers), include_dashboard=False,
                          log_to_driver=False, _node_ip_address="127.0.0.1")  # fmt: skip
 
     def _nodes(self) -> list[dict]:
