@@ -62,6 +62,6 @@ def test_the_tutorial_runs_as_written(tmp_path, page):
         report = (runs / "gt-log" / "report.md").read_text()
         assert report.startswith("# Scored log: runs/gt/trajectories/ir-pnp_est.tum")
         assert "wall time" not in report and str(tmp_path) not in report
-        on_c1 = json.loads((runs / "gt-on-C1" / "run.json").read_text())
+        on_c1 = json.loads((runs / "gt-C1" / "run.json").read_text())
         assert on_c1["score"]["aligned_on"] == "C1" and on_c1["score"]["aligned_frames"] == 20
         assert not any(u.endswith("/C1") for u in on_c1["completed_units"])
