@@ -56,7 +56,7 @@ def compare_data(runs: list[Path]) -> dict:
     checked = [_checked(Path(r)) for r in runs]
     results = [r for r, _ in checked]
     # each run's trackers by row: {row: the tracker's results}
-    by_row = [{_row_names(m)[n]: t for n, t in r.trackers.items()} for r, m in checked]
+    by_row = [{_row_names(m).get(n, n): t for n, t in r.trackers.items()} for r, m in checked]
     U = results[0].U_3d
     names = list(dict.fromkeys(n for r in by_row for n in r))
     rows = []
