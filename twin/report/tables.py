@@ -76,7 +76,10 @@ def _per_configuration(
             v = value(d) if d else "n/a"
             p = paper(n, *cell, c) if paper and cell else ""
             cells.append(f"{v} ({p.split(' ±')[0]})" if p and v != "-" else v)
-        (unmeasured.append(n) if all(x == "-" for x in cells) else rows.append([n, *cells]))
+        if all(x == "-" for x in cells):
+            unmeasured.append(n)
+        else:
+            rows.append([n, *cells])
     if not rows:
         return []
     lines = [f"{what} per configuration" + (" (the paper's mean)" if paper and cell else "")
