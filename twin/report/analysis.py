@@ -141,6 +141,9 @@ def analyse(run_dir: Path) -> dict:
     }
     static_norms: dict[str, np.ndarray] = {}
     config_means: dict[str, np.ndarray] = {}
+    every = np.ones(len(cols["t"]), bool)
+    # every row's estimated and true pose, once: each phase, file and table takes its rows
+    est_all, gt_all = (pose_from_values(_columns(cols, every, c)) for c in (POSE, GT_POSE))
     for name, info in meta.trackers.items():
         model = _model(info)
         mine = cols["tracker"] == name
@@ -152,8 +155,7 @@ def analyse(run_dir: Path) -> dict:
             per_config, results, image_fle, ray_errors, fle_samples = {}, [], [], {}, []
             for c in dict.fromkeys(cols["config"][static]):
                 m = static & (cols["config"] == c)
-                est = pose_from_values(_columns(cols, m, POSE))
-                gt = pose_from_values(_columns(cols, m, GT_POSE))
+                est, gt = est_all[m], gt_all[m]
                 measured = _markers(cols, m)
                 r = static_result(
                     c,
@@ -215,7 +217,8 @@ def analyse(run_dir: Path) -> dict:
             config_means[name] = np.array(
                 [np.nanmean(g) if np.isfinite(g).any() else np.nan for g in groups.values()]
             )
-            _export_tum(run_dir, name, "static", cols, static, model.tip)
+            _export_tum(run_dir, name, "static", cols["t"][static], est_all[static],
+                        gt_all[static], model.tip)  # fmt: skip
         dynamic = mine & (cols["phase"] == "dynamic")
         if dynamic.any():
             tips = _columns(cols, dynamic, ["tip_x", "tip_y", "tip_z"])
@@ -257,8 +260,7 @@ def analyse(run_dir: Path) -> dict:
                 dyn["reason"] = "the programmed path is shorter than 3 samples: no THD"
             # the twin's GT is exact in motion too: TRE and TOE per frame, as in the static
             # phase (a hardware run has no GT in motion: THD against the programmed path only)
-            est = pose_from_values(_columns(cols, dynamic, POSE))
-            gt = pose_from_values(_columns(cols, dynamic, GT_POSE))
+            est, gt = est_all[dynamic], gt_all[dynamic]
             if np.isfinite(gt[:, 0, 0]).all():
                 per_frame = static_result("dynamic", est, gt, model.tip).to_dict()
                 dyn.update(tre=per_frame["tre"], toe=per_frame["toe"])
@@ -267,16 +269,16 @@ def analyse(run_dir: Path) -> dict:
                 lag = tracking_lag(cols["t"][dynamic], tips, truth)
                 if np.isfinite(lag):
                     dyn["lag"] = lag
-            _export_tum(run_dir, name, "dynamic", cols, dynamic, model.tip)
+            _export_tum(run_dir, name, "dynamic", cols["t"][dynamic], est_all[dynamic],
+                        gt_all[dynamic], model.tip)  # fmt: skip
             dyn["failures"] = _reasons(cols["reason"][dynamic])
             result["dynamic"] = dyn
         # the tracker's whole run as an external tracker's log would be (every phase,
         # the run's clock, lost frames not logged): what `twin score` takes
         t_mine = cols["t"][mine]
         order = np.argsort(t_mine, kind="stable")  # the phases in the order they ran
-        poses = pose_from_values(_columns(cols, mine, POSE))
-        write_tum(run_dir / "trajectories" / f"{name}_est.tum", t_mine[order], poses[order],
-                  run_dir)  # fmt: skip
+        write_tum(run_dir / "trajectories" / f"{name}_est.tum", t_mine[order],
+                  est_all[mine][order], run_dir)  # fmt: skip
         ms = cols["track_ms"][mine]  # none for a scored external log
         result["track_ms_median"] = float(np.nanmedian(ms)) if np.isfinite(ms).any() else None
         out["trackers"][name] = result
@@ -311,7 +313,7 @@ def analyse(run_dir: Path) -> dict:
     write_json(run_dir / "results.json", out, run_dir, allow_nan=False)
     write_metrics_csv(run_dir, Results.from_dict(out, str(run_dir / "results.json")))
     tips = {name: _model(info).tip for name, info in meta.trackers.items()}
-    write_errors_csv(run_dir, cols, tips)
+    write_errors_csv(run_dir, cols, est_all, gt_all, tips)
     return out
 
 
@@ -320,15 +322,17 @@ ERRORS_COLUMNS = ("tracker", "phase", "config", "frame", "t", "detected",
                   "tre_x", "tre_y", "tre_z", "tre", "toe")  # fmt: skip
 
 
-def write_errors_csv(run_dir: Path, cols: dict[str, np.ndarray], tips: dict) -> Path:
-    """``errors.csv``: a row per row of frames.csv with that frame's TRE at the tooltip
-    (signed components and norm, m, lens frame) and TOE (geodesic angle, rad); empty
-    where the tracker found no pose or the frame has no GT (a hardware run's motion)."""
+def write_errors_csv(
+    run_dir: Path, cols: dict[str, np.ndarray], est: np.ndarray, gt: np.ndarray, tips: dict
+) -> Path:
+    """``errors.csv``: a row per row of frames.csv (``cols``, its poses ``est`` and
+    ``gt``) with that frame's TRE at the tooltip (signed components and norm, m, lens
+    frame) and TOE (geodesic angle, rad); empty where the tracker found no pose or the
+    frame has no GT (a hardware run's motion)."""
     import csv
 
     n = len(cols["tracker"])
     e, angle = np.full((n, 3), np.nan), np.full(n, np.nan)
-    est, gt = (pose_from_values(_columns(cols, np.ones(n, bool), c)) for c in (POSE, GT_POSE))
     for name, tip in tips.items():
         m = cols["tracker"] == name
         if m.any():
@@ -374,15 +378,16 @@ def _finite_mean(values) -> float | None:
 
 
 def _export_tum(
-    run_dir: Path, name: str, phase: str, cols: dict, mask: np.ndarray, tip: np.ndarray
-) -> None:
+    run_dir: Path, name: str, phase: str, t: np.ndarray, est: np.ndarray, gt: np.ndarray,
+    tip: np.ndarray,
+) -> None:  # fmt: skip
     """For evo, in the lens frame L of the tracker's stream: ``<tracker>_<phase>_{est,gt}.tum``
     hold the tool frame T (its origin and axes), ``<tracker>_<phase>_tip_{est,gt}.tum`` the
     tooltip with T's axes, so that ``evo_ape tum GT EST -r trans_part`` on them is the TRE
-    (``tip`` in T, m, placed by each pose as the TRE places it)."""
-    t = cols["t"][mask]
-    for suffix, names in (("est", POSE), ("gt", GT_POSE)):
-        poses = pose_from_values(_columns(cols, mask, names))
+    (``tip`` in T, m, placed by each pose as the TRE places it; ``t`` s, the poses
+    (N, 4, 4))."""
+    for suffix, given in (("est", est), ("gt", gt)):
+        poses = given.copy()
         write_tum(run_dir / "trajectories" / f"{name}_{phase}_{suffix}.tum", t, poses, run_dir)
         poses[:, :3, 3] = poses[:, :3, :3] @ tip + poses[:, :3, 3]
         write_tum(run_dir / "trajectories" / f"{name}_{phase}_tip_{suffix}.tum", t, poses, run_dir)
