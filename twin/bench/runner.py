@@ -99,14 +99,14 @@ def open_run(
     An ``executor`` runs the twin's units only, without ``observers``."""
     if executor is not None and (backend.name != "sim" or observers):
         raise ValueError("an executor runs the twin's units without observers")
-    new = None if resume else run_metadata(plan, backend)
-    if new is None:
+    metadata = None if resume else run_metadata(plan, backend)
+    if resume:
         writer = RunWriter.resume(out, plan.id)
     else:
         files = {RESOLVED_SCENARIO: plan.source.resolved}
         if plan.reference is not None:
             files[REFERENCE_FILE] = plan.reference.text
-        writer = RunWriter(out, new, files=files)
+        writer = RunWriter(out, metadata, files=files)
     if executor is not None:
         writer.metadata["executor"] = {"name": executor.name, "workers": executor.workers}
     return writer

@@ -321,10 +321,10 @@ def score_log(
         align_rms = float(
             np.sqrt(np.mean(np.sum((est[both, :3, 3] - gt[both, :3, 3]) ** 2, axis=1)))
         )
-    keep = np.ones(len(t), bool) if part is None else ~part  # the fit's frames score nothing
-    rows, est, dt, in_time = [r for r, k in zip(rows, keep, strict=True) if k], est[keep], \
-        dt[keep], in_time[keep]  # fmt: skip
-    scored = Scored(int(keep.sum()), int(np.isfinite(est[:, 0, 0]).sum()), offset, T_L_log,
+    if part is not None:  # the frames the alignment was fitted on score nothing
+        rows = [r for r, fitted in zip(rows, part, strict=True) if not fitted]
+        est, dt, in_time = est[~part], dt[~part], in_time[~part]
+    scored = Scored(len(rows), int(np.isfinite(est[:, 0, 0]).sum()), offset, T_L_log,
                     align_rms, how, match.peak, match.second_peak)  # fmt: skip
     info = {"scored_from": str(run_dir), "tracker_gt": tracker, "frames": scored.frames,
             "matched": scored.matched, "in_time": int(in_time.sum()),

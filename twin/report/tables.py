@@ -51,13 +51,8 @@ def _num(v: float | None, scale: float) -> str:
 def _overall_rows(
     static: dict[str, StaticResults], cells: Callable[[dict], list[str]]
 ) -> list[list[str]]:
-    """One row per tracker over its configurations: [tracker, 'all', *cells(d)]."""
-    return [[n, "all", *cells(s.overall)] for n, s in static.items()]
-
-
-def _without_config(header: list[str], rows: list[list[str]]) -> tuple[list[str], list[list[str]]]:
-    """A table of overall rows without its 'C' column (every row's is 'all')."""
-    return [header[0], *header[2:]], [[r[0], *r[2:]] for r in rows]
+    """One row per tracker over its configurations: [tracker, *cells(d)]."""
+    return [[n, *cells(s.overall)] for n, s in static.items()]
 
 
 def _per_configuration(
@@ -108,15 +103,16 @@ def paper_values(reference: dict) -> PaperValue:
 def _with_paper(
     rows: list[list[str]], paper: PaperValue | None, cells: list[tuple[str, str, int]]
 ) -> list[list[str]]:
-    """``rows`` ([tracker, C, ...]) with the paper's value of each (table, metric)
-    inserted after column index of ``cells``; unchanged without a reference."""
+    """``rows`` ([tracker, ...], each over its configurations) with the paper's overall
+    value of each (table, metric) inserted after column index of ``cells``; unchanged
+    without a reference."""
     if paper is None:
         return rows
     out = []
     for r in rows:
         r = list(r)
         for tab, metric, after in sorted(cells, key=lambda c: -c[2]):
-            r.insert(after + 1, paper(r[0], tab, metric, r[1]) or "-")
+            r.insert(after + 1, paper(r[0], tab, metric, "all") or "-")
         out.append(r)
     return out
 
@@ -277,10 +273,9 @@ def table2_fle_fre(static: dict[str, StaticResults], paper: PaperValue | None = 
         lambda d: [_ms(d["fle"], MM), _ms(d.get("fle_px"), 1.0), _ms(d["fre"], MM),
                    _ms(d["reprojection"], 1.0)],
     )  # fmt: skip
-    rows = _with_paper(rows, paper, [("table2", "fle", 2), ("table2", "fre", 4)])
-    header = ["tracker", "C", "FLE", "FLE px", "FRE", "reprojection px"]
-    header = _paper_header(header, paper, [("paper FLE", 2), ("paper FRE", 4)])
-    lines += table(*_without_config(header, rows))
+    rows = _with_paper(rows, paper, [("table2", "fle", 1), ("table2", "fre", 3)])
+    header = ["tracker", "FLE", "FLE px", "FRE", "reprojection px"]
+    lines += table(_paper_header(header, paper, [("paper FLE", 1), ("paper FRE", 3)]), rows)
     return lines + _per_configuration(static, lambda d: _ms(d["fle"], MM), "FLE (mm)", paper,
                                       ("table2", "fle"))  # fmt: skip
 
@@ -300,9 +295,9 @@ def table3_tre(static: dict[str, StaticResults], paper: PaperValue | None = None
         lambda d: [*(_ms(d["tre"][a], MM) for a in ("x", "y", "z", "norm")),
                    _num(d["tre"]["norm"].get("rms"), MM)],
     )  # fmt: skip
-    rows = _with_paper(rows, paper, [("table3", "tre", 5)])
-    header = ["tracker", "C", "TRE_x", "TRE_y", "TRE_z", "TRE", "RMS"]
-    lines += table(*_without_config(_paper_header(header, paper, [("paper TRE", 5)]), rows))
+    rows = _with_paper(rows, paper, [("table3", "tre", 4)])
+    header = ["tracker", "TRE_x", "TRE_y", "TRE_z", "TRE", "RMS"]
+    lines += table(_paper_header(header, paper, [("paper TRE", 4)]), rows)
     lines += _per_configuration(static, lambda d: _ms(d["tre"]["norm"], MM), "TRE (mm)", paper,
                                 ("table3", "tre"))  # fmt: skip
     lines += [
@@ -330,10 +325,10 @@ def table4_toe(static: dict[str, StaticResults], paper: PaperValue | None = None
     rows = _overall_rows(
         static, lambda d: [_ms(d["toe"][a], DEG) for a in ("x", "y", "z", "angle")]
     )
-    rows = _with_paper(rows, paper, [("table4", "toe", 5)])
-    header = _paper_header(["tracker", "C", "TOE_x", "TOE_y", "TOE_z", "TOE"], paper,
-                           [("paper TOE", 5)])  # fmt: skip
-    lines = ["## TOE (Table 4), degrees", ""] + table(*_without_config(header, rows))
+    rows = _with_paper(rows, paper, [("table4", "toe", 4)])
+    header = _paper_header(["tracker", "TOE_x", "TOE_y", "TOE_z", "TOE"], paper,
+                           [("paper TOE", 4)])  # fmt: skip
+    lines = ["## TOE (Table 4), degrees", ""] + table(header, rows)
     return lines + _per_configuration(static, lambda d: _ms(d["toe"]["angle"], DEG),
                                       "TOE (degrees)", paper, ("table4", "toe"))  # fmt: skip
 
@@ -356,12 +351,11 @@ def table5_tjm(static: dict[str, StaticResults], paper: PaperValue | None = None
     rows = []
     for n, s in static.items():
         o = s.overall["tjm"]
-        rows.append([n, "all", *(_ms(o[a], MM) for a in ("x", "y", "z", "norm"))]
+        rows.append([n, *(_ms(o[a], MM) for a in ("x", "y", "z", "norm"))]
                     + ([_ms(o["norm"], 6 * MM)] if paper else []))  # fmt: skip
-    rows = _with_paper(rows, paper, [("table5", "tjm", 6)])
-    header = ["tracker", "C", "TJM_x", "TJM_y", "TJM_z", "TJM"] + (["6 x TJM"] if paper else [])
-    header = _paper_header(header, paper, [("paper TJM (6 sigma)", 6)])
-    lines += table(*_without_config(header, rows))
+    rows = _with_paper(rows, paper, [("table5", "tjm", 5)])
+    header = ["tracker", "TJM_x", "TJM_y", "TJM_z", "TJM"] + (["6 x TJM"] if paper else [])
+    lines += table(_paper_header(header, paper, [("paper TJM (6 sigma)", 5)]), rows)
     return lines + _per_configuration(static, lambda d: _num(d["tjm"]["norm"], MM), "TJM (mm)")
 
 
