@@ -36,6 +36,8 @@ class ImageNoise:
 DEPTH_SOURCES = ("model", "matcher")
 #: Whose frame-to-frame noise a matched depth carries (``DepthNoise.matcher_noise``).
 MATCHER_NOISES = ("imagers", "d4")
+#: Where a matched disparity's fraction of a pixel comes from (``matcher_noise = "d4"``).
+MATCHER_SUBPIXELS = ("sgbm", "geometry")
 
 
 @dataclass(frozen=True)
@@ -64,7 +66,14 @@ class DepthNoise:
       or ``"d4"``, SGBM on the noise-free pair (its response to the scene: where
       the window puts small objects, its holes) with the D4's measured noise on
       the disparity (``subpixel``, and a realistic unit's correlation,
-      non-linearity and 1/32 px step).
+      non-linearity and 1/32 px step);
+    - ``matcher_subpixel`` (with ``matcher_noise = "d4"``): the matched disparity's
+      fraction of a pixel: ``"sgbm"``, SGBM's own, which on the projector's sparse
+      dots locks to whole pixels (up to 0.4 px: 2-4 % of the depth at 2-3 m, a few
+      mm at 0.4 m), or ``"geometry"``, the D4's refined match: where SGBM matched
+      within a pixel, the texture-weighted mean of the true disparity under its
+      window (``twin.sim.stereo_matcher.geometric_subpixel``), so the subpixel
+      error is the D4 noise model's alone.
     """
 
     noise: bool = True
@@ -80,6 +89,7 @@ class DepthNoise:
     source: str = "model"
     matcher_window: int = 9
     matcher_noise: str = "imagers"
+    matcher_subpixel: str = "sgbm"
 
     def __post_init__(self) -> None:
         check_bounds(self, ("edge_width", "edge_jump"), ("subpixel",))
@@ -91,6 +101,16 @@ class DepthNoise:
             raise ValueError(
                 f"DepthNoise.matcher_noise = {self.matcher_noise!r}: expected one of "
                 f"{list(MATCHER_NOISES)}"
+            )
+        if self.matcher_subpixel not in MATCHER_SUBPIXELS:
+            raise ValueError(
+                f"DepthNoise.matcher_subpixel = {self.matcher_subpixel!r}: expected one of "
+                f"{list(MATCHER_SUBPIXELS)}"
+            )
+        if self.matcher_subpixel == "geometry" and self.matcher_noise != "d4":
+            raise ValueError(
+                'DepthNoise.matcher_subpixel = "geometry" takes the noise-free pair\'s '
+                f'match: it needs matcher_noise = "d4", not {self.matcher_noise!r}'
             )
         if self.matcher_window not in range(3, 13, 2):
             raise ValueError(

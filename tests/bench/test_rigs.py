@@ -228,6 +228,32 @@ def test_characterise_gives_the_matched_depth_the_noise_the_rig_gives_it(tmp_pat
         assert noisy > 1.2 * d4
 
 
+def test_the_matched_depth_refined_to_the_geometry_reads_the_wall_where_sgbm_is_a_pixel_off(
+    tmp_path, capsys
+):
+    """SGBM locks to whole pixels on the dots: at 640x480 a wall at 2 m (9.62 px) reads
+    10 px, 74 mm short, and one at 2.5 m (7.69 px) 8 px, 93 mm short (the ideal
+    sensor, the D4's noise on the noise-free pair's match).  ``matcher_subpixel =
+    "geometry"`` takes the fraction from the wall: the offset is then the D4 noise's
+    mean over the region, a millimetre or so."""
+    offsets = {}
+    for subpixel in ("sgbm", "geometry"):
+        scenario = tmp_path / f"matcher-{subpixel}.toml"
+        depth = {"source": "matcher", "matcher_noise": "d4", "matcher_subpixel": subpixel}
+        scenario.write_text(
+            bench_toml(f"matcher-{subpixel}", seed=0, phases=("static",), sensor={"depth": depth})
+        )
+        code = main(["characterise", "camera", "--scenario", str(scenario), "--distances",
+                     "2,2.5", "--modes", "640x480", "--frames", "3", "--roi-px", "100x100",
+                     "--depth-from", "matcher", "--json"])  # fmt: skip
+        assert code == 0
+        offsets[subpixel] = [
+            t["z_accuracy_mm"] for t in json.loads(capsys.readouterr().out)["tests"]
+        ]
+    assert offsets["sgbm"] == pytest.approx([-74, -93], abs=8), offsets
+    assert max(abs(x) for x in offsets["geometry"]) < 5, offsets
+
+
 def test_a_realistic_unit_loses_depth_at_range(capsys):
     """paper-rig's range loss: a wall at 3 m keeps 1 / (1 + (3 / 6)^4) = 94 % of its
     pixels, one at 0.5 m all of them."""

@@ -210,6 +210,54 @@ def test_matched_depth_carries_the_d4s_noise_or_the_matchers_own():
     assert spread["imagers"] > 1.2 * spread["d4"], spread
 
 
+def test_geometric_subpixel_takes_the_windows_mean_where_sgbm_matched_within_a_pixel():
+    """Where SGBM's whole pixel is within one of the truth, the texture-weighted mean
+    of the true disparity under the window (one textured column at 10.3 px beside
+    one at 11.0 px with four times its texture: 10.86 px); a window without texture
+    takes its pixel's own; a mismatch (3 px off) and a hole stay as SGBM made them."""
+    from twin.sim.stereo_matcher import geometric_subpixel
+
+    true = np.full((40, 40), 10.3, np.float32)
+    true[:, 20:] = 11.0
+    left = np.zeros((40, 40), np.uint8)
+    left[:, 18] = 2  # a 2-DN ridge: gradients of 1 DN either side
+    left[:, 21] = 4  # a 4-DN ridge: gradients of 2 DN, four times the energy
+    sgbm = np.full((40, 40), 10.0, np.float32)
+    sgbm[:, 20:] = 11.0
+    sgbm[5, 5] = 0.0  # a hole
+    sgbm[30, 35] = 14.0  # a mismatch
+    out = geometric_subpixel(sgbm, true, left, 9)
+    # the window around (20, 20) sees both ridges: (2 * 10.3 + 8 * 11.0) / 10
+    assert out[20, 20] == pytest.approx((2 * 10.3 + 8 * 11.0) / 10, abs=1e-4)
+    assert out[20, 2] == pytest.approx(10.3)  # no texture within 4 px: its own
+    assert out[5, 5] == 0.0 and out[30, 35] == 14.0
+
+
+def test_the_matched_depth_refined_to_the_geometry_has_no_whole_pixel_lock():
+    """On the passive tool's plate at 0.41 m SGBM's disparity is a sixth of a pixel
+    off its geometry's (median; 1.2 mm of depth), locked to whole pixels; with
+    ``matcher_subpixel = "geometry"`` and the D4's noise switched down, the plate's
+    disparity is the geometry's to a hundredth of a pixel."""
+    rig = SimRig(get_tool("passive"))
+    rig.set_configuration([0.1, 0.0, 0.0])
+    z_true, labels, _ = depth_and_labels(rig, SensorModel.exact())
+    plate = (labels == geom(rig, TOOL_PREFIX + "plate")).astype(np.uint8)
+    plate = cv2.erode(plate, np.ones((9, 9))).astype(bool)
+    fb = rig.intrinsics["depth"].fx * load_camera_spec().baseline
+    error = {}
+    for subpixel in ("sgbm", "geometry"):
+        depth = DepthNoise(source="matcher", matcher_noise="d4", matcher_subpixel=subpixel,
+                           subpixel=1e-6, quantisation=False)  # fmt: skip
+        cam = SimCamera(rig, streams=("depth",), emitter=True, sensor=SensorModel(depth=depth))
+        with cam:
+            z = cam.read().images["depth"].astype(float) * cam.depth_scale
+        found = plate & (z > 0)
+        assert found.sum() > 0.9 * plate.sum()
+        error[subpixel] = np.median(fb / z[found] - fb / z_true[found])
+    assert abs(error["sgbm"]) > 0.1, error
+    assert abs(error["geometry"]) < 0.01, error
+
+
 def test_a_still_scenes_depth_geometry_is_kept_and_only_the_draws_differ():
     """depth_model from a held depth_geometry is depth_model from the depth itself, bit for
     bit, frame after frame (same generator), with every effect on: a still scene's

@@ -20,7 +20,8 @@ rendered IR pair under the projector's dots (``"matcher"``,
 ``twin/sim/stereo_matcher.py``), with the frame-to-frame noise the rig's
 matched depth has (``DepthNoise.matcher_noise``): the imagers' noise matched
 every frame, or the noise-free pair matched once with the D4's disparity
-noise drawn on it each frame (``"d4"``).
+noise drawn on it each frame (``"d4"``), its fraction of a pixel SGBM's or
+the wall's (``DepthNoise.matcher_subpixel``).
 
 SI units inside, mm and % in the returned rows.
 """
@@ -36,8 +37,14 @@ from twin.realism import RigInstance
 from twin.sensor_model import DepthNoise, ImageNoise
 from twin.sim.as_built import true_intrinsics
 from twin.sim.flat_target import flat_target_depth
-from twin.sim.sensor import ImageNoiser, d4_noise, depth_model, intel_depth_rms, z16
-from twin.sim.stereo_matcher import auto_exposure, matched_depth, wall_ir_pair, wall_normal
+from twin.sim.sensor import ImageNoiser, d4_noise, depth_model, fb_over, intel_depth_rms, z16
+from twin.sim.stereo_matcher import (
+    auto_exposure,
+    geometric_subpixel,
+    matched_disparity,
+    wall_ir_pair,
+    wall_normal,
+)
 
 #: Where the depth comes from: the disparity model, or a stereo matcher on the IR pair.
 SOURCES = ("model", "matcher")
@@ -136,7 +143,12 @@ def characterise(
         else:
             if matched is None or not once:
                 left, right = wall_ir_pair(true, spec, distance, tilt_deg, noiser, rng)
-                matched = matched_depth(left, right, fb, noise.matcher_window)
+                disparity = matched_disparity(left, right, noise.matcher_window)
+                if noise.matcher_subpixel == "geometry":
+                    wall = flat_target_depth(true, distance, tilt_deg)
+                    disparity = geometric_subpixel(disparity, fb_over(fb, wall, wall > 0), left,
+                                                   noise.matcher_window)  # fmt: skip
+                matched = fb_over(fb, disparity, disparity > 0)
             metres = d4_noise(matched, fb, noise, errors, rng) if once else matched
             units = z16(metres * np.float32(scale), spec.depth_units)
         stack.append(units[v0:v1, u0:u1].astype(float) * spec.depth_units)

@@ -47,9 +47,10 @@ from twin.sim.sensor import (
     d4_noise,
     depth_geometry,
     depth_model,
+    fb_over,
     z16,
 )
-from twin.sim.stereo_matcher import matched_depth, to_mode
+from twin.sim.stereo_matcher import geometric_subpixel, matched_disparity, to_mode
 from twin.transforms import apply, invert
 
 #: A scene whose every pose moved less than this since a stream was last rendered
@@ -424,8 +425,10 @@ class SimCamera(CameraContext):
         imager's true camera to the depth mode's true camera and matched with the
         unit's own f * B (its factory calibration): the pair with its imagers'
         noise, or (``matcher_noise = "d4"``) the noise-free pair, matched once while
-        the scene stands still, with the D4's disparity noise drawn on it; then
-        scaled by the unit's absolute depth error."""
+        the scene stands still (its fraction of a pixel SGBM's or, with
+        ``matcher_subpixel = "geometry"``, the rendered depth's under its window),
+        with the D4's disparity noise drawn on it; then scaled by the unit's
+        absolute depth error."""
         rig, depth = self.rig, self.sensor.depth
         target = rig.render_intrinsics["depth"]
         fb = rig.intrinsics["depth"].fx * rig.camera_spec.baseline
@@ -437,7 +440,13 @@ class SimCamera(CameraContext):
                         else self._clean(s, dots), rig.render_intrinsics[s], target)
                 for s in ("ir1", "ir2")
             )  # fmt: skip
-            return matched_depth(left, right, fb, depth.matcher_window)
+            disparity = matched_disparity(left, right, depth.matcher_window)
+            if depth.matcher_subpixel == "geometry":
+                z = self._render("depth")
+                z = np.where(z < 0.999 * self._zfar, z, 0)
+                true = fb_over(target.fx * rig.camera_spec.baseline, z, z > 0)
+                disparity = geometric_subpixel(disparity, true, left, depth.matcher_window)
+            return fb_over(fb, disparity, disparity > 0)
 
         if depth.matcher_noise == "imagers":
             z = match(noisy=True)

@@ -16,7 +16,7 @@ import numpy as np
 from twin.camera_spec import CameraSpec
 from twin.interfaces import Intrinsics
 from twin.sim.projector import dot_brightness, pattern_directions, splat
-from twin.sim.sensor import ImageNoiser, fb_over
+from twin.sim.sensor import ImageNoiser
 
 #: The matte wall's brightness under the lab's dim near-infrared light, DN.
 WALL_AMBIENT_DN = 10.0
@@ -24,6 +24,9 @@ WALL_AMBIENT_DN = 10.0
 MAX_AUTO_EXPOSURE = 8.0
 #: SD of the imagers' point-spread function, px: a dot covers a few pixels.
 DOT_PSF_PX = 0.7
+#: Least texture (sum of squared horizontal gradients, DN^2) under a window for
+#: :func:`geometric_subpixel` to refine its match: one 1-DN step in one pixel.
+MIN_TEXTURE_DN2 = 0.25
 #: The D435's disparity search (126 px), rounded up to OpenCV's multiple of 16.
 DISPARITIES = 128
 
@@ -81,15 +84,46 @@ def auto_exposure(distance: float) -> float:
     return float(min((distance / 0.5) ** 2, MAX_AUTO_EXPOSURE))
 
 
-def matched_depth(left: np.ndarray, right: np.ndarray, fb: float, window_px: int = 9) -> np.ndarray:
-    """Metric depth (float32, m; 0 = no match) of a rectified pair, ``fb`` = f * B in px m.
-    Matches that are not unique, or fall in small speckles, are dropped.  SGBM's
-    3-way variant: its costs aggregated along fewer paths, at about half the time
-    of the full 5-path SGBM (~60 ms at 848x480 here), much alike in its matches."""
+def matched_disparity(left: np.ndarray, right: np.ndarray, window_px: int = 9) -> np.ndarray:
+    """Disparity (float32, px; 0 = no match) of a rectified uint8 pair.  Matches
+    that are not unique, or fall in small speckles, are dropped.  SGBM's 3-way
+    variant: its costs aggregated along fewer paths, at about half the time of
+    the full 5-path SGBM (~60 ms at 848x480 here), much alike in its matches."""
     matcher = cv2.StereoSGBM_create(
         minDisparity=0, numDisparities=DISPARITIES, blockSize=window_px,
         P1=8 * window_px**2, P2=32 * window_px**2, disp12MaxDiff=1, uniquenessRatio=10,
         speckleWindowSize=100, speckleRange=2, mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY,
     )  # fmt: skip
     disparity = matcher.compute(left, right).astype(np.float32) / 16.0  # 1/16 px fixed point
-    return fb_over(fb, disparity, disparity > 0)
+    return np.where(disparity > 0, disparity, 0).astype(np.float32)
+
+
+def geometric_subpixel(
+    disparity: np.ndarray, true_disparity: np.ndarray, left: np.ndarray, window_px: int
+) -> np.ndarray:
+    """SGBM's ``disparity`` (px) with its fraction of a pixel taken from the scene's
+    geometry, where SGBM matched right.
+
+    On the projector's sparse dots SGBM's Birchfield-Tomasi cost is flat within
+    half a pixel of a match, so its disparity locks to whole pixels (up to 0.4 px
+    off on a wall; 2-4 % of the depth at 2-3 m), where the D4 refines its matches
+    to 1/32 px.  A window matcher that refines its match finds, to first order,
+    the mean of the true disparities ``true_disparity`` (px, 0 = nothing) under
+    its ``window_px`` window weighted by the texture's energy there (the left
+    image's squared horizontal gradient, at least ``MIN_TEXTURE_DN2``), as one
+    Lucas-Kanade step solves it (a window with no texture: the pixel's own); that
+    replaces SGBM's value wherever it lies within one pixel of it.  SGBM's
+    mismatches (further off), its holes and its extent at edges stay as it made
+    them; the D4's own subpixel error is then the disparity noise model's.
+    """
+    weight = cv2.Sobel(left.astype(np.float32), cv2.CV_32F, 1, 0, ksize=1, scale=0.5) ** 2
+    weight = np.where(true_disparity > 0, weight, 0).astype(np.float32)
+    box = (window_px, window_px)
+    energy = cv2.boxFilter(weight, -1, box, normalize=False)
+    summed = cv2.boxFilter(weight * true_disparity.astype(np.float32), -1, box, normalize=False)
+    textured = energy >= MIN_TEXTURE_DN2
+    # a window with no texture is matched by the costs SGBM carries in from its
+    # neighbours along the scene's surface: there, the pixel's own disparity
+    mean = np.where(textured, summed / np.where(textured, energy, 1), true_disparity)
+    right = (disparity > 0) & (true_disparity > 0) & (np.abs(disparity - mean) <= 1.0)
+    return np.where(right, mean, disparity).astype(np.float32)
