@@ -194,8 +194,9 @@ def test_scenarios_and_trackers_as_json(capsys):
     families = {r["family"]: r for r in json.loads(capsys.readouterr().out)}
     assert families["paper-rig"]["recommended"] == "paper-rig-matcher-v3"
     assert "paper-rig-v1" in families["paper-rig"]["older"]
-    # a member after the recommended one is newer, not older (v4: path-traced frames)
-    assert families["paper-rig"]["newer"] == ["paper-rig-matcher-v4"]
+    # a member after the recommended one is newer, not older (v4: path-traced frames,
+    # v5: the matched depth refined)
+    assert families["paper-rig"]["newer"] == ["paper-rig-matcher-v4", "paper-rig-matcher-v5"]
     assert "paper-rig-matcher-v4" not in families["paper-rig"]["older"]
     # a study family's bench member is its base, not a newer version
     assert families["paper-factors"]["newer"] == []

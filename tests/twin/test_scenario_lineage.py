@@ -28,7 +28,7 @@ def digest(name: str) -> str:
     values = plain_values(s)
     # keys added since, at the value every id was published with: the default camera,
     # no filter of a tracker's poses, the tool mounted unturned, the camera unturned,
-    # the stereo pair global, no frame-wide depth offset
+    # the stereo pair global, no frame-wide depth offset, SGBM's own subpixel
     if values["camera"] == DEFAULT_CAMERA:
         del values["camera"]
     if values["scene"]["tool_roll"] == 0.0:
@@ -39,6 +39,8 @@ def digest(name: str) -> str:
         del values["realism"]["motion"]["ir_readout_s"]
     if values["realism"]["depth"]["frame_offset_px"] == 0.0:  # no frame-wide depth offset
         del values["realism"]["depth"]["frame_offset_px"]
+    if values["sensor"]["depth"]["matcher_subpixel"] == "sgbm":  # a matched pixel's fraction
+        del values["sensor"]["depth"]["matcher_subpixel"]
     for t in values["trackers"]:
         if t["filter"] is None:
             del t["filter"]
@@ -67,6 +69,7 @@ def test_the_realistic_profiles_are_base_plus_changes():
         "paper-rig-matcher-v2": "paper-rig-matcher-v1",
         "paper-rig-matcher-v3": "paper-rig-matcher-v2",
         "paper-rig-matcher-v4": "paper-rig-matcher-v3",
+        "paper-rig-matcher-v5": "paper-rig-matcher-v3",
     }
     for name, base in chain.items():
         raw = read_toml(find_scenario(name))
