@@ -1,10 +1,11 @@
-"""The realistic profile on MuJoCo's frames and on path-traced ones, beside the
-paper (docs/physically-based-frames.md): the folders of ``twin bench --scenario
-paper-rig-matcher-v3 --rigs 5`` and ``... paper-rig-matcher-v4 --rigs 5`` read
-from their rigs.json: the paper comparison's counts, the rankings, and method 1's
-(the image target's) orientation error against the paper's, side by side.
+"""Two realistic profiles side by side beside the paper: the folders of ``twin bench
+--scenario OLD --rigs N`` and ``... NEW --rigs N`` read from their rigs.json: the
+paper comparison's counts, the rankings, each method's overall cells, and the cells
+that crossed the x2 line (docs/physically-based-frames.md: v3 against v4, MuJoCo's
+frames against path-traced ones; docs/real-cameras.md: v3 against v5, SGBM's whole
+pixels against the refined match).
 
-``python benchmarks/pbr_rigs.py V3_DIR V4_DIR [--docs]``
+``python benchmarks/profile_rigs.py OLD_DIR NEW_DIR [--docs NAME]``
 """
 
 from __future__ import annotations
@@ -28,53 +29,57 @@ COUNTS = (
 )
 
 
-def read(folder: Path) -> tuple[dict, list[paper.Cell]]:
+def read(folder: Path) -> tuple[dict, list[paper.Cell], int]:
+    """A ``--rigs`` folder's summary, its paper cells and how many rigs it ran."""
     summary = json.loads((folder / "rigs.json").read_text())
     rigs = sorted(p for p in folder.iterdir() if (p / "run.json").is_file())
     bound = read_reference(rigs[0], summary["paper"]["reference"])
-    return summary, paper.cells(bound.table, lookup_of(summary))
+    return summary, paper.cells(bound.table, lookup_of(summary)), len(rigs)
+
+
+def said(ranking: dict) -> str:
+    if ranking.get("twin") is None:
+        return "n/a"
+    return f"method {ranking['twin']} ({'agrees' if ranking['agrees'] else 'differs'})"
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("v3", type=Path, help="twin bench --scenario paper-rig-matcher-v3 --rigs N")
-    ap.add_argument("v4", type=Path, help="twin bench --scenario paper-rig-matcher-v4 --rigs N")
-    ap.add_argument("--docs", action="store_true", help="write benchmarks/results/pbr_rigs.md")
+    ap.add_argument("old", type=Path, help="twin bench --scenario OLD --rigs N")
+    ap.add_argument("new", type=Path, help="twin bench --scenario NEW --rigs N")
+    ap.add_argument("--docs", metavar="NAME", help="write benchmarks/results/NAME.md")
     args = ap.parse_args()
-    (s3, c3), (s4, c4) = read(args.v3), read(args.v4)
-    n = len([p for p in args.v4.iterdir() if (p / "run.json").is_file()])
+    (s_old, c_old, n_old), (s_new, c_new, n) = read(args.old), read(args.new)
+    if n_old != n:
+        sys.exit(f"profile_rigs: {args.old} has {n_old} rigs and {args.new} {n}: "
+                 "expected the same rigs on both")  # fmt: skip
+    a, b = s_old["scenario"], s_new["scenario"]
     rows = []
     for key, label in COUNTS:
-        a, b = s3["paper"]["summary"][key], s4["paper"]["summary"][key]
-        rows.append([label, f"{a['yes']} of {a['judged']}", f"{b['yes']} of {b['judged']}"])
+        x, y = s_old["paper"]["summary"][key], s_new["paper"]["summary"][key]
+        rows.append([label, f"{x['yes']} of {x['judged']}", f"{y['yes']} of {y['judged']}"])
     lines = [f"On {n} rigs each (rig seeds 1-{n}), the paper's cells:", ""]
-    lines += record.table(["", "v3 (MuJoCo's frames)", "v4 (static frames path traced)"], rows)
-    ranks = {r["ranking"]: r for r in s3["paper"]["rankings"]}
-    rows = []
-    for r in s4["paper"]["rankings"]:
-        old = ranks.get(r["ranking"], {})
-
-        def said(x: dict) -> str:
-            if x.get("twin") is None:
-                return "n/a"
-            return f"method {x['twin']} ({'agrees' if x['agrees'] else 'differs'})"
-
-        rows.append([r["ranking"], f"method {r['paper']}", said(old), said(r)])
+    lines += record.table(["", a, b], rows)
+    ranks = {r["ranking"]: r for r in s_old["paper"]["rankings"]}
+    rows = [[r["ranking"], f"method {r['paper']}", said(ranks.get(r["ranking"], {})), said(r)]
+            for r in s_new["paper"]["rankings"]]  # fmt: skip
     lines += ["", "The rankings:", ""]
-    lines += record.table(["ranking", "paper", "v3", "v4"], rows)
-    toe = []
-    for name, cells in (("v3", c3), ("v4", c4)):
-        for c in cells:
-            if c.method == 1 and c.metric == "toe" and c.overall and c.twin is not None:
-                toe.append([name, f"{c.paper:.2f} {c.unit}", f"{c.twin:.2f} {c.unit}",
-                            f"{c.p05:.2f}-{c.p95:.2f}", f"{c.ratio:.2f}"])  # fmt: skip
-    lines += ["", "Method 1 (the image target), its orientation error over the configurations:", ""]
-    lines += record.table(["profile", "paper", "twin (median of the rigs)", "5-95 % band",
-                           "ratio"], toe)  # fmt: skip
+    lines += record.table(["ranking", "paper", a, b], rows)
+    by_old = {(c.table, c.metric, c.method, c.config): c for c in c_old}
+    rows = []
+    for c in c_new:
+        o = by_old.get((c.table, c.metric, c.method, c.config))
+        if not c.overall or c.twin is None or o is None or o.twin is None:
+            continue
+        rows.append([c.metric.upper(), f"method {c.method}", f"{c.paper:.2f} {c.unit}",
+                     f"{o.twin:.2f} ({o.p05:.2f}-{o.p95:.2f})", f"{o.ratio:.2f}",
+                     f"{c.twin:.2f} ({c.p05:.2f}-{c.p95:.2f})", f"{c.ratio:.2f}"])  # fmt: skip
+    lines += ["", "Each method's overall cells (the twin's median of the rigs, its 5-95 % band, "
+              "and twin / paper):", ""]  # fmt: skip
+    lines += record.table(["metric", "method", "paper", a, "ratio", b, "ratio"], rows)
     moved = []
-    by3 = {(c.table, c.metric, c.method, c.config): c for c in c3}
-    for c in c4:
-        o = by3.get((c.table, c.metric, c.method, c.config))
+    for c in c_new:
+        o = by_old.get((c.table, c.metric, c.method, c.config))
         if o is None or o.within_x2 is None or c.within_x2 is None or o.within_x2 == c.within_x2:
             continue
         moved.append([c.table, c.metric.upper(), f"method {c.method}", c.config,
@@ -83,21 +88,21 @@ def main() -> None:
     lines += ["", f"The cells that crossed the x2 line: {into} into it, {len(moved) - into} out "
               "of it:", ""]  # fmt: skip
     if moved:
-        lines += record.table(["table", "metric", "method", "configuration", "ratio v3",
-                               "ratio v4"], moved)  # fmt: skip
+        lines += record.table(["table", "metric", "method", "configuration", f"ratio {a}",
+                               f"ratio {b}"], moved)  # fmt: skip
     else:
         lines += ["none."]
-    a, b = json.loads((args.v3 / "rigs.json").read_text()), s4
-    dynamic = [(t, k) for t in a["trackers"] for k in a["trackers"][t] if k.startswith("dynamic/")]
-    same = sum(a["trackers"][t][k]["values"] == b["trackers"][t][k]["values"] for t, k in dynamic)
-    lines += ["", f"The dynamic test's cells (MuJoCo's frames in both): {same} of {len(dynamic)} "
-              "the same on every rig."]  # fmt: skip
+    dynamic = [(t, k) for t in s_old["trackers"] for k in s_old["trackers"][t]
+               if k.startswith("dynamic/")]  # fmt: skip
+    same = sum(s_old["trackers"][t][k]["values"] == s_new["trackers"][t].get(k, {}).get("values")
+               for t, k in dynamic)  # fmt: skip
+    lines += ["", f"The dynamic test's cells: {same} of {len(dynamic)} the same on every rig."]
     print("\n".join(lines))
     if args.docs:
         record.write(
-            "pbr_rigs",
-            "python benchmarks/pbr_rigs.py V3 V4 --docs (twin bench --scenario "
-            f"paper-rig-matcher-v3 / -v4 --rigs {n})",
+            args.docs,
+            f"python benchmarks/profile_rigs.py OLD NEW --docs {args.docs} (twin bench "
+            f"--scenario {a} / {b} --rigs {n})",
             lines,
         )
 
