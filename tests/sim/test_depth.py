@@ -212,18 +212,23 @@ def test_matched_depth_carries_the_d4s_noise_or_the_matchers_own():
 
 def test_geometric_subpixel_takes_the_windows_mean_where_sgbm_matched_within_a_pixel():
     """Where SGBM's whole pixel is within one of the truth, the texture-weighted mean
-    of the true disparity under the window (one textured column at 10.3 px beside
-    one at 11.0 px with four times its texture: 10.86 px); a window without texture
-    takes its pixel's own; a mismatch (3 px off) and a hole stay as SGBM made them."""
+    of the true disparity of its surface under the window (one textured column at
+    10.3 px beside one at 11.0 px with four times its texture: 10.86 px; a nearer
+    object's edge at 30 px in the window, with more texture still, does not count);
+    a window without texture takes its pixel's own; a mismatch (3 px off) and a hole
+    stay as SGBM made them."""
     from twin.sim.stereo_matcher import geometric_subpixel
 
     true = np.full((40, 40), 10.3, np.float32)
     true[:, 20:] = 11.0
+    true[:, 24:] = 30.0  # a nearer object from column 24 on
     left = np.zeros((40, 40), np.uint8)
     left[:, 18] = 2  # a 2-DN ridge: gradients of 1 DN either side
     left[:, 21] = 4  # a 4-DN ridge: gradients of 2 DN, four times the energy
+    left[:, 25] = 8  # the object's ridge: 4 DN at column 24, in the window of (20, 20)
     sgbm = np.full((40, 40), 10.0, np.float32)
     sgbm[:, 20:] = 11.0
+    sgbm[:, 24:] = 30.0
     sgbm[5, 5] = 0.0  # a hole
     sgbm[30, 35] = 14.0  # a mismatch
     out = geometric_subpixel(sgbm, true, left, 9)

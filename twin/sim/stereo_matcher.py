@@ -27,6 +27,10 @@ DOT_PSF_PX = 0.7
 #: Least texture (sum of squared horizontal gradients, DN^2) under a window for
 #: :func:`geometric_subpixel` to refine its match: one 1-DN step in one pixel.
 MIN_TEXTURE_DN2 = 0.25
+#: How far (px) a window's true disparity may lie from SGBM's whole pixel and count
+#: as the surface it matched: its lock (half a pixel) and a surface curving or
+#: slanting by up to a pixel under the window.
+SURFACE_PX = 1.5
 #: The D435's disparity search (126 px), rounded up to OpenCV's multiple of 16.
 DISPARITIES = 128
 
@@ -108,22 +112,35 @@ def geometric_subpixel(
     half a pixel of a match, so its disparity locks to whole pixels (up to 0.4 px
     off on a wall; 2-4 % of the depth at 2-3 m), where the D4 refines its matches
     to 1/32 px.  A window matcher that refines its match finds, to first order,
-    the mean of the true disparities ``true_disparity`` (px, 0 = nothing) under
-    its ``window_px`` window weighted by the texture's energy there (the left
-    image's squared horizontal gradient, at least ``MIN_TEXTURE_DN2``), as one
-    Lucas-Kanade step solves it (a window with no texture: the pixel's own); that
-    replaces SGBM's value wherever it lies within one pixel of it.  SGBM's
-    mismatches (further off), its holes and its extent at edges stay as it made
-    them; the D4's own subpixel error is then the disparity noise model's.
+    the mean of the true disparities ``true_disparity`` (px, 0 = nothing) of the
+    surface it matched, under its ``window_px`` window, weighted by the texture's
+    energy there (the left image's squared horizontal gradient, at least
+    ``MIN_TEXTURE_DN2``), as one Lucas-Kanade step solves it: the window's pixels
+    within ``SURFACE_PX`` of SGBM's whole pixel count, another surface's (a sphere's
+    background) do not; a window with no texture, the pixel's own.  That replaces
+    SGBM's value wherever it lies within one pixel of it.  SGBM's mismatches
+    (further off), its holes and its extent at edges stay as it made them; the
+    D4's own subpixel error is then the disparity noise model's.
     """
     weight = cv2.Sobel(left.astype(np.float32), cv2.CV_32F, 1, 0, ksize=1, scale=0.5) ** 2
-    weight = np.where(true_disparity > 0, weight, 0).astype(np.float32)
-    box = (window_px, window_px)
-    energy = cv2.boxFilter(weight, -1, box, normalize=False)
-    summed = cv2.boxFilter(weight * true_disparity.astype(np.float32), -1, box, normalize=False)
-    textured = energy >= MIN_TEXTURE_DN2
-    # a window with no texture is matched by the costs SGBM carries in from its
-    # neighbours along the scene's surface: there, the pixel's own disparity
-    mean = np.where(textured, summed / np.where(textured, energy, 1), true_disparity)
-    right = (disparity > 0) & (true_disparity > 0) & (np.abs(disparity - mean) <= 1.0)
-    return np.where(right, mean, disparity).astype(np.float32)
+    true = true_disparity.astype(np.float32)
+    weight = np.where(true > 0, weight, 0).astype(np.float32)
+    out = disparity.astype(np.float32, copy=True)
+    whole = np.rint(disparity).astype(np.int32)
+    matched = (disparity > 0) & (true > 0)
+    half = window_px // 2
+    for level in np.unique(whole[matched]):
+        at = matched & (whole == level)
+        rows, cols = np.flatnonzero(at.any(axis=1)), np.flatnonzero(at.any(axis=0))
+        box = np.s_[max(rows[0] - half, 0) : rows[-1] + half + 1,
+                    max(cols[0] - half, 0) : cols[-1] + half + 1]  # fmt: skip
+        w = np.where(np.abs(true[box] - level) <= SURFACE_PX, weight[box], 0).astype(np.float32)
+        energy = cv2.boxFilter(w, -1, (window_px, window_px), normalize=False)
+        summed = cv2.boxFilter(w * true[box], -1, (window_px, window_px), normalize=False)
+        textured = energy >= MIN_TEXTURE_DN2
+        # a window with no texture is matched by the costs SGBM carries in from its
+        # neighbours along the scene's surface: there, the pixel's own disparity
+        mean = np.where(textured, summed / np.where(textured, energy, 1), true[box])
+        right = at[box] & (np.abs(disparity[box] - mean) <= 1.0)
+        out[box][right] = mean[right]
+    return out
