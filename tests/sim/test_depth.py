@@ -263,6 +263,30 @@ def test_the_matched_depth_refined_to_the_geometry_has_no_whole_pixel_lock():
     assert abs(error["geometry"]) < 0.01, error
 
 
+def test_at_a_spheres_centre_pixel_the_refined_match_reads_its_front_surface():
+    """At each sphere's centre pixel (0.39-0.40 m) SGBM's window smears the curved
+    face and reads 2-4.5 mm behind the front surface (mean near 3 mm); the refined
+    match reads within 1.5 mm of it (docs/real-cameras.md: why v5 moves method 2)."""
+    rig = SimRig(get_tool("passive"))
+    rig.set_configuration([0.1, 0.0, 0.0])
+    z_true, _, _ = depth_and_labels(rig, SensorModel.exact())
+    intr, gt = rig.intrinsics["depth"], rig.ground_truth("depth")
+    uv = np.rint(gt.markers_L[:, :2] / gt.markers_L[:, 2:] * [intr.fx, intr.fy]
+                 + [intr.cx, intr.cy]).astype(int)  # fmt: skip
+    front = z_true[uv[:, 1], uv[:, 0]]
+    assert np.all(np.abs(gt.markers_L[:, 2] - front - rig.marker_radius()) < 0.5e-3)
+    behind = {}
+    for subpixel in ("sgbm", "geometry"):
+        depth = DepthNoise(source="matcher", matcher_noise="d4", matcher_subpixel=subpixel,
+                           subpixel=1e-6, quantisation=False)  # fmt: skip
+        cam = SimCamera(rig, streams=("depth",), emitter=True, sensor=SensorModel(depth=depth))
+        with cam:
+            z = cam.read().images["depth"].astype(float) * cam.depth_scale
+        behind[subpixel] = z[uv[:, 1], uv[:, 0]] - front
+    assert np.all(behind["geometry"] > 0) and behind["geometry"].max() < 1.6e-3, behind
+    assert behind["sgbm"].mean() > 2.5e-3 and behind["sgbm"].min() > 1.5e-3, behind
+
+
 def test_a_still_scenes_depth_geometry_is_kept_and_only_the_draws_differ():
     """depth_model from a held depth_geometry is depth_model from the depth itself, bit for
     bit, frame after frame (same generator), with every effect on: a still scene's
