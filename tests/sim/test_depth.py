@@ -34,6 +34,25 @@ def geom(rig, name):
     return mujoco.mj_name2id(rig.model, mujoco.mjtObj.mjOBJ_GEOM, name)
 
 
+def inner_plate(rig: SimRig, labels: np.ndarray) -> np.ndarray:
+    """The tool plate's pixels at least 4 px inside its silhouette (a 9x9 window)."""
+    plate = (labels == geom(rig, TOOL_PREFIX + "plate")).astype(np.uint8)
+    return cv2.erode(plate, np.ones((9, 9))).astype(bool)
+
+
+def matched_without_noise(rig: SimRig) -> dict[str, np.ndarray]:
+    """One matched depth frame (m) for each ``matcher_subpixel``, the D4's noise and
+    Z16's unit switched down: what is left is the match's own error."""
+    out = {}
+    for subpixel in ("sgbm", "geometry"):
+        depth = DepthNoise(source="matcher", matcher_noise="d4", matcher_subpixel=subpixel,
+                           subpixel=1e-6, quantisation=False)  # fmt: skip
+        cam = SimCamera(rig, streams=("depth",), emitter=True, sensor=SensorModel(depth=depth))
+        with cam:
+            out[subpixel] = cam.read().images["depth"].astype(float) * cam.depth_scale
+    return out
+
+
 @pytest.mark.parametrize(
     "sensor",
     [
@@ -165,8 +184,7 @@ def test_depth_matched_from_the_ir_pair_is_the_plates_depth_where_the_dots_fall(
     rig = SimRig(get_tool("passive"))
     rig.set_configuration([0.1, 0.0, 0.0])
     z_true, labels, _ = depth_and_labels(rig, SensorModel.exact())
-    plate = (labels == geom(rig, TOOL_PREFIX + "plate")).astype(np.uint8)
-    plate = cv2.erode(plate, np.ones((9, 9))).astype(bool)
+    plate = inner_plate(rig, labels)
     assert plate.sum() > 2000
     sensor = SensorModel(depth=DepthNoise(source="matcher"))
     cam = SimCamera(rig, streams=("depth",), emitter=True, sensor=sensor)
@@ -190,8 +208,7 @@ def test_matched_depth_carries_the_d4s_noise_or_the_matchers_own():
     rig = SimRig(get_tool("passive"))
     rig.set_configuration([0.1, 0.0, 0.0])
     _, labels, _ = depth_and_labels(rig, SensorModel.exact())
-    plate = (labels == geom(rig, TOOL_PREFIX + "plate")).astype(np.uint8)
-    plate = cv2.erode(plate, np.ones((9, 9))).astype(bool)
+    plate = inner_plate(rig, labels)
     fb = rig.intrinsics["depth"].fx * load_camera_spec().baseline
     spread = {}
     for noise in ("d4", "imagers"):
@@ -246,16 +263,10 @@ def test_the_matched_depth_refined_to_the_geometry_has_no_whole_pixel_lock():
     rig = SimRig(get_tool("passive"))
     rig.set_configuration([0.1, 0.0, 0.0])
     z_true, labels, _ = depth_and_labels(rig, SensorModel.exact())
-    plate = (labels == geom(rig, TOOL_PREFIX + "plate")).astype(np.uint8)
-    plate = cv2.erode(plate, np.ones((9, 9))).astype(bool)
+    plate = inner_plate(rig, labels)
     fb = rig.intrinsics["depth"].fx * load_camera_spec().baseline
     error = {}
-    for subpixel in ("sgbm", "geometry"):
-        depth = DepthNoise(source="matcher", matcher_noise="d4", matcher_subpixel=subpixel,
-                           subpixel=1e-6, quantisation=False)  # fmt: skip
-        cam = SimCamera(rig, streams=("depth",), emitter=True, sensor=SensorModel(depth=depth))
-        with cam:
-            z = cam.read().images["depth"].astype(float) * cam.depth_scale
+    for subpixel, z in matched_without_noise(rig).items():
         found = plate & (z > 0)
         assert found.sum() > 0.9 * plate.sum()
         error[subpixel] = np.median(fb / z[found] - fb / z_true[found])
@@ -275,14 +286,7 @@ def test_at_a_spheres_centre_pixel_the_refined_match_reads_its_front_surface():
                  + [intr.cx, intr.cy]).astype(int)  # fmt: skip
     front = z_true[uv[:, 1], uv[:, 0]]
     assert np.all(np.abs(gt.markers_L[:, 2] - front - rig.marker_radius()) < 0.5e-3)
-    behind = {}
-    for subpixel in ("sgbm", "geometry"):
-        depth = DepthNoise(source="matcher", matcher_noise="d4", matcher_subpixel=subpixel,
-                           subpixel=1e-6, quantisation=False)  # fmt: skip
-        cam = SimCamera(rig, streams=("depth",), emitter=True, sensor=SensorModel(depth=depth))
-        with cam:
-            z = cam.read().images["depth"].astype(float) * cam.depth_scale
-        behind[subpixel] = z[uv[:, 1], uv[:, 0]] - front
+    behind = {k: z[uv[:, 1], uv[:, 0]] - front for k, z in matched_without_noise(rig).items()}
     assert np.all(behind["geometry"] > 0) and behind["geometry"].max() < 1.6e-3, behind
     assert behind["sgbm"].mean() > 2.5e-3 and behind["sgbm"].min() > 1.5e-3, behind
 
