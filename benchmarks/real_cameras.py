@@ -6,7 +6,7 @@ the twin's and their ratio. Nothing here fits the twin: the numbers are compared
 never used to set a magnitude.
 
 ``MUJOCO_GL=egl python benchmarks/real_cameras.py [FILES...] [--rigs 5]
-[--scenario paper-rig,paper-rig-v3] [--docs]``
+[--scenario paper-rig-matcher-v3,paper-rig-matcher-v5,paper-rig-v3] [--docs]``
 """
 
 from __future__ import annotations
@@ -141,7 +141,7 @@ def main() -> int:
     ap.add_argument("files", type=Path, nargs="*", help=f"reference files (default: {REAL})")
     ap.add_argument(
         "--scenario",
-        default="paper-rig,paper-rig-v3",
+        default="paper-rig-matcher-v3,paper-rig-matcher-v5,paper-rig-v3",
         help="realistic profiles, bench ids (comma list; the first is drawn in the figure)",
     )
     ap.add_argument("--rigs", type=int, default=5, help="rigs from each profile's rig_seed on")
@@ -168,7 +168,8 @@ def main() -> int:
     print("\n".join(lines))
     if args.docs:
         figure(by_profile, FIGURE)
-        cmd = f"MUJOCO_GL=egl python benchmarks/real_cameras.py --rigs {args.rigs} --docs"
+        cmd = (f"MUJOCO_GL=egl python benchmarks/real_cameras.py --scenario {','.join(names)} "
+               f"--rigs {args.rigs} --docs")  # fmt: skip
         record.write("real_cameras", cmd, lines)
     return 0
 
