@@ -93,7 +93,7 @@ def test_characterise_reports_the_region_means_temporal_sd(capsys):
     independent = t["temporal_noise_mm"] / np.sqrt(pixels)
     assert independent / 2 < t["region_temporal_mm"] < 2 * independent
     code = main(["characterise", "camera", "--distances", "2", "--modes", "848x480",
-                 "--frames", "20", "--json"])  # fmt: skip
+                 "--frames", "20", "--depth-from", "model", "--json"])  # fmt: skip
     (r,) = json.loads(capsys.readouterr().out)["tests"]
     assert r["region_temporal_mm"] / r["temporal_noise_mm"] > 3 / np.sqrt(pixels)
 
@@ -123,7 +123,8 @@ def test_characterise_a_realistic_unit_shows_its_depth_bias(capsys):
     from twin.realism import RigInstance
 
     code = main(["characterise", "camera", "--distances", "1", "--modes", "848x480",
-                 "--frames", "4", "--rig-seed", "3", "--json"])  # fmt: skip
+                 "--frames", "4", "--rig-seed", "3", "--depth-from", "model",
+                 "--json"])  # fmt: skip
     assert code == 0
     (t,) = json.loads(capsys.readouterr().out)["tests"]
     from twin.camera_spec import load_camera_spec
@@ -180,6 +181,26 @@ def test_characterise_refuses_a_mode_the_d435i_lacks(capsys):
     code = main(["characterise", "camera", "--modes", "640x481"])
     err = capsys.readouterr().err
     assert code == 2 and "640x481" in err and len(err.strip().splitlines()) == 1
+
+
+def test_characterise_takes_the_depth_the_scenarios_benches_take(capsys):
+    """Without --depth-from the depth is the scenario's own ([sensor.depth] source):
+    the disparity model on paper-rig-v3, the matcher on paper-rig-matcher-v5, where a
+    wall at 2 m in 640x480 then reads as the refined match does (within a few mm of
+    the disparity model's on the same rig) and not SGBM's whole pixel (75 mm off)."""
+    found = {}
+    for scenario in ("paper-rig-v3", "paper-rig-matcher-v5", "paper-rig-matcher-v3"):
+        code = main(["characterise", "camera", "--scenario", scenario, "--distances", "2",
+                     "--modes", "640x480", "--frames", "3", "--roi-px", "100x100",
+                     "--json"])  # fmt: skip
+        assert code == 0
+        (t,) = json.loads(capsys.readouterr().out)["tests"]
+        found[scenario] = t
+    assert found["paper-rig-v3"]["source"] == "model"
+    assert found["paper-rig-matcher-v5"]["source"] == "matcher"
+    v3, v5 = found["paper-rig-v3"]["z_accuracy_mm"], found["paper-rig-matcher-v5"]["z_accuracy_mm"]
+    assert abs(v5 - v3) < 10, found
+    assert found["paper-rig-matcher-v3"]["z_accuracy_mm"] < v5 - 40, found
 
 
 def test_characterise_compares_the_model_with_a_stereo_matcher_on_the_dot_pair(capsys):
@@ -258,7 +279,7 @@ def test_a_realistic_unit_loses_depth_at_range(capsys):
     """paper-rig's range loss: a wall at 3 m keeps 1 / (1 + (3 / 6)^4) = 94 % of its
     pixels, one at 0.5 m all of them."""
     code = main(["characterise", "camera", "--distances", "0.5,3", "--modes", "848x480",
-                 "--frames", "3", "--json"])  # fmt: skip
+                 "--frames", "3", "--depth-from", "model", "--json"])  # fmt: skip
     assert code == 0
     near, far = json.loads(capsys.readouterr().out)["tests"]
     assert near["fill_rate_percent"] > 99.9

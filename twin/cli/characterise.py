@@ -42,12 +42,14 @@ def cmd_characterise_camera(args: argparse.Namespace) -> int:
                          "(two at least: the temporal noise)")  # fmt: skip
     at_least(args.seed, 0, "--seed")
     at_least(args.rig_seed, 0, "--rig-seed")
-    sources = [x.strip() for x in args.depth_from.split(",") if x.strip()]
-    unknown = [x for x in sources if x not in SOURCES]
-    if unknown or not sources:
-        raise UsageError(
-            f"--depth-from {args.depth_from!r}: expected a comma list of {', '.join(SOURCES)}"
-        )
+    sources = None
+    if args.depth_from is not None:
+        sources = [x.strip() for x in args.depth_from.split(",") if x.strip()]
+        unknown = [x for x in sources if x not in SOURCES]
+        if unknown or not sources:
+            raise UsageError(
+                f"--depth-from {args.depth_from!r}: expected a comma list of {', '.join(SOURCES)}"
+            )
     try:
         spec = load_camera_spec(args.camera)
     except ValueError as e:
@@ -78,6 +80,8 @@ def cmd_characterise_camera(args: argparse.Namespace) -> int:
         if small:
             raise UsageError(f"--roi-px {args.roi_px}: larger than the {small[0]} image")
     scenario = read_bench(args.scenario)  # its [sensor] and [realism] tables
+    if sources is None:  # the depth the scenario's benches take
+        sources = [scenario.sensor.depth.source]
     realism = scenario.realism
     if args.rig_seed is not None:
         realism = realism.with_rig_seed(args.rig_seed)
@@ -156,9 +160,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--depth-from",
-        default="model",
-        help="model (the disparity model the benches use), matcher (OpenCV's SGBM on the "
-        "rendered IR pair with the projector's dots), or both: model,matcher",
+        help="model (the disparity model), matcher (OpenCV's SGBM on the rendered IR pair "
+        "with the projector's dots), or both: model,matcher (default: the scenario's own, "
+        "its [sensor.depth] source)",
     )
     p.add_argument("--json", action="store_true", help="print the tests as JSON")
     p.set_defaults(func=cmd_characterise_camera)
