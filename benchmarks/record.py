@@ -37,10 +37,11 @@ def machine() -> str:
     for module in ("numpy", "mujoco", "cv2"):
         if module in sys.modules:
             versions.append(f"{module} {sys.modules[module].__version__}")
+    # the renderer only where something rendered
+    gl = f"; MUJOCO_GL={os.environ.get('MUJOCO_GL', '')}" if "mujoco" in sys.modules else ""
     return (
         f"{cpu}, {os.cpu_count()} cores{memory}; Python {platform.python_version()}"
-        f"{', ' + ', '.join(versions) if versions else ''}; "
-        f"MUJOCO_GL={os.environ.get('MUJOCO_GL', '')}"
+        f"{', ' + ', '.join(versions) if versions else ''}{gl}"
     )
 
 
