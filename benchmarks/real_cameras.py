@@ -98,6 +98,10 @@ def summary(by_profile: dict[str, list[tuple]]) -> list[str]:
     return lines
 
 
+#: Line styles of the profiles' medians, in their order.
+STYLES = ("-", "--", ":", "-.")
+
+
 def figure(by_profile: dict[str, list[tuple]], path: Path) -> None:
     """Three panels against distance: the region's SD, the plane-fit RMS, the bias;
     the real units as points, each profile's rigs as a band and their median."""
@@ -119,8 +123,9 @@ def figure(by_profile: dict[str, list[tuple]], path: Path) -> None:
                 z = [p.row.distance_m for p in ps]
                 v = np.array([p.values for p in ps])
                 ax.fill_between(z, v.min(axis=1), v.max(axis=1), alpha=0.2, color=f"C{k}")
-                ax.plot(z, np.median(v, axis=1), "-", color=f"C{k}",
-                        label=f"twin {name}: median, band of its rigs")  # fmt: skip
+                # profiles that agree would hide one another: each its own dashes
+                ax.plot(z, np.median(v, axis=1), STYLES[k % len(STYLES)], color=f"C{k}",
+                        lw=1.5, label=f"twin {name}: median, band of its rigs")  # fmt: skip
             ax.plot(z, [p.row.value for p in ps], "ko", label=f"real: {ref}")
         ax.set_xlabel("distance to the wall (m)")
         ax.set_ylabel(label)
@@ -142,7 +147,7 @@ def main() -> int:
     ap.add_argument(
         "--scenario",
         default="paper-rig-matcher-v3,paper-rig-matcher-v5,paper-rig-v3",
-        help="realistic profiles, bench ids (comma list; the first is drawn in the figure)",
+        help="realistic profiles, bench ids (comma list; each drawn in the figure)",
     )
     ap.add_argument("--rigs", type=int, default=5, help="rigs from each profile's rig_seed on")
     ap.add_argument("--seed", type=int, default=0, help="seed of the frames' noise")
