@@ -38,13 +38,7 @@ from twin.sensor_model import DepthNoise, ImageNoise
 from twin.sim.as_built import true_intrinsics
 from twin.sim.flat_target import flat_target_depth
 from twin.sim.sensor import ImageNoiser, d4_noise, depth_model, fb_over, intel_depth_rms, z16
-from twin.sim.stereo_matcher import (
-    auto_exposure,
-    geometric_subpixel,
-    matched_disparity,
-    wall_ir_pair,
-    wall_normal,
-)
+from twin.sim.stereo_matcher import auto_exposure, matched_depth, wall_ir_pair, wall_normal
 
 #: Where the depth comes from: the disparity model, or a stereo matcher on the IR pair.
 SOURCES = ("model", "matcher")
@@ -143,12 +137,11 @@ def characterise(
         else:
             if matched is None or not once:
                 left, right = wall_ir_pair(true, spec, distance, tilt_deg, noiser, rng)
-                disparity = matched_disparity(left, right, noise.matcher_window)
+                wall = None
                 if noise.matcher_subpixel == "geometry":
                     wall = flat_target_depth(true, distance, tilt_deg)
-                    disparity = geometric_subpixel(disparity, fb_over(fb, wall, wall > 0), left,
-                                                   noise.matcher_window)  # fmt: skip
-                matched = fb_over(fb, disparity, disparity > 0)
+                    wall = fb_over(fb, wall, wall > 0)  # its true disparity, px
+                matched = matched_depth(left, right, fb, noise.matcher_window, wall)
             metres = d4_noise(matched, fb, noise, errors, rng) if once else matched
             units = z16(metres * np.float32(scale), spec.depth_units)
         stack.append(units[v0:v1, u0:u1].astype(float) * spec.depth_units)

@@ -50,7 +50,7 @@ from twin.sim.sensor import (
     fb_over,
     z16,
 )
-from twin.sim.stereo_matcher import geometric_subpixel, matched_disparity, to_mode
+from twin.sim.stereo_matcher import matched_depth, to_mode
 from twin.transforms import apply, invert
 
 #: A scene whose every pose moved less than this since a stream was last rendered
@@ -440,13 +440,12 @@ class SimCamera(CameraContext):
                         else self._clean(s, dots), rig.render_intrinsics[s], target)
                 for s in ("ir1", "ir2")
             )  # fmt: skip
-            disparity = matched_disparity(left, right, depth.matcher_window)
+            true = None
             if depth.matcher_subpixel == "geometry":
                 z = self._render("depth")
                 z = np.where(z < 0.999 * self._zfar, z, 0)
                 true = fb_over(target.fx * rig.camera_spec.baseline, z, z > 0)
-                disparity = geometric_subpixel(disparity, true, left, depth.matcher_window)
-            return fb_over(fb, disparity, disparity > 0)
+            return matched_depth(left, right, fb, depth.matcher_window, true)
 
         if depth.matcher_noise == "imagers":
             z = match(noisy=True)

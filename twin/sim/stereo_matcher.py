@@ -16,7 +16,7 @@ import numpy as np
 from twin.camera_spec import CameraSpec
 from twin.interfaces import Intrinsics
 from twin.sim.projector import dot_brightness, pattern_directions, splat
-from twin.sim.sensor import ImageNoiser
+from twin.sim.sensor import ImageNoiser, fb_over
 
 #: The matte wall's brightness under the lab's dim near-infrared light, DN.
 WALL_AMBIENT_DN = 10.0
@@ -100,6 +100,22 @@ def matched_disparity(left: np.ndarray, right: np.ndarray, window_px: int = 9) -
     )  # fmt: skip
     disparity = matcher.compute(left, right).astype(np.float32) / 16.0  # 1/16 px fixed point
     return np.where(disparity > 0, disparity, 0).astype(np.float32)
+
+
+def matched_depth(
+    left: np.ndarray,
+    right: np.ndarray,
+    fb: float,
+    window_px: int = 9,
+    true_disparity: np.ndarray | None = None,
+) -> np.ndarray:
+    """Metric depth (float32, m; 0 = no match) of a rectified pair, ``fb`` = f * B in
+    px m: SGBM's disparity, its fraction of a pixel refined to ``true_disparity``
+    (px, :func:`geometric_subpixel`) where one is given."""
+    disparity = matched_disparity(left, right, window_px)
+    if true_disparity is not None:
+        disparity = geometric_subpixel(disparity, true_disparity, left, window_px)
+    return fb_over(fb, disparity, disparity > 0)
 
 
 def geometric_subpixel(
